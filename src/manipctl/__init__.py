@@ -1,0 +1,18 @@
+"""manipctl: robust trajectory-tracking control of robot manipulators.
+
+    >>> import manipctl
+    >>> scenario = manipctl.load_scenario("paper", ["plant.model=lagrange"])
+    >>> result = manipctl.simulate(scenario)
+    >>> result.metrics["max_abs_error_after_Ts"], result.to_pandas()
+"""
+
+from .errors import ConfigError, ManipctlError, ModelError
+from .result import SimulationResult
+from .scenario import Scenario
+from .scenario import load as load_scenario
+from .simulation import convergence_check, simulate
+
+__version__ = "0.1.0"
+
+__all__ = ["ConfigError", "ManipctlError", "ModelError", "Scenario", "SimulationResult",
+           "convergence_check", "load_scenario", "simulate"]

@@ -1,0 +1,42 @@
+"""The ``manipctl`` command line: a thin layer over the Python API.
+
+Every command reports bad input as one line on stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from ..errors import ManipctlError
+from .common import console
+
+
+class Group(click.Group):
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except ManipctlError as err:
+            click.echo(f"error: {err}", err=True)
+            sys.exit(2)
+
+
+@click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="manipctl")
+def main():
+    """Robust trajectory tracking for robot manipulators (finite-time nonlinear
+    H-infinity control with prescribed performance, and its baselines)."""
+
+
+def _register():
+    from . import run
+
+    for module in (run,):
+        for command in module.COMMANDS:
+            main.add_command(command)
+
+
+_register()
+
+__all__ = ["main", "console"]

@@ -1,0 +1,165 @@
+"""The letter's figures (Figs. 1-10) for one run or an overlay of several.
+
+Figs. 1-2 tracking, 3-4 errors inside +-rho, 5-6 their zooms after T_s, 7-8 commanded
+torques, 9 |z| on a log scale, 10 the running energy ratio against gamma (with the
+Lemma-1 bound). Arms with more than two joints get one figure per kind with a panel per
+joint. Every function takes a list of results and optional labels.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from . import metrics  # noqa: E402
+
+MAX_POINTS = 20000
+
+
+def _stride(t: np.ndarray) -> slice:
+    return slice(None, None, max(1, t.size // MAX_POINTS))
+
+
+def _labels(results, labels):
+    return labels or [r.controller for r in results]
+
+
+def _axes(n_panels: int, height=2.4):
+    cols = 1 if n_panels <= 2 else 2
+    rows = (n_panels + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, max(3.2, height * rows)),
+                             squeeze=False, sharex=True)
+    for ax in axes.flat[n_panels:]:
+        ax.set_visible(False)
+    return fig, list(axes.flat[:n_panels])
+
+
+def tracking(results, joints, labels=None):
+    fig, axes = _axes(len(joints))
+    ref = results[0]
+    sl = _stride(ref.t)
+    for ax, j in zip(axes, joints, strict=True):
+        ax.plot(ref.t[sl], ref.q_ref[sl, j], "k--", lw=1.2, label=f"$q_{{d{j + 1}}}$")
+        for r, lab in zip(results, _labels(results, labels), strict=True):
+            s = _stride(r.t)
+            ax.plot(r.t[s], r.q[s, j], lw=1.0, label=lab)
+        ax.set_ylabel(f"$q_{j + 1}$ (rad)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle("Joint trajectories and reference")
+    return fig
+
+
+def errors(results, joints, labels=None, zoom=False):
+    fig, axes = _axes(len(joints))
+    ref = results[0]
+    t_s = ref.scenario.settle_time()
+    for ax, j in zip(axes, joints, strict=True):
+        sl = _stride(ref.t)
+        ax.plot(ref.t[sl], ref.rho[sl, j], "k:", lw=1.0, label=r"$\pm\rho$")
+        ax.plot(ref.t[sl], -ref.rho[sl, j], "k:", lw=1.0)
+        for r, lab in zip(results, _labels(results, labels), strict=True):
+            s = _stride(r.t)
+            ax.plot(r.t[s], r.e[s, j], lw=1.0, label=lab)
+        if zoom:
+            rho_t = float(ref.rho[-1, j]) if ref.t.size else 1.0
+            ax.set_xlim(0.8 * t_s, ref.scenario.sim.horizon)
+            ax.set_ylim(-1.6 * rho_t, 1.6 * rho_t)
+        ax.set_ylabel(f"$x_{{1,{j + 1}}}$ (rad)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle("Tracking errors (partial zoom)" if zoom else "Tracking errors in the funnel")
+    return fig
+
+
+def torques(results, joints, labels=None):
+    fig, axes = _axes(len(joints))
+    for ax, j in zip(axes, joints, strict=True):
+        for r, lab in zip(results, _labels(results, labels), strict=True):
+            s = _stride(r.t)
+            ax.plot(r.t[s], r.tau[s, j], lw=0.8, label=lab)
+        ax.set_ylabel(rf"$\tau_{{{j + 1}}}$ (N m)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    axes[-1].set_xlabel("t (s)")
+    fig.suptitle("Commanded torques")
+    return fig
+
+
+def z_norm(results, labels=None):
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    for r, lab in zip(results, _labels(results, labels), strict=True):
+        z = metrics.series(r)["z_norm"]
+        s = _stride(r.t)
+        ax.semilogy(r.t[s], np.maximum(z[s], 1e-12), lw=0.9, label=lab)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(r"$\|z\|$")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title("Norm of the performance vector (Fig. 9)")
+    return fig
+
+
+def attenuation(results, labels=None):
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    for i, (r, lab) in enumerate(zip(results, _labels(results, labels), strict=True)):
+        ser = metrics.series(r)
+        s = _stride(r.t)
+        color = f"C{i}"
+        ax.plot(r.t[s], ser["l2_ratio"][s], color=color, lw=1.1, label=f"{lab}: ratio")
+        ax.axhline(ser["gamma"][0] if r.t.size else np.nan, color=color, ls="--", lw=0.8,
+                   label=rf"{lab}: $\gamma$")
+        if len(results) == 1:
+            ax.plot(r.t[s], ser["l2_bound"][s], color=color, ls=":", lw=1.0,
+                    label="Lemma-1 bound")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(r"$(\int\|z\|^2 / \int\|w\|^2)^{1/2}$")
+    ax.set_ylim(bottom=0)
+    top = max(float(np.nanmax(metrics.series(r)["gamma"][:1])) for r in results if r.t.size)
+    ax.set_ylim(0, 2.5 * top)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    ax.set_title("Disturbance attenuation (Fig. 10)")
+    return fig
+
+
+def letter_figures(results, directory=None, labels=None, dpi=100) -> list:
+    """Figs. 1-10 of the letter; PNG paths when ``directory`` is given, else figures."""
+    n = results[0].dof
+    if n <= 2:
+        figs = {}
+        for j in range(n):
+            figs[f"fig{1 + j:02d}_tracking_q{j + 1}"] = tracking(results, [j], labels)
+            figs[f"fig{3 + j:02d}_error_q{j + 1}"] = errors(results, [j], labels)
+            figs[f"fig{5 + j:02d}_error_zoom_q{j + 1}"] = errors(results, [j], labels, True)
+            figs[f"fig{7 + j:02d}_torque_q{j + 1}"] = torques(results, [j], labels)
+    else:
+        joints = list(range(n))
+        figs = {"fig01_tracking": tracking(results, joints, labels),
+                "fig03_errors": errors(results, joints, labels),
+                "fig05_errors_zoom": errors(results, joints, labels, True),
+                "fig07_torques": torques(results, joints, labels)}
+    figs["fig09_z_norm"] = z_norm(results, labels)
+    figs["fig10_attenuation"] = attenuation(results, labels)
+    figs = dict(sorted(figs.items()))
+    if directory is None:
+        return list(figs.values())
+    from .io import write_bytes
+
+    out = []
+    for name, fig in figs.items():
+        import io as _io
+
+        buf = _io.BytesIO()
+        fig.tight_layout()
+        fig.savefig(buf, format="png", dpi=dpi)
+        plt.close(fig)
+        out.append(write_bytes(Path(directory) / f"{name}.png", buf.getvalue()))
+    return out

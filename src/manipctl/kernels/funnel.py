@@ -1,0 +1,34 @@
+"""Prescribed performance functions (funnels) rho_i(t).
+
+Parameter table, one row per joint: kind, rho0, rho_T, kappa, T_s.
+
+kind 0, the letter's finite-time PPF, eq. (10):
+    rho(t) = (rho0 - rho_T (T_s + t)/T_s) exp(kappa t / (t - T_s)) + rho_T,  t < T_s
+    rho(t) = rho_T,                                                      t >= T_s
+kind 1, the exponential PPF of Bechlioulis-Rovithakis:
+    rho(t) = (rho0 - rho_T) exp(-kappa t) + rho_T
+"""
+
+import numpy as np
+
+from .jit import kernel
+
+FINITE_TIME = 0
+EXPONENTIAL = 1
+KIND, RHO0, RHO_T, KAPPA, T_S = range(5)
+
+
+@kernel
+def rho(table, t, out):
+    for i in range(table.shape[0]):
+        rho0 = table[i, RHO0]
+        rho_t = table[i, RHO_T]
+        kappa = table[i, KAPPA]
+        if int(table[i, KIND]) == FINITE_TIME:
+            ts = table[i, T_S]
+            if t < ts:
+                out[i] = (rho0 - rho_t * (ts + t) / ts) * np.exp(kappa * t / (t - ts)) + rho_t
+            else:
+                out[i] = rho_t
+        else:
+            out[i] = (rho0 - rho_t) * np.exp(-kappa * t) + rho_t

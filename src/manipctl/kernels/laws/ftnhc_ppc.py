@@ -1,0 +1,81 @@
+"""The letter's finite-time nonlinear H-infinity law with prescribed performance.
+
+Virtual control (12)-(13), control law (15) as read in the notes (section 1):
+    sigma_i = 1/(rho_i - |x1_i|),  eta_i' = sigma_i,  phibar = k1 sig^alpha(x1)
+    phi  = -(eta + k0) o x1 - (x1 o phibar o phibar) / S,  S = sqrt(|x1 o phibar|^2 + beta^2)
+    xi   = x2 - phi
+    tau_n = C0 q' + G0 + H0 (-k2 sig^alpha(xi) + q''_d + phi' - c xi),
+    c    = 1/(2 gamma^2) + w2^2/2 + 1/2
+with phi' in closed form (notes, section 2). With ``use_ppf = 0`` the prescribed-performance
+gain is removed (eta = sigma = 0): the ``ftnhc`` ablation.
+
+Gain vector: alpha, w1, w2, gamma, beta, k0, k1, k2, use_ppf.
+"""
+
+import numpy as np
+
+from ..jit import kernel
+
+ALPHA, W1, W2, GAMMA, BETA, K0, K1, K2, USE_PPF = range(9)
+N_PARAMS = 9
+
+
+@kernel
+def virtual_control(p, x1, x2, eta, rho, phi, phi_dot):
+    """phi of eq. (12) and its closed-form time derivative (x1' = x2, eta' = sigma)."""
+    n = x1.size
+    alpha, beta, k0, k1 = p[ALPHA], p[BETA], p[K0], p[K1]
+    use_ppf = p[USE_PPF] != 0.0
+    k1sq = k1 * k1
+    s2 = beta * beta
+    ds2 = 0.0
+    for j in range(n):
+        ax = abs(x1[j])
+        pw = ax**alpha                    # |x1|^alpha
+        b = k1 * ax * pw                  # |x1_j phibar_j|
+        s2 += b * b
+        # (b_j^2)' = k1^2 (2 + 2 alpha) |x1|^(1+2 alpha) sgn(x1) x2
+        ds2 += k1sq * (2.0 + 2.0 * alpha) * ax * pw * pw * np.sign(x1[j]) * x2[j]
+    s = np.sqrt(s2)
+    s_dot = ds2 / (2.0 * s)
+    for i in range(n):
+        ax = abs(x1[i])
+        pw2 = ax ** (2.0 * alpha)
+        a_i = k1sq * x1[i] * pw2                           # x1 phibar^2
+        a_dot = k1sq * (2.0 * alpha + 1.0) * pw2 * x2[i]
+        if use_ppf:
+            sigma = 1.0 / (rho[i] - ax)
+            gain = eta[i] + k0
+        else:
+            sigma = 0.0
+            gain = k0
+        phi[i] = -gain * x1[i] - a_i / s
+        phi_dot[i] = -sigma * x1[i] - gain * x2[i] - a_dot / s + a_i * s_dot / (s * s)
+
+
+@kernel
+def law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds, aux):
+    n = q.size
+    x1 = sv[0]
+    x2 = sv[1]
+    phi = sv[2]
+    phi_dot = sv[3]
+    r = sv[4]
+    for i in range(n):
+        x1[i] = q[i] - qr[i]
+        x2[i] = v[i] - vr[i]
+    virtual_control(p, x1, x2, s, rho, phi, phi_dot)
+    alpha, w2, gamma, k2 = p[ALPHA], p[W2], p[GAMMA], p[K2]
+    c = 1.0 / (2.0 * gamma * gamma) + 0.5 * w2 * w2 + 0.5
+    use_ppf = p[USE_PPF] != 0.0
+    for i in range(n):
+        xi = x2[i] - phi[i]
+        aux[i] = xi
+        r[i] = -k2 * abs(xi) ** alpha * np.sign(xi) + ar[i] + phi_dot[i] - c * xi
+        if ds.size > 0:
+            ds[i] = 1.0 / (rho[i] - abs(x1[i])) if use_ppf else 0.0
+    for i in range(n):
+        acc = b0[i]
+        for j in range(n):
+            acc += H0[i, j] * r[j]
+        tau[i] = acc

@@ -1,0 +1,50 @@
+"""Small dense linear algebra without allocation."""
+
+import numpy as np
+
+from .jit import kernel
+
+
+@kernel
+def cholesky_solve(a, b, work, x):
+    """Solve a x = b for symmetric positive-definite ``a`` (n x n, left untouched).
+
+    ``work`` (n x n) receives the Cholesky factor. Returns False when ``a`` is not
+    positive definite (x is then left as NaN).
+    """
+    n = a.shape[0]
+    for j in range(n):
+        s = a[j, j]
+        for k in range(j):
+            s -= work[j, k] * work[j, k]
+        if not s > 0.0:
+            x[:] = np.nan
+            return False
+        d = np.sqrt(s)
+        work[j, j] = d
+        for i in range(j + 1, n):
+            s = a[i, j]
+            for k in range(j):
+                s -= work[i, k] * work[j, k]
+            work[i, j] = s / d
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= work[i, k] * x[k]
+        x[i] = s / work[i, i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= work[k, i] * x[k]
+        x[i] = s / work[i, i]
+    return True
+
+
+@kernel
+def matvec(a, x, out):
+    n = a.shape[0]
+    for i in range(n):
+        s = 0.0
+        for j in range(a.shape[1]):
+            s += a[i, j] * x[j]
+        out[i] = s

@@ -1,0 +1,82 @@
+"""The two-link arm of Section IV (Feng, Yu and Man's benchmark), eq. (26).
+
+Parameter vector: r1, r2, J1, J2, m1, m2, g.  Point masses at the link tips, rotor
+inertias on the joints, q1 measured from the horizontal in a vertical plane.
+
+``printed`` is eq. (26) exactly as the letter prints it. It is not an Euler-Lagrange model:
+h12 lacks m2 r2^2, the velocity terms are not C(q, q') q' of any Christoffel-consistent C,
+and g1 uses cos(q2), so G is not the gradient of a potential (reading notes, section 5).
+``lagrange`` is the Euler-Lagrange consistent arm with the same parameters.
+"""
+
+import numpy as np
+
+from .jit import kernel
+
+R1, R2, J1, J2, M1, M2, GRAVITY = range(7)
+N_PARAMS = 7
+
+
+@kernel
+def mass_matrix(p, printed, q, out):
+    r1, r2, m2 = p[R1], p[R2], p[M2]
+    c2 = np.cos(q[1])
+    out[0, 0] = (p[M1] + m2) * r1 * r1 + m2 * r2 * r2 + 2.0 * m2 * r1 * r2 * c2 + p[J1]
+    h12 = m2 * r1 * r2 * c2
+    if not printed:
+        h12 += m2 * r2 * r2
+    out[0, 1] = h12
+    out[1, 0] = h12
+    out[1, 1] = m2 * r2 * r2 + p[J2]
+
+
+@kernel
+def gravity(p, printed, q, out):
+    r1, r2, m2, g = p[R1], p[R2], p[M2], p[GRAVITY]
+    c12 = np.cos(q[0] + q[1])
+    first = np.cos(q[1]) if printed else np.cos(q[0])
+    out[0] = g * ((p[M1] + m2) * r1 * first + m2 * r2 * c12)
+    out[1] = g * m2 * r2 * c12
+
+
+@kernel
+def coriolis_matrix(p, printed, q, v, out):
+    """C(q, q') with C q' the velocity terms of the model.
+
+    lagrange: the Christoffel factorization, H' - 2C skew-symmetric.
+    printed: the print gives only the vector C q'; this diagonal factorization
+    C = diag(-c12 (q1' + 2 q2'), c12 q2') reproduces it and is not skew-consistent.
+    """
+    h = p[M2] * p[R1] * p[R2] * np.sin(q[1])
+    if printed:
+        out[0, 0] = -h * (v[0] + 2.0 * v[1])
+        out[0, 1] = 0.0
+        out[1, 0] = 0.0
+        out[1, 1] = h * v[1]
+    else:
+        out[0, 0] = -h * v[1]
+        out[0, 1] = -h * (v[0] + v[1])
+        out[1, 0] = h * v[0]
+        out[1, 1] = 0.0
+
+
+@kernel
+def bias(p, printed, q, v, out):
+    """C(q, q') q' + G(q)."""
+    h = p[M2] * p[R1] * p[R2] * np.sin(q[1])
+    gravity(p, printed, q, out)
+    if printed:
+        out[0] += -h * v[0] * v[0] - 2.0 * h * v[0] * v[1]
+        out[1] += h * v[1] * v[1]
+    else:
+        out[0] += -h * (2.0 * v[0] * v[1] + v[1] * v[1])
+        out[1] += h * v[0] * v[0]
+
+
+@kernel
+def potential_energy(p, q):
+    """Potential energy of the lagrange arm (zero at q1 = q2 = 0 heights)."""
+    r1, r2, g = p[R1], p[R2], p[GRAVITY]
+    y1 = r1 * np.sin(q[0])
+    y2 = y1 + r2 * np.sin(q[0] + q[1])
+    return g * (p[M1] * y1 + p[M2] * y2)

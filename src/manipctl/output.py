@@ -1,0 +1,58 @@
+"""Writing a run directory: metrics.json, timeseries.npz (and CSV), figures, scenario.toml."""
+
+from __future__ import annotations
+
+import datetime as _dt
+from pathlib import Path
+
+import numpy as np
+
+from . import io
+from .figures import letter_figures
+
+
+def default_directory(scenario_name: str, root: str | Path = "runs") -> Path:
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+    return Path(root) / f"{scenario_name}-{stamp}"
+
+
+def metrics_document(scenario, results, extra: dict | None = None) -> dict:
+    doc = {
+        "scenario": scenario.name,
+        "plant": {"model": scenario.plant.model},
+        "control": {"rate_hz": scenario.control.rate_hz},
+        "controllers": {r.controller: r.metrics for r in results},
+    }
+    doc.update(extra or {})
+    return doc
+
+
+def timeseries_arrays(results) -> dict[str, np.ndarray]:
+    if len(results) == 1:
+        return results[0].columns()
+    return {f"{r.controller}/{k}": v for r in results for k, v in r.columns().items()}
+
+
+def write_csv(path: Path, columns: dict[str, np.ndarray]) -> Path:
+    names = list(columns)
+    data = np.column_stack([np.asarray(columns[k], float) for k in names])
+    import io as _io
+
+    buf = _io.StringIO()
+    np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+    return io.write_text(path, buf.getvalue())
+
+
+def write_run(directory: Path, scenario, results, *, csv: bool = False, figures: bool = True,
+              labels=None, extra: dict | None = None) -> Path:
+    """Write everything a run produced into ``directory`` (atomically)."""
+    with io.staged_directory(Path(directory)) as stage:
+        io.write_json(stage / "metrics.json", metrics_document(scenario, results, extra))
+        io.write_npz(stage / "timeseries.npz", timeseries_arrays(results))
+        if csv:
+            for r in results:
+                write_csv(stage / f"timeseries-{r.controller}.csv", r.columns())
+        io.write_text(stage / "scenario.toml", scenario.to_toml())
+        if figures:
+            letter_figures(results, stage / "figures", labels=labels)
+    return Path(directory)

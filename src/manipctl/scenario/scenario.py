@@ -1,0 +1,315 @@
+"""A scenario: everything that defines one closed-loop experiment, validated on load.
+
+Scenario files are TOML (see ``manipctl/scenarios/paper.toml``). ``load(name_or_path,
+overrides)`` reads one, applies ``section.key=value`` overrides, and validates every key,
+type and rule, including the cross-section ones (dimensions, the funnel containing the
+initial error). ``Scenario.to_table()`` is the fully resolved form written with each run so
+that it can be replayed exactly.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import controllers
+from ..config import as_table, parse, unknown_key
+from ..errors import ConfigError
+from . import components as comp
+from .sections import (
+    ControlConfig,
+    FaultsConfig,
+    InitialState,
+    MetricsConfig,
+    PlantConfig,
+    PPFConfig,
+    SimConfig,
+)
+
+SECTIONS = {
+    "plant": PlantConfig,
+    "initial": InitialState,
+    "ppf": PPFConfig,
+    "control": ControlConfig,
+    "sim": SimConfig,
+    "metrics": MetricsConfig,
+}
+SIGNALS = ("reference", "disturbance")
+TOP_LEVEL = ("name", "description", *SECTIONS, *SIGNALS, "faults", "controllers")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str = "scenario"
+    description: str = ""
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    initial: InitialState = field(default_factory=InitialState)
+    reference: tuple[comp.Component, ...] = ()
+    disturbance: tuple[comp.Component, ...] = ()
+    faults: FaultsConfig = field(default_factory=FaultsConfig)
+    ppf: PPFConfig = field(default_factory=PPFConfig)
+    control: ControlConfig = field(default_factory=ControlConfig)
+    controllers: dict[str, Any] = field(default_factory=dict)
+    sim: SimConfig = field(default_factory=SimConfig)
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)
+
+    # ------------------------------------------------------------------ derived data
+    @property
+    def dof(self) -> int:
+        from .. import plants
+
+        return plants.build(self.plant)[0].dof
+
+    def gains(self, name: str):
+        """The validated gains of controller ``name`` (the scenario's, else its defaults)."""
+        ctrl = controllers.get(name)
+        return self.controllers.get(name) or ctrl.gains()
+
+    def funnel_table(self, n: int) -> np.ndarray:
+        from ..kernels import funnel as kf
+
+        out = np.zeros((n, 5))
+        out[:, kf.KIND] = kf.FINITE_TIME if self.ppf.kind == "finite_time" else kf.EXPONENTIAL
+        for col, name in ((kf.RHO0, "rho0"), (kf.RHO_T, "rho_T"), (kf.KAPPA, "kappa"),
+                          (kf.T_S, "T_s")):
+            out[:, col] = comp.per_joint(getattr(self.ppf, name), n, f"ppf.{name}")
+        return out
+
+    def rho(self, t: float) -> np.ndarray:
+        from ..kernels import funnel as kf
+
+        table = self.funnel_table(len(self.initial.q))
+        out = np.zeros(table.shape[0])
+        kf.rho(table, float(t), out)
+        return out
+
+    def settle_time(self) -> float:
+        """T_s: the time after which the funnel is at its final width (max over joints)."""
+        return float(np.max(comp.per_joint(self.ppf.T_s, len(self.initial.q), "ppf.T_s")))
+
+    def signal_tables(self, n: int) -> dict[str, np.ndarray]:
+        """Kernel tables of the reference, disturbance, L(t) and tau_bar(t)."""
+        one = comp.Constant(value=1.0)
+        return {
+            "reference": comp.table(self.reference, n, "reference"),
+            "disturbance": comp.table(self.disturbance, n, "disturbance"),
+            "effectiveness": comp.table((one, *self.faults.effectiveness), n,
+                                        "faults.effectiveness"),
+            "additive": comp.table(self.faults.additive, n, "faults.additive"),
+        }
+
+    def breakpoints(self) -> list[float]:
+        """Times where a signal switches: the step grid is aligned to them."""
+        times = {self.settle_time()} if self.ppf.kind == "finite_time" else set()
+        for group in (self.reference, self.disturbance, self.faults.effectiveness,
+                      self.faults.additive):
+            for c in group:
+                times.update(c.breakpoints())
+        return sorted(t for t in times if 0.0 < t < self.sim.horizon)
+
+    def with_overrides(self, overrides) -> Scenario:
+        table = self.to_table()
+        apply_overrides(table, overrides)
+        return from_table(table)
+
+    def with_controller(self, name: str) -> Scenario:
+        controllers.get(name)
+        return replace(self, control=replace(self.control, controller=name))
+
+    # ------------------------------------------------------------------ serialisation
+    def to_table(self) -> dict:
+        out: dict[str, Any] = {"name": self.name, "description": self.description}
+        for key in SECTIONS:
+            out[key] = as_table(getattr(self, key))
+        out["reference"] = [c.to_table() for c in self.reference]
+        out["disturbance"] = [c.to_table() for c in self.disturbance]
+        out["faults"] = {
+            "effectiveness": [c.to_table() for c in self.faults.effectiveness],
+            "additive": [c.to_table() for c in self.faults.additive],
+        }
+        out["controllers"] = {name: as_table(self.gains(name)) for name in controllers.names()}
+        return out
+
+    def to_toml(self) -> str:
+        import tomli_w
+
+        return tomli_w.dumps(_toml_safe(self.to_table()))
+
+
+def _toml_safe(obj):
+    if isinstance(obj, dict):
+        return {k: _toml_safe(v) for k, v in obj.items() if v is not None}
+    if isinstance(obj, list | tuple):
+        return [_toml_safe(v) for v in obj]
+    return obj
+
+
+# ---------------------------------------------------------------------- building
+def from_table(table: dict) -> Scenario:
+    """Validate a scenario table (as read from TOML) into a ``Scenario``."""
+    if not isinstance(table, dict):
+        raise ConfigError("scenario: expected a table")
+    for key in table:
+        if key not in TOP_LEVEL:
+            raise unknown_key(key, TOP_LEVEL, "")
+    kwargs: dict[str, Any] = {}
+    for key in ("name", "description"):
+        if key in table:
+            if not isinstance(table[key], str):
+                raise ConfigError(f"{key}: expected a string (got {table[key]!r})")
+            kwargs[key] = table[key]
+    for key, cls in SECTIONS.items():
+        if key in table:
+            kwargs[key] = parse(cls, table[key], key)
+    for key in SIGNALS:
+        if key in table:
+            kwargs[key] = comp.parse_components(table[key], key)
+    if "faults" in table:
+        faults = table["faults"]
+        if not isinstance(faults, dict):
+            raise ConfigError("faults: expected a table")
+        for key in faults:
+            if key not in ("effectiveness", "additive"):
+                raise unknown_key(key, ("effectiveness", "additive"), "faults")
+        kwargs["faults"] = FaultsConfig(**{
+            key: comp.parse_components(faults[key], f"faults.{key}") for key in faults})
+    if "controllers" in table:
+        sections = table["controllers"]
+        if not isinstance(sections, dict):
+            raise ConfigError("controllers: expected a table of controller sections")
+        gains = {}
+        for name, values in sections.items():
+            if name not in controllers.REGISTRY:
+                raise unknown_key(name, controllers.names(), "controllers")
+            gains[name] = parse(controllers.get(name).gains, values, f"controllers.{name}")
+        kwargs["controllers"] = gains
+    scenario = Scenario(**kwargs)
+    validate(scenario)
+    return scenario
+
+
+def validate(s: Scenario) -> None:
+    """The rules that span sections."""
+    controllers.get(s.control.controller)
+    n = s.dof
+    for key in ("q", "dq"):
+        value = getattr(s.initial, key)
+        if len(value) != n:
+            raise ConfigError(f"initial.{key}: expected {n} values, one per joint "
+                              f"(got {len(value)})")
+    if not s.reference:
+        raise ConfigError("reference: a scenario needs a reference trajectory")
+    tables = s.signal_tables(n)                     # checks joints and per-joint lengths
+    funnel = s.funnel_table(n)
+    from ..kernels import funnel as kf
+
+    bad = np.nonzero(funnel[:, kf.RHO_T] >= funnel[:, kf.RHO0])[0]
+    if bad.size:
+        raise ConfigError(f"ppf.rho_T: must be smaller than ppf.rho0 on every joint "
+                          f"(joint {bad[0] + 1})")
+    if s.control.torque_limit is not None:
+        comp.per_joint(s.control.torque_limit, n, "control.torque_limit")
+    from ..kernels import signals as ks
+
+    qd0 = np.zeros(n)
+    ks.value(tables["reference"], 0.0, 0.0, qd0)
+    err = np.abs(np.asarray(s.initial.q) - qd0)
+    rho0 = funnel[:, kf.RHO0]
+    for i in range(n):
+        if not err[i] < rho0[i]:
+            raise ConfigError(
+                f"ppf.rho0: the funnel must contain the initial error on every joint: "
+                f"|x1_{i + 1}(0)| = {err[i]:.6g} >= rho_{i + 1}(0) = {rho0[i]:.6g}")
+    if s.control.rate_hz is not None and 1.0 / s.control.rate_hz > s.sim.horizon:
+        raise ConfigError("control.rate_hz: the sample period exceeds the horizon")
+    if not math.isfinite(s.sim.horizon):
+        raise ConfigError("sim.horizon: must be finite")
+
+
+# ---------------------------------------------------------------------- overrides
+def parse_value(text: str) -> Any:
+    """A command-line value as TOML (numbers, booleans, lists, quoted strings) or a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(table: dict, overrides) -> dict:
+    """Apply ``section.key=value`` overrides in place. List items are addressed by index
+    (``disturbance.0.amplitude=1``); a new key is added and checked by validation."""
+    for item in overrides or ():
+        if "=" not in item:
+            raise ConfigError(f"--set {item}: expected section.key=value")
+        path, text = item.split("=", 1)
+        keys = path.strip().split(".")
+        if not all(keys):
+            raise ConfigError(f"--set {item}: empty key")
+        node: Any = table
+        for depth, key in enumerate(keys[:-1]):
+            here = ".".join(keys[: depth + 1])
+            if isinstance(node, list):
+                if not key.isdigit() or int(key) >= len(node):
+                    raise ConfigError(f"--set {item}: {here}: no such list item")
+                node = node[int(key)]
+            elif isinstance(node, dict):
+                if key not in node:
+                    if depth == 0 and key not in TOP_LEVEL:
+                        raise unknown_key(key, TOP_LEVEL, "")
+                    node[key] = {}
+                node = node[key]
+            else:
+                raise ConfigError(f"--set {item}: {here} is not a table")
+        last = keys[-1]
+        value = parse_value(text.strip())
+        if isinstance(node, list):
+            if not last.isdigit() or int(last) >= len(node):
+                raise ConfigError(f"--set {item}: no such list item")
+            node[int(last)] = value
+        elif isinstance(node, dict):
+            if len(keys) == 1 and last not in TOP_LEVEL:
+                raise unknown_key(last, TOP_LEVEL, "")
+            node[last] = value
+        else:
+            raise ConfigError(f"--set {item}: {'.'.join(keys[:-1])} is not a table")
+    return table
+
+
+# ---------------------------------------------------------------------- loading
+def shipped() -> list[str]:
+    """Names of the scenarios shipped inside the package."""
+    root = resources.files("manipctl") / "scenarios"
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def read_table(name_or_path: str | Path) -> tuple[dict, str]:
+    """The raw TOML table of a shipped scenario name or a file path, and its label."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ConfigError(f"scenario file '{path}': no such file")
+        text, label = path.read_text(), str(path)
+    else:
+        res = resources.files("manipctl") / "scenarios" / f"{name_or_path}.toml"
+        if not res.is_file():
+            raise ConfigError(f"scenario '{name_or_path}': no such file or shipped scenario "
+                              f"(shipped: {', '.join(shipped())})")
+        text, label = res.read_text(), str(name_or_path)
+    try:
+        return tomllib.loads(text), label
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"scenario '{label}': invalid TOML: {err}") from None
+
+
+def load(name_or_path: str | Path = "paper", overrides=()) -> Scenario:
+    """Load, override and validate a scenario (a shipped name or a TOML path)."""
+    table, label = read_table(name_or_path)
+    table.setdefault("name", Path(label).stem)
+    apply_overrides(table, overrides)
+    return from_table(table)

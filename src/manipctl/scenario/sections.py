@@ -1,0 +1,126 @@
+"""The sections of a scenario file, as validated frozen dataclasses."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+from ..config import require
+from ..plants.twolink import ACTUAL, NOMINAL, TwoLinkParameters
+from .components import Component, PerJoint
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """[plant]: which arm, and the actual and nominal parameters (Table I)."""
+
+    model: Literal["printed", "lagrange"] = "printed"
+    gravity: float = 9.81
+    actual: TwoLinkParameters = ACTUAL
+    nominal: TwoLinkParameters = NOMINAL
+
+    def __post_init__(self):
+        require(self.gravity >= 0, "gravity", "must be >= 0", self.gravity)
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """[initial]: q(0) (rad) and q'(0) (rad/s)."""
+
+    q: tuple[float, ...] = (1.0, 0.5)
+    dq: tuple[float, ...] = (0.5, 1.0)
+
+
+@dataclass(frozen=True)
+class FaultsConfig:
+    """[faults]: L(t) = 1 + sum(effectiveness) and the additive fault tau_bar(t)."""
+
+    effectiveness: tuple[Component, ...] = ()
+    additive: tuple[Component, ...] = ()
+
+
+@dataclass(frozen=True)
+class PPFConfig:
+    """[ppf]: the funnel rho_i(t). 'finite_time' is eq. (10); 'exponential' is
+    (rho0 - rho_T) exp(-kappa t) + rho_T (Bechlioulis-Rovithakis)."""
+
+    kind: Literal["finite_time", "exponential"] = "finite_time"
+    rho0: PerJoint = 1.5
+    rho_T: PerJoint = 0.001
+    kappa: PerJoint = 2.0
+    T_s: PerJoint = 1.0
+
+    def __post_init__(self):
+        for name in ("rho0", "rho_T", "kappa", "T_s"):
+            value = getattr(self, name)
+            values = value if isinstance(value, tuple) else (value,)
+            require(all(v > 0 for v in values), name, "must be > 0", value)
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """[control]: which controller runs, and how it is implemented.
+
+    rate_hz unset: continuous control (the letter). Otherwise sampled-data control at that
+    rate with zero-order hold, optional seeded measurement noise, encoder quantization, a
+    one-sample computation delay and torque saturation.
+    """
+
+    controller: str = "ftnhc-ppc"
+    rate_hz: float | None = None
+    noise_q_std: float = 0.0
+    noise_dq_std: float = 0.0
+    quantization_q: float = 0.0
+    quantization_dq: float = 0.0
+    delay_samples: int = 0
+    saturate: bool = False
+    torque_limit: PerJoint | None = None
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.rate_hz is not None:
+            require(self.rate_hz > 0, "rate_hz", "must be > 0 (omit it for continuous control)",
+                    self.rate_hz)
+        for name in ("noise_q_std", "noise_dq_std", "quantization_q", "quantization_dq"):
+            require(getattr(self, name) >= 0, name, "must be >= 0", getattr(self, name))
+        require(self.delay_samples in (0, 1), "delay_samples", "must be 0 or 1",
+                self.delay_samples)
+        if self.torque_limit is not None:
+            values = self.torque_limit if isinstance(self.torque_limit, tuple) else (
+                self.torque_limit,)
+            require(all(v > 0 for v in values), "torque_limit", "must be > 0", self.torque_limit)
+        require(self.seed >= 0, "seed", "must be >= 0", self.seed)
+        sampled_only = (self.noise_q_std, self.noise_dq_std, self.quantization_q,
+                        self.quantization_dq, self.delay_samples)
+        require(self.rate_hz is not None or not any(sampled_only), "rate_hz",
+                "noise, quantization and delay need sampled-data control (set rate_hz)")
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """[sim]: horizon (s), RK4 step (s), and how often a step is recorded."""
+
+    horizon: float = 10.0
+    dt: float = 1e-4
+    record_every: int = 1
+
+    def __post_init__(self):
+        require(self.horizon > 0, "horizon", "must be > 0", self.horizon)
+        require(self.dt > 0, "dt", "must be > 0", self.dt)
+        require(self.dt <= self.horizon, "dt", "must not exceed the horizon", self.dt)
+        require(self.horizon / self.dt <= 5e7, "dt", "gives more than 5e7 steps", self.dt)
+        require(self.record_every >= 1, "record_every", "must be >= 1", self.record_every)
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """[metrics]: settling band (rad) and the torque total-variation rate (N m/s) above
+    which a run is flagged as chattering."""
+
+    settling_band: float = 0.01
+    chatter_tv_rate: float = 1e4
+
+    def __post_init__(self):
+        require(self.settling_band > 0, "settling_band", "must be > 0", self.settling_band)
+        require(self.chatter_tv_rate > 0, "chatter_tv_rate", "must be > 0",
+                self.chatter_tv_rate)
