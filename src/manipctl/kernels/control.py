@@ -8,6 +8,13 @@ from .laws import ftnhc_ppc
 
 FTNHC_PPC = 0
 FTNHC = 1
+HINF_CHEN1994 = 2
+NTSM_FENG2002 = 3
+ATNTSM = 4
+NFTSM_YU2005 = 5
+PPC_BR2014 = 6
+CTC = 7
+FTNHC_PPC_GUARDED = 8
 
 
 @kernel
