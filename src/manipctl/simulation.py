@@ -48,7 +48,7 @@ class KernelInputs:
     funnel: np.ndarray
     signals: dict
     grid: np.ndarray
-    sample_flag: np.ndarray
+    step_flags: np.ndarray            # bit SAMPLE: controller samples; REFRESH: signals switch
     sample_period: float
     noise: np.ndarray
     quantization: np.ndarray
@@ -75,15 +75,16 @@ def prepare(scenario: Scenario, controller: str | None = None, *, refine: int = 
             i * sample_period for i in range(1, n_samples + 1)
             if i * sample_period < scenario.sim.horizon})
     grid = time_grid(scenario.sim.horizon, step, breakpoints, refine)
-    n_steps = grid.size - 1
+    on_grid = np.isin(grid[:-1], np.asarray(scenario.breakpoints()))
+    step_flags = np.where(on_grid, kloop.REFRESH, 0).astype(np.int64)
     if sample_period > 0:
         phase = grid[:-1] / sample_period
-        sample_flag = (np.abs(phase - np.round(phase)) < 1e-6).astype(np.int64)
+        sample_flag = np.abs(phase - np.round(phase)) < 1e-6
+        step_flags |= np.where(sample_flag, kloop.SAMPLE, 0)
         rng = np.random.default_rng(cfg.seed)
         scale = np.concatenate([np.full(n, cfg.noise_q_std), np.full(n, cfg.noise_dq_std)])
         noise = rng.standard_normal((int(sample_flag.sum()), 2 * n)) * scale
     else:
-        sample_flag = np.zeros(n_steps, dtype=np.int64)
         noise = np.zeros((1, 2 * n))
     quantization = np.concatenate([np.full(n, cfg.quantization_q),
                                    np.full(n, cfg.quantization_dq)])
@@ -104,7 +105,7 @@ def prepare(scenario: Scenario, controller: str | None = None, *, refine: int = 
     return KernelInputs(
         actual=actual, nominal=nominal, controller=ctrl, gains=ctrl.pack(gains, n),
         state_size=m, funnel=scenario.funnel_table(n), signals=scenario.signal_tables(n),
-        grid=grid, sample_flag=sample_flag, sample_period=sample_period,
+        grid=grid, step_flags=step_flags, sample_period=sample_period,
         noise=np.ascontiguousarray(noise), quantization=quantization,
         delay=int(cfg.delay_samples), tau_limit=tau_limit, y0=y0)
 
@@ -141,7 +142,7 @@ def simulate(scenario: Scenario, controller: str | None = None, *, refine: int =
         kloop.run(a_i, a_f, a_ws, n_i, n_f, n_ws,
                   inputs.controller.kind, inputs.gains, inputs.controller.requires_funnel,
                   inputs.funnel, sig["reference"], sig["disturbance"], sig["effectiveness"],
-                  sig["additive"], inputs.grid, inputs.sample_flag, inputs.sample_period,
+                  sig["additive"], inputs.grid, inputs.step_flags, inputs.sample_period,
                   inputs.noise, inputs.quantization, inputs.delay, inputs.tau_limit,
                   y, held, counters, fcarry, int(k0), int(k1), int(every), rec)
         if progress:

@@ -9,10 +9,19 @@ from .jit import kernel
 def cholesky_solve(a, b, work, x):
     """Solve a x = b for symmetric positive-definite ``a`` (n x n, left untouched).
 
-    ``work`` (n x n) receives the Cholesky factor. Returns False when ``a`` is not
-    positive definite (x is then left as NaN).
+    ``work`` (n x n) receives the Cholesky factor (n = 2 is solved in closed form). Returns
+    False when ``a`` is not positive definite (x is then NaN).
     """
     n = a.shape[0]
+    if n == 2:
+        det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+        if not (a[0, 0] > 0.0 and det > 0.0):
+            x[:] = np.nan
+            return False
+        b0, b1 = b[0], b[1]
+        x[0] = (a[1, 1] * b0 - a[0, 1] * b1) / det
+        x[1] = (a[0, 0] * b1 - a[1, 0] * b0) / det
+        return True
     for j in range(n):
         s = a[j, j]
         for k in range(j):

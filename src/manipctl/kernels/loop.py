@@ -43,25 +43,40 @@ H_APPLIED, H_PENDING, H_AUX = range(3)
 
 DIVERGENCE_LIMIT = 1e8
 
+# step flags (bits)
+SAMPLE = 1     # the controller samples at the start of this step
+REFRESH = 2    # a signal switches at the start of this step: re-evaluate the time signals
+
+# rows of a time-signal slot: everything that depends on t alone
+_QR, _VR, _AR, _D, _L, _TBAR, _RHO = range(7)
+N_SIGNAL_ROWS = 7
 # rows of the vector work array
-_QR, _VR, _AR, _RHO, _TAU, _TAPP, _D, _L, _TBAR, _B, _RHS, _QDD, _B0, _TMP, _QM, _VM = range(16)
+_TAU, _B, _RHS, _QDD, _B0, _TMP, _QM, _VM = range(8)
 
 
 @kernel
-def _stage(t, t_act, y, dy, sampled, record, rec_row,
+def _time_signals(t, t_act, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slot):
+    """Everything that depends on time alone, evaluated once per distinct stage time."""
+    signals.value_and_derivatives(ref_rows, t, t_act, slot[_QR], slot[_VR], slot[_AR])
+    signals.value(dist_rows, t, t_act, slot[_D])
+    signals.value(loe_rows, t, t_act, slot[_L])
+    signals.value(add_rows, t, t_act, slot[_TBAR])
+    funnel.rho(funnel_table, t, slot[_RHO])
+
+
+@kernel
+def _stage(t, y, dy, sampled, record, rec_row, sig,
            act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
-           ctrl_kind, ctrl_p, stop_outside_funnel,
-           funnel_table, ref_rows, dist_rows, loe_rows, add_rows, tau_limit,
+           ctrl_kind, ctrl_p, stop_outside_funnel, tau_limit,
            held, vec, mat, sv, ds, aux):
-    """dy = f(t, y). Returns the first joint outside the funnel, or -1."""
+    """dy = f(t, y) with the time signals ``sig`` of this stage. Returns the first joint
+    outside the funnel, or -1."""
     n = act_i[1]
     m = y.size - 2 * n
     q = y[:n]
     v = y[n:2 * n]
     s = y[2 * n:]
-    qr, vr, ar, rho = vec[_QR], vec[_VR], vec[_AR], vec[_RHO]
-    signals.value_and_derivatives(ref_rows, t, t_act, qr, vr, ar)
-    funnel.rho(funnel_table, t, rho)
+    qr, vr, ar, rho = sig[_QR], sig[_VR], sig[_AR], sig[_RHO]
     outside = -1
     for i in range(n):
         if abs(q[i] - qr[i]) >= rho[i]:
@@ -77,21 +92,19 @@ def _stage(t, t_act, y, dy, sampled, record, rec_row,
             dy[2 * n + i] = 0.0
         if record:
             aux[:] = held[H_AUX]
+            plant.mass_matrix_and_bias(nom_i, nom_f, q, v, nom_ws, h0, b0)
+    b, rhs, qdd, h = vec[_B], vec[_RHS], vec[_QDD], mat[0]
+    if sampled:
+        plant.mass_matrix_and_bias(act_i, act_f, q, v, act_ws, h, b)
     else:
-        plant.mass_matrix(nom_i, nom_f, q, nom_ws, h0)
-        plant.bias(nom_i, nom_f, q, v, nom_ws, b0)
+        plant.mass_matrix_and_bias_pair(act_i, act_f, act_ws, nom_i, nom_f, nom_ws, q, v,
+                                        h, b, h0, b0)
         control.evaluate(ctrl_kind, ctrl_p, t, q, v, qr, vr, ar, rho, s, h0, b0,
                          nom_i, nom_f, nom_ws, sv, mat[3], tau_n, ds, aux)
         for i in range(m):
             dy[2 * n + i] = ds[i]
 
-    d, lf, tbar = vec[_D], vec[_L], vec[_TBAR]
-    signals.value(dist_rows, t, t_act, d)
-    signals.value(loe_rows, t, t_act, lf)
-    signals.value(add_rows, t, t_act, tbar)
-    b, rhs, qdd, h = vec[_B], vec[_RHS], vec[_QDD], mat[0]
-    plant.mass_matrix(act_i, act_f, q, act_ws, h)
-    plant.bias(act_i, act_f, q, v, act_ws, b)
+    d, lf, tbar = sig[_D], sig[_L], sig[_TBAR]
     for i in range(n):
         cmd = min(max(tau_n[i], -tau_limit[i]), tau_limit[i])
         rhs[i] = lf[i] * cmd + tbar[i] + d[i] - b[i]
@@ -101,9 +114,6 @@ def _stage(t, t_act, y, dy, sampled, record, rec_row,
         dy[n + i] = qdd[i]
 
     if record:
-        if sampled:
-            plant.mass_matrix(nom_i, nom_f, q, nom_ws, h0)
-            plant.bias(nom_i, nom_f, q, v, nom_ws, b0)
         tmp = vec[_TMP]
         for i in range(n):
             rhs[i] = tau_n[i] - b0[i]
@@ -123,9 +133,9 @@ def _stage(t, t_act, y, dy, sampled, record, rec_row,
 
 
 @kernel
-def _sample(t, t_act, y, sample_period, noise_row, quantization, delay,
+def _sample(t, y, sig, sample_period, noise_row, quantization, delay,
             nom_i, nom_f, nom_ws, ctrl_kind, ctrl_p, stop_outside_funnel,
-            funnel_table, ref_rows, held, vec, mat, sv, ds, aux):
+            held, vec, mat, sv, ds, aux):
     """One controller sample on the measured state; returns a joint outside the funnel or -1."""
     n = nom_i[1]
     m = y.size - 2 * n
@@ -137,16 +147,13 @@ def _sample(t, t_act, y, sample_period, noise_row, quantization, delay,
             qm[i] = np.round(qm[i] / quantization[i]) * quantization[i]
         if quantization[n + i] > 0.0:
             vm[i] = np.round(vm[i] / quantization[n + i]) * quantization[n + i]
-    qr, vr, ar, rho = vec[_QR], vec[_VR], vec[_AR], vec[_RHO]
-    signals.value_and_derivatives(ref_rows, t, t_act, qr, vr, ar)
-    funnel.rho(funnel_table, t, rho)
+    qr, vr, ar, rho = sig[_QR], sig[_VR], sig[_AR], sig[_RHO]
     if stop_outside_funnel:
         for i in range(n):
             if abs(qm[i] - qr[i]) >= rho[i]:
                 return i
     b0, h0, cmd = vec[_B0], mat[1], vec[_TMP]
-    plant.mass_matrix(nom_i, nom_f, qm, nom_ws, h0)
-    plant.bias(nom_i, nom_f, qm, vm, nom_ws, b0)
+    plant.mass_matrix_and_bias(nom_i, nom_f, qm, vm, nom_ws, h0, b0)
     s = y[2 * n:]
     control.evaluate(ctrl_kind, ctrl_p, t, qm, vm, qr, vr, ar, rho, s, h0, b0,
                      nom_i, nom_f, nom_ws, sv, mat[3], cmd, ds, aux)
@@ -174,32 +181,40 @@ def _event(counters, fcarry, status, step, joint, x1, rho):
 def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
         ctrl_kind, ctrl_p, stop_outside_funnel,
         funnel_table, ref_rows, dist_rows, loe_rows, add_rows,
-        t_grid, sample_flag, sample_period, noise, quantization, delay, tau_limit,
+        t_grid, step_flags, sample_period, noise, quantization, delay, tau_limit,
         y, held, counters, fcarry, k_begin, k_end, record_every, rec):
     n = act_i[1]
     size = y.size
-    vec = np.zeros((16, n))
+    vec = np.zeros((8, n))
     mat = np.zeros((4, n, n))
     sv = np.zeros((8, n))
     ds = np.zeros(size - 2 * n)
     aux = np.zeros(n)
     stages = np.zeros((4, size))
     yt = np.zeros(size)
+    slots = np.zeros((3, N_SIGNAL_ROWS, n))     # time signals at t0, t0 + h/2, t0 + h
     sampled = sample_period > 0.0
     dummy = rec[0]
     for k in range(k_begin, k_end):
         t0 = t_grid[k]
         h = t_grid[k + 1] - t0
         tm = t0 + 0.5 * h
-        if sampled and sample_flag[k]:
+        if k == k_begin or step_flags[k] & REFRESH:
+            _time_signals(t0, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slots[0])
+        else:
+            slots[0] = slots[2]
+        _time_signals(tm, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slots[1])
+        _time_signals(t0 + h, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table,
+                      slots[2])
+        if sampled and step_flags[k] & SAMPLE:
             j = counters[C_SAMPLE]
-            bad = _sample(t0, tm, y, sample_period, noise[j], quantization, delay,
+            bad = _sample(t0, y, slots[0], sample_period, noise[j], quantization, delay,
                           nom_i, nom_f, nom_ws, ctrl_kind, ctrl_p, stop_outside_funnel,
-                          funnel_table, ref_rows, held, vec, mat, sv, ds, aux)
+                          held, vec, mat, sv, ds, aux)
             counters[C_SAMPLE] = j + 1
             if bad >= 0:
                 _event(counters, fcarry, LEFT_FUNNEL, k, bad,
-                       vec[_QM, bad] - vec[_QR, bad], vec[_RHO, bad])
+                       vec[_QM, bad] - slots[0, _QR, bad], slots[0, _RHO, bad])
                 return
         record = k % record_every == 0
         for st in range(4):
@@ -211,22 +226,23 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
                 for i in range(size):
                     yt[i] = y[i] + c * h * stages[st - 1, i]
                 ts = t0 + c * h
+            slot = 0 if st == 0 else (2 if st == 3 else 1)
             rec_now = record and st == 0
             row = rec[k // record_every] if rec_now else dummy
-            bad = _stage(ts, tm, yt, stages[st], sampled, rec_now, row,
+            bad = _stage(ts, yt, stages[st], sampled, rec_now, row, slots[slot],
                          act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
-                         ctrl_kind, ctrl_p, stop_outside_funnel,
-                         funnel_table, ref_rows, dist_rows, loe_rows, add_rows, tau_limit,
+                         ctrl_kind, ctrl_p, stop_outside_funnel, tau_limit,
                          held, vec, mat, sv, ds, aux)
             if bad >= 0 and (st == 0 or stop_outside_funnel):
-                x1 = yt[bad] - vec[_QR, bad]
+                x1 = yt[bad] - slots[slot, _QR, bad]
+                rho_bad = slots[slot, _RHO, bad]
                 if counters[C_FIRST_STEP] < 0:
                     counters[C_FIRST_STEP] = k
                     counters[C_FIRST_JOINT] = bad
                     fcarry[F_FIRST_X1] = x1
-                    fcarry[F_FIRST_RHO] = vec[_RHO, bad]
+                    fcarry[F_FIRST_RHO] = rho_bad
                 if stop_outside_funnel:
-                    _event(counters, fcarry, LEFT_FUNNEL, k, bad, x1, vec[_RHO, bad])
+                    _event(counters, fcarry, LEFT_FUNNEL, k, bad, x1, rho_bad)
                     return
         finite = True
         for i in range(size):

@@ -49,3 +49,25 @@ def coriolis_matrix(pi, pf, q, v, ws, out):
         chain.coriolis_matrix(pi, pf, q, v, ws, out)
     else:
         twolink.coriolis_matrix(pf, kind == TWOLINK_PRINTED, q, v, out)
+
+
+@kernel
+def mass_matrix_and_bias(pi, pf, q, v, ws, h_out, b_out):
+    """H(q) and C(q, q') q' + G(q) in one call (what the closed loop needs per stage)."""
+    kind = pi[0]
+    if kind == SERIAL_CHAIN:
+        chain.mass_matrix(pi, pf, q, ws, h_out)
+        chain.bias(pi, pf, q, v, ws, b_out)
+    else:
+        twolink.mass_matrix_and_bias(pf, kind == TWOLINK_PRINTED, q, v, h_out, b_out)
+
+
+@kernel
+def mass_matrix_and_bias_pair(ai, af, aws, bi, bf, bws, q, v, ha, ba, hb, bb):
+    """The same at one state for two models (actual and nominal), sharing what they share."""
+    kind = ai[0]
+    if kind != SERIAL_CHAIN and kind == bi[0]:
+        twolink.mass_matrix_and_bias_pair(af, bf, kind == TWOLINK_PRINTED, q, v, ha, ba, hb, bb)
+    else:
+        mass_matrix_and_bias(ai, af, q, v, aws, ha, ba)
+        mass_matrix_and_bias(bi, bf, q, v, bws, hb, bb)

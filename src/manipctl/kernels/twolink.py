@@ -80,3 +80,43 @@ def potential_energy(p, q):
     y1 = r1 * np.sin(q[0])
     y2 = y1 + r2 * np.sin(q[0] + q[1])
     return g * (p[M1] * y1 + p[M2] * y2)
+
+
+@kernel
+def _fill(p, printed, c1, c2, s2, c12, v, h_out, b_out):
+    r1, r2, m1, m2, g = p[R1], p[R2], p[M1], p[M2], p[GRAVITY]
+    m2r1r2 = m2 * r1 * r2
+    m2r2r2 = m2 * r2 * r2
+    h_out[0, 0] = (m1 + m2) * r1 * r1 + m2r2r2 + 2.0 * m2r1r2 * c2 + p[J1]
+    h12 = m2r1r2 * c2 if printed else m2r1r2 * c2 + m2r2r2
+    h_out[0, 1] = h12
+    h_out[1, 0] = h12
+    h_out[1, 1] = m2r2r2 + p[J2]
+    h = m2r1r2 * s2
+    g2 = g * m2 * r2 * c12
+    b_out[0] = g * (m1 + m2) * r1 * (c2 if printed else c1) + g2
+    b_out[1] = g2
+    if printed:
+        b_out[0] += -h * v[0] * (v[0] + 2.0 * v[1])
+        b_out[1] += h * v[1] * v[1]
+    else:
+        b_out[0] += -h * v[1] * (2.0 * v[0] + v[1])
+        b_out[1] += h * v[0] * v[0]
+
+
+@kernel
+def mass_matrix_and_bias(p, printed, q, v, h_out, b_out):
+    """H(q) and C(q, q') q' + G(q) together, sharing the trigonometry."""
+    s1, c1 = np.sin(q[0]), np.cos(q[0])
+    s2, c2 = np.sin(q[1]), np.cos(q[1])
+    _fill(p, printed, c1, c2, s2, c1 * c2 - s1 * s2, v, h_out, b_out)
+
+
+@kernel
+def mass_matrix_and_bias_pair(pa, pb, printed, q, v, ha, ba, hb, bb):
+    """Two parameter sets of the same arm (actual and nominal) at one state."""
+    s1, c1 = np.sin(q[0]), np.cos(q[0])
+    s2, c2 = np.sin(q[1]), np.cos(q[1])
+    c12 = c1 * c2 - s1 * s2
+    _fill(pa, printed, c1, c2, s2, c12, v, ha, ba)
+    _fill(pb, printed, c1, c2, s2, c12, v, hb, bb)

@@ -21,8 +21,13 @@ N_PARAMS = 9
 
 
 @kernel
-def virtual_control(p, x1, x2, eta, rho, phi, phi_dot):
-    """phi of eq. (12) and its closed-form time derivative (x1' = x2, eta' = sigma)."""
+def virtual_control(p, x1, x2, eta, rho, phi, phi_dot, sigma):
+    """phi of eq. (12), its closed-form time derivative (x1' = x2, eta' = sigma) and sigma.
+
+    With a_i = k1^2 x1_i |x1_i|^(2 alpha) and b_j^2 = k1^2 |x1_j|^(2 + 2 alpha) (notes, 2):
+        phi_i' = -sigma_i x1_i - (eta_i + k0) x2_i - a_i'/S + a_i S'/S^2,  S' = sum (b_j^2)'/(2S)
+    Every power of |x1| is positive: no singularity at x1_i = 0 (Remark 3).
+    """
     n = x1.size
     alpha, beta, k0, k1 = p[ALPHA], p[BETA], p[K0], p[K1]
     use_ppf = p[USE_PPF] != 0.0
@@ -31,49 +36,46 @@ def virtual_control(p, x1, x2, eta, rho, phi, phi_dot):
     ds2 = 0.0
     for j in range(n):
         ax = abs(x1[j])
-        pw = ax**alpha                    # |x1|^alpha
-        b = k1 * ax * pw                  # |x1_j phibar_j|
-        s2 += b * b
-        # (b_j^2)' = k1^2 (2 + 2 alpha) |x1|^(1+2 alpha) sgn(x1) x2
-        ds2 += k1sq * (2.0 + 2.0 * alpha) * ax * pw * pw * np.sign(x1[j]) * x2[j]
+        pw2 = ax ** (2.0 * alpha)          # |x1|^(2 alpha), kept in phi_dot until used
+        phi_dot[j] = pw2
+        b2 = k1sq * ax * ax * pw2          # (x1_j phibar_j)^2
+        s2 += b2
+        # (b_j^2)' = k1^2 (2 + 2 alpha) |x1|^(1 + 2 alpha) sgn(x1) x2 = (2 + 2 alpha) b2 x2 / x1
+        ds2 += k1sq * (2.0 + 2.0 * alpha) * x1[j] * pw2 * x2[j]
     s = np.sqrt(s2)
-    s_dot = ds2 / (2.0 * s)
+    inv_s = 1.0 / s
+    s_dot = 0.5 * ds2 * inv_s
     for i in range(n):
-        ax = abs(x1[i])
-        pw2 = ax ** (2.0 * alpha)
+        pw2 = phi_dot[i]
         a_i = k1sq * x1[i] * pw2                           # x1 phibar^2
         a_dot = k1sq * (2.0 * alpha + 1.0) * pw2 * x2[i]
         if use_ppf:
-            sigma = 1.0 / (rho[i] - ax)
+            sig = 1.0 / (rho[i] - abs(x1[i]))
             gain = eta[i] + k0
         else:
-            sigma = 0.0
+            sig = 0.0
             gain = k0
-        phi[i] = -gain * x1[i] - a_i / s
-        phi_dot[i] = -sigma * x1[i] - gain * x2[i] - a_dot / s + a_i * s_dot / (s * s)
+        sigma[i] = sig
+        phi[i] = -gain * x1[i] - a_i * inv_s
+        phi_dot[i] = -sig * x1[i] - gain * x2[i] - a_dot * inv_s + a_i * s_dot * inv_s * inv_s
 
 
 @kernel
 def law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds, aux):
     n = q.size
-    x1 = sv[0]
-    x2 = sv[1]
-    phi = sv[2]
-    phi_dot = sv[3]
-    r = sv[4]
+    x1, x2, phi, phi_dot, r, sigma = sv[0], sv[1], sv[2], sv[3], sv[4], sv[5]
     for i in range(n):
         x1[i] = q[i] - qr[i]
         x2[i] = v[i] - vr[i]
-    virtual_control(p, x1, x2, s, rho, phi, phi_dot)
+    virtual_control(p, x1, x2, s, rho, phi, phi_dot, sigma)
     alpha, w2, gamma, k2 = p[ALPHA], p[W2], p[GAMMA], p[K2]
     c = 1.0 / (2.0 * gamma * gamma) + 0.5 * w2 * w2 + 0.5
-    use_ppf = p[USE_PPF] != 0.0
     for i in range(n):
         xi = x2[i] - phi[i]
         aux[i] = xi
-        r[i] = -k2 * abs(xi) ** alpha * np.sign(xi) + ar[i] + phi_dot[i] - c * xi
-        if ds.size > 0:
-            ds[i] = 1.0 / (rho[i] - abs(x1[i])) if use_ppf else 0.0
+        r[i] = -k2 * np.copysign(abs(xi) ** alpha, xi) + ar[i] + phi_dot[i] - c * xi
+    for i in range(ds.size):
+        ds[i] = sigma[i]
     for i in range(n):
         acc = b0[i]
         for j in range(n):
