@@ -70,7 +70,7 @@ class SimulationResult:
                           ("tau", self.tau), ("rho", self.rho), ("w", self.w),
                           ("aux", self.aux), ("eta", self.state)):
             for j in range(arr.shape[1]):
-                cols[f"{name}{j + 1}"] = arr[:, j]
+                cols[f"{name}_{j + 1}"] = arr[:, j]
         for key, arr in metrics.series(self).items():
             cols[key] = arr
         return cols

@@ -1,0 +1,95 @@
+"""The FTPPF of eq. (10), the signal components and the step grid."""
+
+import numpy as np
+import pytest
+
+import manipctl
+from manipctl.scenario import components as comp
+from manipctl.simulation import prepare, time_grid
+
+
+def test_ftppf_endpoints_and_monotonicity(paper):
+    t = np.linspace(0, 2, 2001)
+    rho = np.array([paper.rho(x) for x in t])
+    assert rho[0] == pytest.approx([1.5, 1.5])
+    assert np.all(np.diff(rho, axis=0) <= 1e-15)
+    assert np.allclose(rho[t >= 1.0], 0.001)
+    # continuous at T_s from the left
+    assert paper.rho(1.0 - 1e-9) == pytest.approx([0.001, 0.001], abs=1e-9)
+
+
+def test_exponential_ppf(paper):
+    s = paper.with_overrides(["ppf.kind='exponential'", "ppf.kappa=3.0"])
+    for t in (0.0, 0.5, 2.0):
+        assert s.rho(t) == pytest.approx((1.5 - 0.001) * np.exp(-3 * t) + 0.001)
+
+
+SIGNALS = [
+    comp.Sine(amplitude=[1.0, 2.0], omega=[1.5, 3.0], phase=0.3),
+    comp.Cosine(amplitude=1.5, omega=1.0),
+    comp.Ramp(slope=0.5, start=0.2),
+    comp.SmoothStep(value=[0.3, -0.4], start=0.1, duration=0.5),
+]
+
+
+@pytest.mark.parametrize("component", SIGNALS, ids=lambda c: c.type_name)
+def test_component_derivatives_match_finite_differences(component):
+    from manipctl.kernels import signals as ks
+
+    rows = comp.table((component,), 2, "test")
+    h = 1e-5
+    for t in (0.25, 0.37, 0.55):
+        vals = []
+        for tt in (t - h, t, t + h):
+            out, d1, d2 = np.zeros(2), np.zeros(2), np.zeros(2)
+            ks.value_and_derivatives(rows, tt, t, out, d1, d2)
+            vals.append((out.copy(), d1.copy(), d2.copy()))
+        (m, dm, _), (_, d, dd), (p, dp, _) = vals
+        assert np.allclose((p - m) / (2 * h), d, atol=1e-6)
+        assert np.allclose((dp - dm) / (2 * h), dd, atol=1e-5)
+
+
+def test_paper_faults_and_disturbance(paper):
+    tables = paper.signal_tables(2)
+    from manipctl.kernels import signals as ks
+
+    def at(name, t):
+        out = np.zeros(2)
+        ks.value(tables[name], t, t, out)
+        return out
+
+    assert at("effectiveness", 0.5) == pytest.approx([1.0, 1.0])
+    t = 3.0
+    assert at("effectiveness", t) == pytest.approx(0.6 + 0.2 * np.sin(0.1 * np.array([1, 2]) * t))
+    assert at("additive", 0.99) == pytest.approx([0, 0])
+    assert at("additive", 1.0) == pytest.approx([1, 2])
+    d = at("disturbance", 0.123)
+    expected = np.array([2 * np.sin(0.123), np.cos(0.246)]) + 0.5 * np.sin(100 * np.pi * 0.123)
+    assert d == pytest.approx(expected, abs=1e-12)
+
+
+def test_grid_contains_breakpoints_and_nests():
+    g1 = time_grid(2.0, 3e-3, [0.8, 1.0])
+    g2 = time_grid(2.0, 3e-3, [0.8, 1.0], refine=2)
+    assert 0.8 in g1 and 1.0 in g1 and g1[-1] == 2.0
+    assert np.max(np.diff(g1)) <= 3e-3 + 1e-15
+    assert np.allclose(g2[::2], g1)
+
+
+def test_grid_flags_refresh_at_switches(paper):
+    from manipctl.kernels import loop as kloop
+
+    inp = prepare(paper)
+    flagged = inp.grid[:-1][(inp.step_flags & kloop.REFRESH) > 0]
+    assert flagged.tolist() == pytest.approx([0.8, 1.0])
+
+
+def test_component_validation():
+    with pytest.raises(manipctl.ConfigError, match="reference.0.joints"):
+        manipctl.scenario.from_table({"reference": [
+            {"type": "sine", "joints": [3], "amplitude": 1.0, "omega": 1.0}]})
+    with pytest.raises(manipctl.ConfigError, match="unknown component"):
+        manipctl.scenario.from_table({"reference": [{"type": "square"}]})
+    with pytest.raises(manipctl.ConfigError, match="stop"):
+        manipctl.scenario.from_table({"reference": [
+            {"type": "step", "value": 1.0, "start": 2.0, "stop": 1.0}]})
