@@ -50,33 +50,38 @@ REFRESH = 2    # a signal switches at the start of this step: re-evaluate the ti
 # rows of a time-signal slot: everything that depends on t alone
 _QR, _VR, _AR, _D, _L, _TBAR, _RHO = range(7)
 N_SIGNAL_ROWS = 7
-# rows of the vector work array
-_TAU, _B, _RHS, _QDD, _B0, _TMP, _QM, _VM = range(8)
 
 
 @kernel
-def _time_signals(t, t_act, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slot):
-    """Everything that depends on time alone, evaluated once per distinct stage time."""
-    signals.value_and_derivatives(ref_rows, t, t_act, slot[_QR], slot[_VR], slot[_AR])
-    signals.value(dist_rows, t, t_act, slot[_D])
-    signals.value(loe_rows, t, t_act, slot[_L])
-    signals.value(add_rows, t, t_act, slot[_TBAR])
-    funnel.rho(funnel_table, t, slot[_RHO])
+def _time_signals(t, t_act, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slots, j):
+    """Everything that depends on time alone, into ``slots[j]`` (once per distinct time)."""
+    sl = slots[j]
+    signals.value_and_derivatives(ref_rows, t, t_act, sl[_QR], sl[_VR], sl[_AR])
+    signals.value(dist_rows, t, t_act, sl[_D])
+    signals.value(loe_rows, t, t_act, sl[_L])
+    signals.value(add_rows, t, t_act, sl[_TBAR])
+    funnel.rho(funnel_table, t, sl[_RHO])
 
 
 @kernel
-def _stage(t, y, dy, sampled, record, rec_row, sig,
-           act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
-           ctrl_kind, ctrl_p, stop_outside_funnel, tau_limit,
-           held, vec, mat, sv, ds, aux):
-    """dy = f(t, y) with the time signals ``sig`` of this stage. Returns the first joint
-    outside the funnel, or -1."""
-    n = act_i[1]
-    m = y.size - 2 * n
-    q = y[:n]
-    v = y[n:2 * n]
-    s = y[2 * n:]
-    qr, vr, ar, rho = sig[_QR], sig[_VR], sig[_AR], sig[_RHO]
+def _stage(t, q, v, s, stages, st, sampled, record, rec, rec_k, slots, j, act, nom,
+           ctrl_kind, ctrl_p, stop_outside_funnel, tau_limit, held, vecs, mats, sv, ds, aux):
+    """stages[st] = f(t, y) for y = [q, v, s], with the time signals ``slots[j]``.
+
+    All arrays are allocated once by ``run`` (``vecs``, ``mats``: tuples of work arrays): no
+    view or temporary is created per stage. Returns the first joint outside the funnel, or -1.
+    """
+    act_i, act_f, act_ws = act
+    nom_i, nom_f, nom_ws = nom
+    qr, vr, ar, rho, tau_n, b, b0, rhs, qdd, tmp = vecs
+    h, h0, chol, sm = mats
+    n = q.size
+    m = s.size
+    for i in range(n):
+        qr[i] = slots[j, _QR, i]
+        vr[i] = slots[j, _VR, i]
+        ar[i] = slots[j, _AR, i]
+        rho[i] = slots[j, _RHO, i]
     outside = -1
     for i in range(n):
         if abs(q[i] - qr[i]) >= rho[i]:
@@ -85,86 +90,86 @@ def _stage(t, y, dy, sampled, record, rec_row, sig,
     if outside >= 0 and stop_outside_funnel:
         return outside
 
-    tau_n, b0, h0 = vec[_TAU], vec[_B0], mat[1]
     if sampled:
-        tau_n[:] = held[H_APPLIED]
+        for i in range(n):
+            tau_n[i] = held[H_APPLIED, i]
         for i in range(m):
-            dy[2 * n + i] = 0.0
+            stages[st, 2 * n + i] = 0.0
         if record:
-            aux[:] = held[H_AUX]
+            for i in range(n):
+                aux[i] = held[H_AUX, i]
             plant.mass_matrix_and_bias(nom_i, nom_f, q, v, nom_ws, h0, b0)
-    b, rhs, qdd, h = vec[_B], vec[_RHS], vec[_QDD], mat[0]
-    if sampled:
         plant.mass_matrix_and_bias(act_i, act_f, q, v, act_ws, h, b)
     else:
         plant.mass_matrix_and_bias_pair(act_i, act_f, act_ws, nom_i, nom_f, nom_ws, q, v,
                                         h, b, h0, b0)
         control.evaluate(ctrl_kind, ctrl_p, t, q, v, qr, vr, ar, rho, s, h0, b0,
-                         nom_i, nom_f, nom_ws, sv, mat[3], tau_n, ds, aux)
+                         nom_i, nom_f, nom_ws, sv, sm, tau_n, ds, aux)
         for i in range(m):
-            dy[2 * n + i] = ds[i]
+            stages[st, 2 * n + i] = ds[i]
 
-    d, lf, tbar = sig[_D], sig[_L], sig[_TBAR]
     for i in range(n):
         cmd = min(max(tau_n[i], -tau_limit[i]), tau_limit[i])
-        rhs[i] = lf[i] * cmd + tbar[i] + d[i] - b[i]
-    cholesky_solve(h, rhs, mat[2], qdd)
+        rhs[i] = slots[j, _L, i] * cmd + slots[j, _TBAR, i] + slots[j, _D, i] - b[i]
+    cholesky_solve(h, rhs, chol, qdd)
     for i in range(n):
-        dy[i] = v[i]
-        dy[n + i] = qdd[i]
+        stages[st, i] = v[i]
+        stages[st, n + i] = qdd[i]
 
     if record:
-        tmp = vec[_TMP]
         for i in range(n):
             rhs[i] = tau_n[i] - b0[i]
-        cholesky_solve(h0, rhs, mat[2], tmp)
+        cholesky_solve(h0, rhs, chol, tmp)
         for i in range(n):
-            rec_row[i] = q[i]
-            rec_row[n + i] = v[i]
-            rec_row[2 * n + i] = qr[i]
-            rec_row[3 * n + i] = vr[i]
-            rec_row[4 * n + i] = tau_n[i]
-            rec_row[5 * n + i] = qdd[i] - tmp[i]
-            rec_row[6 * n + i] = aux[i]
-            rec_row[7 * n + i] = rho[i]
+            rec[rec_k, i] = q[i]
+            rec[rec_k, n + i] = v[i]
+            rec[rec_k, 2 * n + i] = qr[i]
+            rec[rec_k, 3 * n + i] = vr[i]
+            rec[rec_k, 4 * n + i] = tau_n[i]
+            rec[rec_k, 5 * n + i] = qdd[i] - tmp[i]
+            rec[rec_k, 6 * n + i] = aux[i]
+            rec[rec_k, 7 * n + i] = rho[i]
         for i in range(m):
-            rec_row[8 * n + i] = s[i]
+            rec[rec_k, 8 * n + i] = s[i]
     return outside
 
 
 @kernel
-def _sample(t, y, sig, sample_period, noise_row, quantization, delay,
-            nom_i, nom_f, nom_ws, ctrl_kind, ctrl_p, stop_outside_funnel,
-            held, vec, mat, sv, ds, aux):
-    """One controller sample on the measured state; returns a joint outside the funnel or -1."""
-    n = nom_i[1]
-    m = y.size - 2 * n
-    qm, vm = vec[_QM], vec[_VM]
+def _sample(t, y, slots, sample_period, noise, j_noise, quantization, delay,
+            nom_i, nom_f, nom_ws, ctrl_kind, ctrl_p, stop_outside_funnel, held,
+            qm, vm, qr, vr, ar, rho, cmd, b0, h0, sm, sv, ds, aux, s):
+    """One controller sample on the measured state (noise, quantization), from slot 0.
+    ``s`` is the view of the controller state in ``y``. Returns a joint outside the funnel
+    (measured) or -1."""
+    n = qm.size
+    m = s.size
     for i in range(n):
-        qm[i] = y[i] + noise_row[i]
-        vm[i] = y[n + i] + noise_row[n + i]
+        qm[i] = y[i] + noise[j_noise, i]
+        vm[i] = y[n + i] + noise[j_noise, n + i]
         if quantization[i] > 0.0:
             qm[i] = np.round(qm[i] / quantization[i]) * quantization[i]
         if quantization[n + i] > 0.0:
             vm[i] = np.round(vm[i] / quantization[n + i]) * quantization[n + i]
-    qr, vr, ar, rho = sig[_QR], sig[_VR], sig[_AR], sig[_RHO]
+        qr[i] = slots[0, _QR, i]
+        vr[i] = slots[0, _VR, i]
+        ar[i] = slots[0, _AR, i]
+        rho[i] = slots[0, _RHO, i]
     if stop_outside_funnel:
         for i in range(n):
             if abs(qm[i] - qr[i]) >= rho[i]:
                 return i
-    b0, h0, cmd = vec[_B0], mat[1], vec[_TMP]
     plant.mass_matrix_and_bias(nom_i, nom_f, qm, vm, nom_ws, h0, b0)
-    s = y[2 * n:]
     control.evaluate(ctrl_kind, ctrl_p, t, qm, vm, qr, vr, ar, rho, s, h0, b0,
-                     nom_i, nom_f, nom_ws, sv, mat[3], cmd, ds, aux)
+                     nom_i, nom_f, nom_ws, sv, sm, cmd, ds, aux)
     for i in range(m):
-        y[2 * n + i] += sample_period * ds[i]
-    if delay > 0:
-        held[H_APPLIED] = held[H_PENDING]
-        held[H_PENDING] = cmd
-    else:
-        held[H_APPLIED] = cmd
-    held[H_AUX] = aux
+        s[i] += sample_period * ds[i]
+    for i in range(n):
+        if delay > 0:
+            held[H_APPLIED, i] = held[H_PENDING, i]
+            held[H_PENDING, i] = cmd[i]
+        else:
+            held[H_APPLIED, i] = cmd[i]
+        held[H_AUX, i] = aux[i]
     return -1
 
 
@@ -185,69 +190,78 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
         y, held, counters, fcarry, k_begin, k_end, record_every, rec):
     n = act_i[1]
     size = y.size
-    vec = np.zeros((8, n))
-    mat = np.zeros((4, n, n))
-    sv = np.zeros((8, n))
-    ds = np.zeros(size - 2 * n)
-    aux = np.zeros(n)
+    m = size - 2 * n
+    # every buffer and view the steps use, made once
     stages = np.zeros((4, size))
     yt = np.zeros(size)
+    yq, yv, ys = yt[:n], yt[n:2 * n], yt[2 * n:]
+    y_s = y[2 * n:]
     slots = np.zeros((3, N_SIGNAL_ROWS, n))     # time signals at t0, t0 + h/2, t0 + h
+    qr, vr, ar, rho = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    tau_n, b, b0, rhs = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    qdd, tmp, qm, vm, aux = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+    h, h0, chol, sm = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    sv = np.zeros((8, n))
+    ds = np.zeros(m)
+    act = (act_i, act_f, act_ws)
+    nom = (nom_i, nom_f, nom_ws)
+    vecs = (qr, vr, ar, rho, tau_n, b, b0, rhs, qdd, tmp)
+    mats = (h, h0, chol, sm)
     sampled = sample_period > 0.0
-    dummy = rec[0]
     for k in range(k_begin, k_end):
         t0 = t_grid[k]
-        h = t_grid[k + 1] - t0
-        tm = t0 + 0.5 * h
+        hk = t_grid[k + 1] - t0
+        tm = t0 + 0.5 * hk
         if k == k_begin or step_flags[k] & REFRESH:
-            _time_signals(t0, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slots[0])
+            _time_signals(t0, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table,
+                          slots, 0)
         else:
-            slots[0] = slots[2]
-        _time_signals(tm, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slots[1])
-        _time_signals(t0 + h, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table,
-                      slots[2])
+            for r in range(N_SIGNAL_ROWS):
+                for i in range(n):
+                    slots[0, r, i] = slots[2, r, i]
+        _time_signals(tm, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slots, 1)
+        _time_signals(t0 + hk, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table,
+                      slots, 2)
         if sampled and step_flags[k] & SAMPLE:
             j = counters[C_SAMPLE]
-            bad = _sample(t0, y, slots[0], sample_period, noise[j], quantization, delay,
-                          nom_i, nom_f, nom_ws, ctrl_kind, ctrl_p, stop_outside_funnel,
-                          held, vec, mat, sv, ds, aux)
+            bad = _sample(t0, y, slots, sample_period, noise, j, quantization, delay,
+                          nom_i, nom_f, nom_ws, ctrl_kind, ctrl_p, stop_outside_funnel, held,
+                          qm, vm, qr, vr, ar, rho, tmp, b0, h0, sm, sv, ds, aux, y_s)
             counters[C_SAMPLE] = j + 1
             if bad >= 0:
-                _event(counters, fcarry, LEFT_FUNNEL, k, bad,
-                       vec[_QM, bad] - slots[0, _QR, bad], slots[0, _RHO, bad])
+                _event(counters, fcarry, LEFT_FUNNEL, k, bad, qm[bad] - qr[bad], rho[bad])
                 return
         record = k % record_every == 0
+        rec_k = k // record_every
         for st in range(4):
             if st == 0:
-                yt[:] = y
+                for i in range(size):
+                    yt[i] = y[i]
                 ts = t0
             else:
                 c = 1.0 if st == 3 else 0.5
                 for i in range(size):
-                    yt[i] = y[i] + c * h * stages[st - 1, i]
-                ts = t0 + c * h
-            slot = 0 if st == 0 else (2 if st == 3 else 1)
+                    yt[i] = y[i] + c * hk * stages[st - 1, i]
+                ts = t0 + c * hk
+            j = 0 if st == 0 else (2 if st == 3 else 1)
             rec_now = record and st == 0
-            row = rec[k // record_every] if rec_now else dummy
-            bad = _stage(ts, yt, stages[st], sampled, rec_now, row, slots[slot],
-                         act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
-                         ctrl_kind, ctrl_p, stop_outside_funnel, tau_limit,
-                         held, vec, mat, sv, ds, aux)
+            bad = _stage(ts, yq, yv, ys, stages, st, sampled, rec_now, rec, rec_k, slots, j,
+                         act, nom, ctrl_kind, ctrl_p, stop_outside_funnel, tau_limit, held,
+                         vecs, mats, sv, ds, aux)
             if bad >= 0 and (st == 0 or stop_outside_funnel):
-                x1 = yt[bad] - slots[slot, _QR, bad]
-                rho_bad = slots[slot, _RHO, bad]
+                x1 = yt[bad] - qr[bad]
                 if counters[C_FIRST_STEP] < 0:
                     counters[C_FIRST_STEP] = k
                     counters[C_FIRST_JOINT] = bad
                     fcarry[F_FIRST_X1] = x1
-                    fcarry[F_FIRST_RHO] = rho_bad
+                    fcarry[F_FIRST_RHO] = rho[bad]
                 if stop_outside_funnel:
-                    _event(counters, fcarry, LEFT_FUNNEL, k, bad, x1, rho_bad)
+                    _event(counters, fcarry, LEFT_FUNNEL, k, bad, x1, rho[bad])
                     return
         finite = True
         for i in range(size):
-            y[i] += h / 6.0 * (stages[0, i] + 2.0 * stages[1, i] + 2.0 * stages[2, i]
-                               + stages[3, i])
+            y[i] += hk / 6.0 * (stages[0, i] + 2.0 * stages[1, i] + 2.0 * stages[2, i]
+                                + stages[3, i])
             if not (abs(y[i]) < DIVERGENCE_LIMIT):
                 finite = False
         if not finite:
