@@ -18,11 +18,31 @@ import numpy as np  # noqa: E402
 
 from . import metrics  # noqa: E402
 
-MAX_POINTS = 20000
+MAX_POINTS = 4000
 
 
-def _stride(t: np.ndarray) -> slice:
-    return slice(None, None, max(1, t.size // MAX_POINTS))
+def _envelope(t: np.ndarray, y: np.ndarray):
+    """At most ~MAX_POINTS points per line: each bucket of samples is drawn by its minimum and
+    maximum, so peaks and chattering bands survive the decimation."""
+    if t.size <= MAX_POINTS:
+        return t, y
+    buckets = MAX_POINTS // 2
+    size = t.size // buckets
+    cut = buckets * size
+    yb = y[:cut].reshape(buckets, size)
+    tb = t[:cut].reshape(buckets, size)
+    lo, hi = np.argmin(yb, axis=1), np.argmax(yb, axis=1)
+    first = np.minimum(lo, hi)
+    second = np.maximum(lo, hi)
+    rows = np.arange(buckets)
+    tt = np.column_stack([tb[rows, first], tb[rows, second]]).ravel()
+    yy = np.column_stack([yb[rows, first], yb[rows, second]]).ravel()
+    return np.append(tt, t[cut:]), np.append(yy, y[cut:])
+
+
+def _line(ax, t, y, *args, semilog=False, **kwargs):
+    tt, yy = _envelope(np.asarray(t), np.asarray(y))
+    return (ax.semilogy if semilog else ax.plot)(tt, yy, *args, **kwargs)
 
 
 def _labels(results, labels):
@@ -42,12 +62,10 @@ def _axes(n_panels: int, height=2.4):
 def tracking(results, joints, labels=None):
     fig, axes = _axes(len(joints))
     ref = results[0]
-    sl = _stride(ref.t)
     for ax, j in zip(axes, joints, strict=True):
-        ax.plot(ref.t[sl], ref.q_ref[sl, j], "k--", lw=1.2, label=f"$q_{{d{j + 1}}}$")
+        _line(ax, ref.t, ref.q_ref[:, j], "k--", lw=1.2, label=f"$q_{{d{j + 1}}}$")
         for r, lab in zip(results, _labels(results, labels), strict=True):
-            s = _stride(r.t)
-            ax.plot(r.t[s], r.q[s, j], lw=1.0, label=lab)
+            _line(ax, r.t, r.q[:, j], lw=1.0, label=lab)
         ax.set_ylabel(f"$q_{j + 1}$ (rad)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")
@@ -61,12 +79,14 @@ def errors(results, joints, labels=None, zoom=False):
     ref = results[0]
     t_s = ref.scenario.settle_time()
     for ax, j in zip(axes, joints, strict=True):
-        sl = _stride(ref.t)
-        ax.plot(ref.t[sl], ref.rho[sl, j], "k:", lw=1.0, label=r"$\pm\rho$")
-        ax.plot(ref.t[sl], -ref.rho[sl, j], "k:", lw=1.0)
+        _line(ax, ref.t, ref.rho[:, j], "k:", lw=1.0, label=r"$\pm\rho$")
+        _line(ax, ref.t, -ref.rho[:, j], "k:", lw=1.0)
         for r, lab in zip(results, _labels(results, labels), strict=True):
-            s = _stride(r.t)
-            ax.plot(r.t[s], r.e[s, j], lw=1.0, label=lab)
+            if zoom:
+                late = r.t >= 0.8 * t_s
+                _line(ax, r.t[late], r.e[late, j], lw=1.0, label=lab)
+            else:
+                _line(ax, r.t, r.e[:, j], lw=1.0, label=lab)
         if zoom:
             rho_t = float(ref.rho[-1, j]) if ref.t.size else 1.0
             ax.set_xlim(0.8 * t_s, ref.scenario.sim.horizon)
@@ -83,8 +103,7 @@ def torques(results, joints, labels=None):
     fig, axes = _axes(len(joints))
     for ax, j in zip(axes, joints, strict=True):
         for r, lab in zip(results, _labels(results, labels), strict=True):
-            s = _stride(r.t)
-            ax.plot(r.t[s], r.tau[s, j], lw=0.8, label=lab)
+            _line(ax, r.t, r.tau[:, j], lw=0.8, label=lab)
         ax.set_ylabel(rf"$\tau_{{{j + 1}}}$ (N m)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")
@@ -97,8 +116,7 @@ def z_norm(results, labels=None):
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     for r, lab in zip(results, _labels(results, labels), strict=True):
         z = metrics.series(r)["z_norm"]
-        s = _stride(r.t)
-        ax.semilogy(r.t[s], np.maximum(z[s], 1e-12), lw=0.9, label=lab)
+        _line(ax, r.t, np.maximum(z, 1e-12), lw=0.9, label=lab, semilog=True)
     ax.set_xlabel("t (s)")
     ax.set_ylabel(r"$\|z\|$")
     ax.grid(alpha=0.3, which="both")
@@ -111,14 +129,13 @@ def attenuation(results, labels=None):
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     for i, (r, lab) in enumerate(zip(results, _labels(results, labels), strict=True)):
         ser = metrics.series(r)
-        s = _stride(r.t)
         color = f"C{i}"
-        ax.plot(r.t[s], ser["l2_ratio"][s], color=color, lw=1.1, label=f"{lab}: ratio")
+        _line(ax, r.t, ser["l2_ratio"], color=color, lw=1.1, label=f"{lab}: ratio")
         ax.axhline(ser["gamma"][0] if r.t.size else np.nan, color=color, ls="--", lw=0.8,
                    label=rf"{lab}: $\gamma$")
         if len(results) == 1:
-            ax.plot(r.t[s], ser["l2_bound"][s], color=color, ls=":", lw=1.0,
-                    label="Lemma-1 bound")
+            _line(ax, r.t, ser["l2_bound"], color=color, ls=":", lw=1.0,
+                  label="Lemma-1 bound")
     ax.set_xlabel("t (s)")
     ax.set_ylabel(r"$(\int\|z\|^2 / \int\|w\|^2)^{1/2}$")
     ax.set_ylim(bottom=0)

@@ -21,7 +21,7 @@ from .common import (
 )
 
 #: Runs estimated to take longer than this get a progress bar (steps x joints).
-PROGRESS_WORK = 2_000_000
+PROGRESS_WORK = 500_000
 
 
 def run_with_progress(scenario, controller=None):
