@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 from ..errors import ConfigError
-from . import ftnhc, ftnhc_ppc
+from . import atntsm, ctc, ftnhc, ftnhc_ppc, hinf_chen1994, nftsm_yu2005, ntsm_feng2002, ppc_br2014
 from .base import Controller
 
 REGISTRY: dict[str, Controller] = {
     c.name: c for c in (ftnhc_ppc.CONTROLLER, ftnhc.CONTROLLER)
 }
+REGISTRY.update({c.name: c for c in (
+    hinf_chen1994.CONTROLLER, ntsm_feng2002.CONTROLLER, atntsm.CONTROLLER,
+    nftsm_yu2005.CONTROLLER, ppc_br2014.CONTROLLER, ctc.CONTROLLER)})
 
 
 def get(name: str) -> Controller:

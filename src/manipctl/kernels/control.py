@@ -4,7 +4,7 @@
 import numpy as np
 
 from .jit import kernel
-from .laws import ftnhc_ppc
+from .laws import ctc, ftnhc_ppc, hinf_chen1994, nftsm_yu2005, ntsm_feng2002, ppc_br2014
 
 FTNHC_PPC = 0
 FTNHC = 1
@@ -22,5 +22,19 @@ def evaluate(kind, p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv,
     if kind == FTNHC_PPC or kind == FTNHC:
         ftnhc_ppc.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds,
                       aux)
+    elif kind == HINF_CHEN1994:
+        hinf_chen1994.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau,
+                          ds, aux)
+    elif kind == NTSM_FENG2002 or kind == ATNTSM:
+        ntsm_feng2002.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau,
+                          ds, aux)
+    elif kind == NFTSM_YU2005:
+        nftsm_yu2005.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau,
+                         ds, aux)
+    elif kind == PPC_BR2014:
+        ppc_br2014.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds,
+                       aux)
+    elif kind == CTC:
+        ctc.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds, aux)
     else:
         tau[:] = np.nan  # unknown kind: reported as divergence

@@ -1,0 +1,57 @@
+"""``atntsm``: arctan-smoothed NTSM, OUR stand-in for the letter's 'ATNTSM [34]'.
+
+The letter does not print [34]'s law. This is Feng, Yu and Man's NTSM with sgn(s) replaced
+by (2/pi) arctan(s/epsilon) (baselines.md section 3); the gains are ours (tuned by the rule
+of ``manipctl tune``). Kernel: ``manipctl.kernels.laws.ntsm_feng2002``, switching mode 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import require
+from ..kernels import control as kcontrol
+from .base import Controller
+from .ntsm_feng2002 import FENG
+
+
+@dataclass(frozen=True)
+class AtntsmGains:
+    """NTSM gains (see ``NtsmGains``) with the arctan width epsilon."""
+
+    p: int = 5
+    q: int = 3
+    b: float = 1.0
+    k: float = 1.0
+    b0: float = 1.0
+    b1: float = 0.0
+    b2: float = 0.0
+    epsilon: float = 0.01
+
+    def __post_init__(self):
+        require(self.p > 0 and self.p % 2 == 1, "p", "must be a positive odd integer", self.p)
+        require(self.q > 0 and self.q % 2 == 1, "q", "must be a positive odd integer", self.q)
+        require(1.0 < self.p / self.q < 2.0, "p", "p/q must lie in (1, 2) (non-singular)",
+                self.p / self.q)
+        for name in ("b", "k", "epsilon"):
+            require(getattr(self, name) > 0.0, name, "must be > 0", getattr(self, name))
+        for name in ("b0", "b1", "b2"):
+            require(getattr(self, name) >= 0.0, name, "must be >= 0", getattr(self, name))
+
+    def pack(self, n: int) -> np.ndarray:
+        return np.array([self.p, self.q, self.b, self.k, self.b0, self.b1, self.b2,
+                         self.epsilon, 1.0], dtype=np.float64)
+
+
+CONTROLLER = Controller(
+    name="atntsm",
+    kind=kcontrol.ATNTSM,
+    title="Arctan-smoothed non-singular terminal sliding mode (stand-in, built on Feng et al.)",
+    source=FENG + "; sgn replaced by (2/pi) arctan(s/epsilon) (our stand-in, gains ours)",
+    equations=("as ntsm-feng2002 with sw(s) = (2/pi) arctan(s/epsilon)"),
+    gains=AtntsmGains,
+    requires_funnel=False,
+    stand_in_for="ATNTSM [34] (not the original law: [34] is not available)",
+)
