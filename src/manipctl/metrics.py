@@ -11,7 +11,8 @@ step by default). Definitions:
   variation sum |tau_n(t_k+1) - tau_n(t_k)| and its rate per second (chattering);
 - the lumped disturbance w of eq. (2) and the performance vector z = [w1 x1; w2 xi] (eq. 21);
   the running L2 ratio (int |z|^2 / int |w|^2)^(1/2) against gamma, and the Lemma-1 bound
-  (int |z|^2 <= gamma^2 int |w|^2 + 2 V(0) + 2 beta t, notes section 7).
+  (int |z|^2 <= gamma^2 int |w|^2 + 2 V(0) + 2 beta t, notes section 7);
+- fault window: max |x1_i| over [t_f, t_f + 1 s], t_f the last fault onset (robustness).
 """
 
 from __future__ import annotations
@@ -82,6 +83,27 @@ def lemma1_bound(w_t, w, gamma, v0, beta, t_elapsed) -> np.ndarray:
         return np.sqrt(gamma**2 + (2.0 * v0 + 2.0 * beta * t_elapsed) / ew)
 
 
+def first_time(t: np.ndarray, mask: np.ndarray):
+    """The first record instant where ``mask`` holds (None if never)."""
+    idx = np.nonzero(mask)[0]
+    return float(t[idx[0]]) if idx.size else None
+
+
+def last_time(t: np.ndarray, mask: np.ndarray):
+    """The last record instant where ``mask`` holds (None if never)."""
+    idx = np.nonzero(mask)[0]
+    return float(t[idx[-1]]) if idx.size else None
+
+
+def fault_onsets(scenario) -> list[float]:
+    """Switch-on times of the actuator faults (effectiveness and additive)."""
+    faults = scenario.faults
+    return sorted({c.start for c in (*faults.effectiveness, *faults.additive)})
+
+
+FAULT_WINDOW = 1.0
+
+
 def performance_vector(result, w1: float, w2: float) -> np.ndarray:
     """z = [w1 x1; w2 aux] with aux = xi for the backstepping laws, x2 otherwise."""
     return np.hstack([w1 * result.e, w2 * result.aux])
@@ -117,6 +139,14 @@ def compute(result) -> dict:
     final_bound = float(bound[-1]) if bound.size and np.isfinite(bound[-1]) else None
     tv_rate = (tv / duration).tolist()
     chattering = bool(np.max(tv / duration) > s.metrics.chatter_tv_rate) if n else False
+    z_sq = np.sum(z * z, axis=1)
+    finite = np.isfinite(ratio) & np.isfinite(bound)
+    onsets = fault_onsets(s)
+    if onsets:
+        window = (t >= onsets[-1] - 1e-12) & (t < onsets[-1] + FAULT_WINDOW)
+        fault_window = max_abs(e, window)
+    else:
+        fault_window = [None] * n
     out = {
         "status": result.status,
         "event": result.event,
@@ -141,6 +171,13 @@ def compute(result) -> dict:
         "l2_gain_ratio_max_after_Ts": (float(np.nanmax(ratio[late])) if late.any() else None),
         "l2_lemma1_bound": final_bound,
         "gamma": gamma,
+        "l2_ratio_above_gamma_until": last_time(t, finite & (ratio > gamma)),
+        "l2_ratio_exceeds_bound_at": first_time(t, finite & (ratio > bound)),
+        "z_rms": float(np.sqrt(np.sum(wt * z_sq) / wt.sum())) if wt.sum() > 0 else None,
+        "z_rms_after_Ts": (float(np.sqrt(np.sum(wt[late] * z_sq[late]) / wt[late].sum()))
+                           if late.any() and wt[late].sum() > 0 else None),
+        "fault_onsets": onsets,
+        "max_abs_error_fault_window": fault_window,
         "claims": {
             "funnel_kept": kept,
             "l2_ratio_below_gamma": bool(final_ratio is not None and final_ratio <= gamma),

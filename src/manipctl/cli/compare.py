@@ -1,0 +1,162 @@
+"""``manipctl compare`` (the comparison study, gamma study and report) and ``manipctl tune``."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import click
+from rich.table import Table
+
+from .. import controllers, io
+from ..errors import ConfigError
+from ..output import default_directory
+from ..scenario import load
+from .common import console, fmt, out_option, scenario_argument, set_option
+
+
+def _names(text: str | None) -> list[str]:
+    if not text:
+        return controllers.names()
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise ConfigError("--controllers: expected a comma-separated list of names")
+    for n in names:
+        controllers.get(n)
+    return names
+
+
+def _floats(text: str, option: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ConfigError(f"{option}: expected comma-separated numbers (got {text!r})") from None
+    if not values or any(not v > 0 for v in values):
+        raise ConfigError(f"{option}: every value must be > 0 (got {text!r})")
+    return values
+
+
+def _worst(values):
+    if values is None:
+        return None
+    vals = values if isinstance(values, list) else [values]
+    return None if any(v is None for v in vals) else max(vals)
+
+
+def ranked_table(study) -> Table:
+    """One row per controller, best first; per-joint values reduced to the worst joint."""
+    from ..studies.compare import ranked
+
+    table = Table(title=f"{study.scenario.name} ({study.model} plant), ranked; worst joint")
+    for col in ("#", "controller", "outcome", "max|x1|>Ts", "settle s", "peak tau",
+                "energy", "TV/s", "L2"):
+        table.add_column(col, justify="left" if col in ("controller", "outcome") else "right")
+    for i, e in enumerate(ranked(study.entries), 1):
+        m = e.metrics
+        energy = m.get("control_energy")
+        table.add_row(str(i), e.label, e.outcome, fmt(_worst(m.get("max_abs_error_after_Ts")), 3),
+                      fmt(_worst(m.get("settling_time")), 3),
+                      fmt(_worst(m.get("max_abs_torque")), 3),
+                      fmt(sum(energy) if energy else None, 3),
+                      fmt(_worst(m.get("torque_tv_rate")), 3), fmt(m.get("l2_gain_ratio"), 3))
+    return table
+
+
+@click.command("compare")
+@scenario_argument
+@click.option("--controllers", "names", default=None, metavar="A,B,...",
+              help="Controllers to compare (default: all registered).")
+@out_option
+@set_option
+@click.option("--gammas", default="0.2,0.4,0.8,1.6", show_default=True,
+              help="Gammas of the ftnhc-ppc study (Figs. 9-10).")
+@click.option("--no-gamma", is_flag=True, help="Skip the gamma study.")
+@click.option("--models", default=None, metavar="M1,M2",
+              help="Plant models to run, e.g. printed,lagrange (default: the scenario's).")
+@click.option("--no-figures", is_flag=True, help="Skip figures (and images in the report).")
+def compare_command(scenario, names, out, overrides, gammas, no_gamma, models, no_figures):
+    """Run the controllers on the identical SCENARIO, the gamma study, and write
+    metrics.json, the overlaid figures and report.md / report.html."""
+    from ..reports import build as report
+    from ..studies.compare import run_study, write_study
+
+    start = time.perf_counter()
+    names = _names(names)
+    gamma_list = [] if no_gamma else _floats(gammas, "--gammas")
+    base = load(scenario, overrides)
+    model_list = [m.strip() for m in models.split(",")] if models else [base.plant.model]
+    scenarios = [base if m == base.plant.model else
+                 load(scenario, [*overrides, f'plant.model="{m}"']) for m in model_list]
+    if "ftnhc-ppc" not in names and gamma_list:
+        controllers.get("ftnhc-ppc")
+    studies = []
+    for sc in scenarios:
+        with console.status(f"[{sc.plant.model}] running") as status:
+            studies.append(run_study(sc, names, gamma_list,
+                                     progress=lambda label, s=status, m=sc.plant.model:
+                                     s.update(f"[{m}] {label}")))
+    directory = Path(out) if out else default_directory(base.name + "-compare")
+    single = len(studies) == 1
+    with io.staged_directory(directory) as stage:
+        paths, prefixes = {}, {}
+        for s in studies:
+            sub = stage if single else stage / s.model
+            paths[s.model] = write_study(sub, s, figures=not no_figures)
+            prefixes[s.model] = "" if single else f"{s.model}/"
+        if not single:
+            io.write_json(stage / "metrics.json",
+                          {"models": {s.model: s.document() for s in studies}})
+        report.write(stage, studies, paths, prefixes)
+    for s in studies:
+        console.print(ranked_table(s))
+    console.print(f"wrote {directory} (report.md, report.html) in "
+                  f"{time.perf_counter() - start:.1f} s")
+
+
+@click.command("tune")
+@scenario_argument
+@click.option("--controllers", "names", default=None, metavar="A,B,...",
+              help="Controllers to tune (default: every controller with a grid).")
+@set_option
+@click.option("--write", "write_path", type=click.Path(dir_okay=False), default=None,
+              help="Update the [controllers.<name>] sections of this scenario file.")
+@click.option("--out", "out", type=click.Path(dir_okay=False), default=None,
+              help="Write every candidate and the choice as JSON.")
+def tune_command(scenario, names, overrides, write_path, out):
+    """Tune the comparison laws on SCENARIO by the stated rule (see manipctl.studies.tuning)
+    and print the chosen gains as scenario sections."""
+    from ..studies import tuning
+
+    sc = load(scenario, overrides)
+    chosen = _names(names) if names else [n for n in controllers.names() if n in tuning.GRIDS]
+    if write_path and not Path(write_path).is_file():
+        raise ConfigError(f"--write {write_path}: no such file")
+    console.print(f"rule: {tuning.RULE}")
+    with console.status("tuning") as status:
+        tuned = tuning.tune(sc, chosen, progress=lambda n, i, k: status.update(
+            f"tuning {n}: {i}/{k}"))
+    sections = {}
+    for t in tuned:
+        best = [c for c in t.candidates if c.feasible]
+        note = ("from the source" if not t.candidates else
+                f"manipctl tune: {len(best)}/{len(t.candidates)} feasible"
+                + ("" if t.feasible else "; NONE feasible, longest-running kept"))
+        console.print(f"[bold]{t.controller}[/]: {note}")
+        if t.candidates:
+            sections[t.controller] = tuning.toml_section(t.controller, t.gains, note)
+            console.print(sections[t.controller], end="", markup=False)
+    console.print(f"reference peak |tau_n| (ftnhc-ppc): {fmt(tuned[0].reference_peak)}")
+    if out:
+        io.write_json(Path(out), {"rule": tuning.RULE, "results": [
+            {"controller": t.controller, "feasible": t.feasible,
+             "gains": json.loads(json.dumps(t.gains.__dict__)),
+             "reference_peak": t.reference_peak,
+             "candidates": [c.__dict__ for c in t.candidates]} for t in tuned]})
+    if write_path:
+        path = Path(write_path)
+        io.write_text(path, tuning.update_sections(path.read_text(), sections))
+        console.print(f"updated {path}")
+
+
+COMMANDS = (compare_command, tune_command)

@@ -1,0 +1,147 @@
+"""``manipctl compare`` and ``manipctl tune``: every controller on the identical scenario,
+failures recorded and never fatal, bad input rejected before anything is written."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from manipctl import controllers
+from manipctl.cli import main
+from manipctl.scenario import load
+from manipctl.simulation import simulate
+from manipctl.studies import tuning
+from manipctl.studies.compare import compare, outcome, ranked
+
+SHORT = ["--set", "sim.horizon=1.5"]
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cmp") / "run"
+    res = CliRunner().invoke(main, ["compare", "paper", "--out", str(out), *SHORT,
+                                    "--set", "controllers.ctc.kp=1e12",
+                                    "--gammas", "0.4,0.8"])
+    return res, out
+
+
+def test_compare_writes_every_controller(compared):
+    res, out = compared
+    assert res.exit_code == 0, res.output
+    doc = json.loads((out / "metrics.json").read_text())
+    assert set(doc["controllers"]) == set(controllers.names())
+    run_keys = set(simulate(load("paper", ["sim.horizon=0.01"])).metrics)
+    for entry in doc["controllers"].values():
+        assert run_keys <= set(entry)                      # the keys of `run`
+        assert entry["outcome"] in ("ok", "left_funnel", "chattering",
+                                    "left_funnel_stopped", "diverged", "error")
+    assert set(doc["gamma_study"]) == {"gamma=0.4", "gamma=0.8"}
+    assert doc["ranking"][0] == "ftnhc-ppc"
+    for name in ("report.md", "report.html", "figures/fig01_tracking_q1.png",
+                 "gamma/gamma_effort.png"):
+        assert (out / name).is_file(), name
+
+
+def test_failing_controller_is_reported_not_fatal(compared):
+    """ctc with kp = 1e12 blows up: its outcome says so and the others still ran."""
+    res, out = compared
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["controllers"]["ctc"]["outcome"] == "diverged"
+    assert doc["controllers"]["ftnhc-ppc"]["outcome"] == "ok"
+    assert "ctc` diverged" in (out / "report.md").read_text()
+    assert "ctc" in res.output
+
+
+def test_report_html_is_self_contained(compared):
+    _, out = compared
+    html = (out / "report.html").read_text()
+    assert html.startswith("<!DOCTYPE html>")
+    assert html.count("data:image/png;base64,") >= 10
+    assert 'src="figures/' not in html and 'src="gamma/' not in html
+    md = (out / "report.md").read_text()
+    for key in ("funnel", "faster", "effort", "l2", "gamma-z", "gamma-effort", "faults"):
+        assert f"Claim '{key}'" in md
+
+
+def test_compare_both_models(tmp_path):
+    out = tmp_path / "both"
+    res = CliRunner().invoke(main, ["compare", "--out", str(out), "--controllers",
+                                    "ftnhc-ppc,ctc", "--models", "printed,lagrange",
+                                    "--no-gamma", "--no-figures", *SHORT])
+    assert res.exit_code == 0, res.output
+    for model in ("printed", "lagrange"):
+        doc = json.loads((out / model / "metrics.json").read_text())
+        assert doc["plant"]["model"] == model
+        assert set(doc["controllers"]) == {"ftnhc-ppc", "ctc"}
+    assert "Where the plant models differ" in (out / "report.md").read_text()
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--controllers", "ftnhc-ppc,nonsense"], "unknown controller 'nonsense'"),
+    (["--gammas", "0.4,-1"], "--gammas"),
+    (["--set", "controllers.hinf-chen1994.r=5"], "controllers.hinf-chen1994.r"),
+])
+def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, needle):
+    out = tmp_path / "bad"
+    res = CliRunner().invoke(main, ["compare", "--out", str(out), *args])
+    assert res.exit_code == 2
+    assert needle in res.output and res.output.count("\n") == 1
+    assert not out.exists()
+
+
+def test_study_survives_a_raising_controller(monkeypatch):
+    """An exception inside one controller's run becomes outcome 'error'."""
+    import manipctl.studies.compare as cmp
+
+    real = cmp.simulate
+
+    def flaky(sc, name, **kw):
+        if name == "ctc":
+            raise RuntimeError("boom")
+        return real(sc, name, **kw)
+
+    monkeypatch.setattr(cmp, "simulate", flaky)
+    entries = compare(load("paper", ["sim.horizon=0.2"]), ["ftnhc-ppc", "ctc"])
+    assert [e.outcome for e in entries] == ["ok", "error"]
+    assert "boom" in entries[1].message
+    assert ranked(entries)[-1].label == "ctc"
+
+
+def test_outcome_classes(paper):
+    r = simulate(load("paper", ["sim.horizon=0.5"]), "ftnhc")
+    assert outcome(r) == "left_funnel"          # the ablation runs on outside the funnel
+
+
+def test_update_sections_keeps_everything_else():
+    text = ("# head\n[control]\ncontroller = \"x\"\n\n[controllers.ctc]    # old\nkp = 1.0\n"
+            "kd = 2.0\n\n# the step\n[sim]\ndt = 1e-4\n")
+    new = tuning.update_sections(text, {"ctc": "[controllers.ctc]\nkp = 3.0\nkd = 4.0\n",
+                                        "atntsm": "[controllers.atntsm]\nk = 1.0\n"})
+    assert "kp = 3.0" in new and "kp = 1.0" not in new
+    assert "# head" in new and "# the step\n[sim]" in new
+    assert new.index("[controllers.atntsm]") < new.index("[sim]")
+    import tomllib
+
+    table = tomllib.loads(new)
+    assert table["controllers"]["ctc"] == {"kp": 3.0, "kd": 4.0}
+
+
+def test_selection_rule():
+    def cand(err, feasible, final=1.0):
+        return tuning.Candidate({"x": err}, "ok", False, final, err, err, [1.0], feasible)
+
+    best, ok = tuning.select([cand(0.3, True), cand(0.1, False), cand(0.2, True)])
+    assert ok and best.error == 0.2
+    best, ok = tuning.select([cand(0.3, False, 0.5), cand(0.1, False, 0.2)])
+    assert not ok and best.final_time == 0.5      # longest-running when none is feasible
+
+
+def test_shipped_gains_meet_the_rule(paper):
+    """The tuned gains in paper.toml satisfy the peak-torque cap of the tuning rule."""
+    ref = simulate(paper, "ftnhc-ppc").metrics["max_abs_torque"]
+    for name in ("hinf-chen1994", "atntsm", "ctc"):
+        m = simulate(paper, name).metrics
+        assert all(p <= r * (1 + 1e-9) for p, r in zip(m["max_abs_torque"], ref, strict=True))
+        assert not m["chattering"]

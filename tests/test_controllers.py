@@ -1,0 +1,205 @@
+"""The comparison controllers: each law's closed-loop identity on the nominal plant (an
+independent check of the kernel against the source's equations, by finite differences of the
+simulated trajectory), convergence, non-singularity, validation, and the integrator
+convergence check on the paper scenario.
+
+Horizons are shortened where that suffices (sim.horizon = 3 s for the step-halving check:
+the funnel reaches rho_T at T_s = 1 s, so 2 s of steady state are compared).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import nominal_scenario
+
+from manipctl import controllers, dynamics, plants
+from manipctl.config import parse
+from manipctl.errors import ConfigError
+from manipctl.simulation import convergence_check, simulate
+
+ALL = controllers.names()
+NEW = ["hinf-chen1994", "ntsm-feng2002", "atntsm", "nftsm-yu2005", "ppc-br2014", "ctc"]
+
+
+def sig(x, p):
+    return np.abs(x) ** p * np.sign(x)
+
+
+def central(x, t):
+    """d/dt by central differences on the (uniform inside each interval) record grid."""
+    return (x[2:] - x[:-2]) / (t[2:] - t[:-2])[:, None]
+
+
+@pytest.fixture(scope="module")
+def nominal_runs():
+    sc = nominal_scenario("sim.horizon=2.0", "plant.model=\"lagrange\"")
+    return sc, {name: simulate(sc, name) for name in ALL}
+
+
+def test_registry_lists_every_kind_once():
+    kinds = [c.kind for c in controllers.REGISTRY.values()]
+    assert len(set(kinds)) == len(kinds)
+    for name in NEW:
+        c = controllers.get(name)
+        assert c.source and c.equations
+        assert controllers.get(name).gains().pack(2).ndim == 1
+    assert "not the original" in controllers.get("atntsm").stand_in_for
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_converges_on_nominal_plant_without_disturbance(nominal_runs, name):
+    """Every law drives the error down on the nominal arm (ppc-br2014: see its own test)."""
+    if name == "ppc-br2014":
+        pytest.skip("tested on an exponential funnel in test_ppc_on_exponential_funnel")
+    sc, runs = nominal_runs
+    r = runs[name]
+    assert r.status == "ok"
+    late = r.t >= 1.5
+    e0 = np.max(np.abs(r.e[0]))
+    e_late = np.max(np.abs(r.e[late]))
+    assert e_late < 0.05 * e0, (name, e_late)
+    # and still decreasing: the last 0.25 s are no worse than [1.5, 1.75)
+    a = np.max(np.abs(r.e[(r.t >= 1.5) & (r.t < 1.75)]))
+    b = np.max(np.abs(r.e[r.t >= 1.75]))
+    assert b <= a * 1.05 + 1e-9
+
+
+def _model(sc):
+    return plants.build(sc.plant)[1]
+
+
+def test_hinf_closed_loop_identity(nominal_runs):
+    """Chen et al.: on the nominal plant H0 s' + C0 s = -s/r (finite differences)."""
+    sc, runs = nominal_runs
+    r = runs["hinf-chen1994"]
+    gains = sc.gains("hinf-chen1994")
+    r1 = 1.0 / math.sqrt(1.0 / gains.r - 1.0 / gains.gamma**2)
+    s = r1 * gains.q1 * r.de + r1 * gains.q2 * r.e
+    ds = central(s, r.t)
+    model = _model(sc)
+    for k in range(100, r.t.size - 2, 1500):
+        q, v = r.q[k + 1], r.dq[k + 1]
+        lhs = dynamics.mass_matrix(model, q) @ ds[k] + dynamics.coriolis_matrix(model, q, v) @ s[k + 1]
+        rhs = -s[k + 1] / gains.r
+        assert np.allclose(lhs, rhs, atol=1e-4 * (1 + np.abs(rhs).max())), (k, lhs, rhs)
+
+
+def test_ctc_closed_loop_identity(nominal_runs):
+    """Computed torque: e'' + kd e' + kp e = 0 on the nominal plant."""
+    sc, runs = nominal_runs
+    r = runs["ctc"]
+    g = sc.gains("ctc")
+    dde = central(r.de, r.t)
+    res = dde + g.kd * r.de[1:-1] + g.kp * r.e[1:-1]
+    assert np.max(np.abs(res)) < 1e-4 * (1 + np.max(np.abs(dde)))
+
+
+@pytest.mark.parametrize("name", ["ntsm-feng2002", "atntsm"])
+def test_ntsm_reaching_identity(nominal_runs, name):
+    """Feng et al.: s' = -(1/b)(p/q)|e'|^(p/q-1)(k + rho) sw(s) on the nominal plant."""
+    sc, runs = nominal_runs
+    r = runs[name]
+    g = sc.gains(name)
+    ratio = g.p / g.q
+    s = r.e + sig(r.de, ratio) / g.b
+    ds = central(s, r.t)
+    width = g.epsilon if name == "atntsm" else g.phi
+    sm = s[1:-1]
+    sw = (2 / np.pi * np.arctan(sm / width) if name == "atntsm" else
+          (np.clip(sm / width, -1, 1) if width > 0 else np.sign(sm)))
+    rho = (g.k + g.b0 + g.b1 * np.linalg.norm(r.q[1:-1], axis=1)
+           + g.b2 * np.sum(r.dq[1:-1] ** 2, axis=1))
+    pred = -(1 / g.b) * ratio * np.abs(r.de[1:-1]) ** (ratio - 1) * rho[:, None] * sw
+    # away from the kinks of sat and of |e'|^(p/q - 1) at e' = 0
+    ok = (np.abs(r.de[1:-1]) > 1e-3) & (np.abs(np.abs(sm / width) - 1) > 0.05)
+    err = np.abs(ds - pred)[ok]
+    assert ok.sum() > 1000
+    assert np.quantile(err, 0.99) < 1e-3 * (1 + np.abs(pred).max())
+
+
+def test_nftsm_reaching_identity(nominal_runs):
+    """s' = -k2 g2 |e'|^(g2-1) o (K1 s + K2 sig^r(s)) on the nominal plant."""
+    sc, runs = nominal_runs
+    r = runs["nftsm-yu2005"]
+    g = sc.gains("nftsm-yu2005")
+    s = r.e + g.k1 * sig(r.e, g.g1) + g.k2 * sig(r.de, g.g2)
+    ds = central(s, r.t)
+    sm = s[1:-1]
+    pred = -g.k2 * g.g2 * np.abs(r.de[1:-1]) ** (g.g2 - 1) * (g.K1 * sm + g.K2 * sig(sm, g.r))
+    ok = np.abs(r.de[1:-1]) > 1e-3
+    err = np.abs(ds - pred)[ok]
+    assert np.quantile(err, 0.99) < 1e-3 * (1 + np.abs(pred).max())
+
+
+@pytest.mark.parametrize("name", ["ntsm-feng2002", "atntsm", "nftsm-yu2005", "hinf-chen1994",
+                                  "ctc", "ftnhc"])
+def test_finite_at_zero_error(name):
+    """Non-singular: starting exactly on the reference (e = e' = 0) the first command is
+    finite and equals the computed-torque feedforward H0 q''_d + C0 q'_d + G0 (every feedback
+    term vanishes with e, e' and s; the sliding laws' fractional powers of |e'| are all
+    positive)."""
+    sc = nominal_scenario("sim.horizon=0.001", "initial.q=[0.0, 1.5]", "initial.dq=[1.5, 0.0]")
+    r = simulate(sc, name)
+    assert r.status == "ok"
+    assert np.all(np.isfinite(r.tau))
+    model = _model(sc)
+    q, v = np.array([0.0, 1.5]), np.array([1.5, 0.0])
+    ar = np.array([0.0, -1.5])                     # (-2.25 sin 0, -1.5 cos 0)
+    ff = dynamics.mass_matrix(model, q) @ ar + dynamics.bias(model, q, v)
+    assert np.allclose(r.tau[0], ff, atol=1e-9)
+
+
+@pytest.mark.parametrize("values", [{"p": 3, "q": 3}, {"p": 7, "q": 3}, {"p": 4, "q": 3},
+                                    {"p": 5, "q": 2}])
+def test_ntsm_rejects_singular_or_invalid_exponents(values):
+    """p/q must lie in (1, 2) with p, q odd (Feng et al.): p/q >= 2 would make the
+    equivalent control's exponent 2 - p/q <= 0, singular at e' = 0."""
+    for name in ("ntsm-feng2002", "atntsm"):
+        with pytest.raises(ConfigError):
+            parse(controllers.get(name).gains, values, f"controllers.{name}")
+
+
+@pytest.mark.parametrize("name,values", [
+    ("nftsm-yu2005", {"g2": 2.0}), ("nftsm-yu2005", {"g1": 1.2, "g2": 1.5}),
+    ("nftsm-yu2005", {"r": 1.0}), ("hinf-chen1994", {"r": 0.7, "gamma": 0.8}),
+    ("ppc-br2014", {"rho2_inf": 20.0, "rho2_0": 10.0}), ("ctc", {"kp": 0.0}),
+    ("ntsm-feng2002", {"phi": -1.0}), ("atntsm", {"epsilon": 0.0})])
+def test_gains_validation(name, values):
+    with pytest.raises(ConfigError, match=f"controllers.{name}"):
+        parse(controllers.get(name).gains, values, f"controllers.{name}")
+
+
+def test_ppc_on_exponential_funnel():
+    """The model-free PPC law keeps the error in an exponential funnel on the nominal arm."""
+    sc = nominal_scenario("sim.horizon=3.0", 'ppf.kind="exponential"', "ppf.rho_T=0.01")
+    r = simulate(sc, "ppc-br2014")
+    assert r.status == "ok" and r.first_violation is None
+    assert np.max(np.abs(r.e[r.t >= 2.5])) < 0.01
+
+
+def test_ppc_stops_at_funnel_boundary():
+    """requires_funnel: the transform is undefined outside, so the run stops there."""
+    assert controllers.get("ppc-br2014").requires_funnel
+    sc = nominal_scenario("sim.horizon=1.0", "controllers.ppc-br2014.k2=0.01")
+    r = simulate(sc, "ppc-br2014")
+    assert r.status in ("left_funnel", "diverged")
+    assert r.steps_done < r.steps
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_integrator_converged_at_scenario_step(name):
+    """simulation.convergence_check on the paper scenario (horizon 3 s): halving dt moves
+    the headline metric by under 2% and the trajectory by under 1e-4 rad."""
+    from manipctl.scenario import load
+
+    sc = load("paper", ["sim.horizon=3.0"])
+    rep = convergence_check(sc, name)
+    assert rep.status[0] == rep.status[1]
+    if name == "ppc-br2014" and rep.status[0] != "ok":
+        pytest.xfail(f"ppc-br2014 fails on the paper scenario ({rep.status}); its failure "
+                     "time is compared in test_ppc_failure_is_not_a_step_artefact")
+    assert rep.relative_change < 0.02, rep.as_dict()
+    assert rep.max_state_difference < 1e-4, rep.as_dict()
