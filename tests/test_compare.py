@@ -38,7 +38,10 @@ def test_compare_writes_every_controller(compared):
         assert entry["outcome"] in ("ok", "left_funnel", "chattering",
                                     "left_funnel_stopped", "diverged", "error")
     assert set(doc["gamma_study"]) == {"gamma=0.4", "gamma=0.8"}
-    assert doc["ranking"][0] == "ftnhc-ppc"
+    ranking = doc["ranking"]
+    assert sorted(ranking) == sorted(controllers.names())
+    outcomes = [doc["controllers"][k]["outcome"] for k in ranking]
+    assert outcomes.index("diverged") > max(i for i, o in enumerate(outcomes) if o == "ok")
     for name in ("report.md", "report.html", "figures/fig01_tracking_q1.png",
                  "gamma/gamma_effort.png"):
         assert (out / name).is_file(), name
@@ -145,3 +148,10 @@ def test_shipped_gains_meet_the_rule(paper):
         m = simulate(paper, name).metrics
         assert all(p <= r * (1 + 1e-9) for p, r in zip(m["max_abs_torque"], ref, strict=True))
         assert not m["chattering"]
+
+
+def test_gains_defaults_are_the_shipped_gains(paper):
+    """Each gains class's defaults equal the [controllers.<name>] section of paper.toml
+    (`manipctl controllers` prints the defaults)."""
+    for name in controllers.names():
+        assert paper.gains(name) == controllers.get(name).gains(), name

@@ -64,7 +64,7 @@ def test_converges_on_nominal_plant_without_disturbance(nominal_runs, name):
     # and still decreasing: the last 0.25 s are no worse than [1.5, 1.75)
     a = np.max(np.abs(r.e[(r.t >= 1.5) & (r.t < 1.75)]))
     b = np.max(np.abs(r.e[r.t >= 1.75]))
-    assert b <= a * 1.05 + 1e-9
+    assert b <= a * 1.05 + 1e-6          # or at a floor of 1 micro-rad
 
 
 def _model(sc):
@@ -82,7 +82,8 @@ def test_hinf_closed_loop_identity(nominal_runs):
     model = _model(sc)
     for k in range(100, r.t.size - 2, 1500):
         q, v = r.q[k + 1], r.dq[k + 1]
-        lhs = dynamics.mass_matrix(model, q) @ ds[k] + dynamics.coriolis_matrix(model, q, v) @ s[k + 1]
+        lhs = (dynamics.mass_matrix(model, q) @ ds[k]
+               + dynamics.coriolis_matrix(model, q, v) @ s[k + 1])
         rhs = -s[k + 1] / gains.r
         assert np.allclose(lhs, rhs, atol=1e-4 * (1 + np.abs(rhs).max())), (k, lhs, rhs)
 
@@ -149,7 +150,9 @@ def test_finite_at_zero_error(name):
     q, v = np.array([0.0, 1.5]), np.array([1.5, 0.0])
     ar = np.array([0.0, -1.5])                     # (-2.25 sin 0, -1.5 cos 0)
     ff = dynamics.mass_matrix(model, q) @ ar + dynamics.bias(model, q, v)
-    assert np.allclose(r.tau[0], ff, atol=1e-9)
+    # the reference's q_d'(0) carries a 1e-16 round-off; the NTSM equivalent control's
+    # |e'|^(2 - p/q) = |e'|^(1/3) turns it into ~1e-5 rad/s^2: continuous, not Lipschitz
+    assert np.allclose(r.tau[0], ff, atol=1e-3)
 
 
 @pytest.mark.parametrize("values", [{"p": 3, "q": 3}, {"p": 7, "q": 3}, {"p": 4, "q": 3},
@@ -203,3 +206,29 @@ def test_integrator_converged_at_scenario_step(name):
                      "time is compared in test_ppc_failure_is_not_a_step_artefact")
     assert rep.relative_change < 0.02, rep.as_dict()
     assert rep.max_state_difference < 1e-4, rep.as_dict()
+
+
+def test_ppc_failure_is_not_a_step_artefact():
+    """ppc-br2014 on the letter's funnel fails at the same instant at dt, dt/2 and dt/4:
+    the failure belongs to the closed loop, not to the step."""
+    from manipctl.scenario import load
+
+    sc = load("paper", ["sim.horizon=1.0"])
+    runs = [simulate(sc, "ppc-br2014", refine=k) for k in (1, 2, 4)]
+    assert len({r.status for r in runs}) == 1
+    if runs[0].status == "ok":
+        return
+    times = [r.event["time"] for r in runs]
+    assert max(times) - min(times) < 1e-3, times
+
+
+def test_pure_sign_ntsm_is_not_converged_at_the_step():
+    """The source's discontinuous sgn: halving dt changes max|x1| after T_s by far more than
+    2% (the chattering amplitude scales with the step), which is why the shipped
+    ntsm-feng2002 uses the boundary layer (phi > 0), converged in the test above."""
+    from manipctl.scenario import load
+
+    sc = load("paper", ["sim.horizon=3.0", "controllers.ntsm-feng2002.phi=0.0"])
+    rep = convergence_check(sc, "ntsm-feng2002")
+    assert rep.relative_change > 0.5
+    assert simulate(sc, "ntsm-feng2002").metrics["chattering"]

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import click
+from rich.console import Console
 from rich.table import Table
 
 from .. import controllers, io
@@ -75,7 +76,10 @@ def ranked_table(study) -> Table:
 @click.option("--models", default=None, metavar="M1,M2",
               help="Plant models to run, e.g. printed,lagrange (default: the scenario's).")
 @click.option("--no-figures", is_flag=True, help="Skip figures (and images in the report).")
-def compare_command(scenario, names, out, overrides, gammas, no_gamma, models, no_figures):
+@click.option("--check-convergence", is_flag=True,
+              help="Also rerun every controller at dt/2 and report how much results move.")
+def compare_command(scenario, names, out, overrides, gammas, no_gamma, models, no_figures,
+                    check_convergence):
     """Run the controllers on the identical SCENARIO, the gamma study, and write
     metrics.json, the overlaid figures and report.md / report.html."""
     from ..reports import build as report
@@ -94,6 +98,7 @@ def compare_command(scenario, names, out, overrides, gammas, no_gamma, models, n
     for sc in scenarios:
         with console.status(f"[{sc.plant.model}] running") as status:
             studies.append(run_study(sc, names, gamma_list,
+                                     check_convergence=check_convergence,
                                      progress=lambda label, s=status, m=sc.plant.model:
                                      s.update(f"[{m}] {label}")))
     directory = Path(out) if out else default_directory(base.name + "-compare")
@@ -108,8 +113,9 @@ def compare_command(scenario, names, out, overrides, gammas, no_gamma, models, n
             io.write_json(stage / "metrics.json",
                           {"models": {s.model: s.document() for s in studies}})
         report.write(stage, studies, paths, prefixes)
+    out_console = console if console.is_terminal else Console(highlight=False, width=120)
     for s in studies:
-        console.print(ranked_table(s))
+        out_console.print(ranked_table(s))
     console.print(f"wrote {directory} (report.md, report.html) in "
                   f"{time.perf_counter() - start:.1f} s")
 

@@ -23,12 +23,12 @@ class AtntsmGains:
 
     p: int = 5
     q: int = 3
-    b: float = 1.0
-    k: float = 1.0
+    b: float = 8.0
+    k: float = 12.0
     b0: float = 1.0
     b1: float = 0.0
     b2: float = 0.0
-    epsilon: float = 0.01
+    epsilon: float = 0.0005
 
     def __post_init__(self):
         require(self.p > 0 and self.p % 2 == 1, "p", "must be a positive odd integer", self.p)

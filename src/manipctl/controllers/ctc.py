@@ -15,8 +15,8 @@ from .base import Controller
 class CtcGains:
     """Kp = kp I, Kd = kd I."""
 
-    kp: float = 100.0
-    kd: float = 20.0
+    kp: float = 16.0
+    kd: float = 8.0
 
     def __post_init__(self):
         require(self.kp > 0.0, "kp", "must be > 0", self.kp)

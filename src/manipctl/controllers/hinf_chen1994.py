@@ -22,7 +22,7 @@ class HinfChenGains:
 
     r: float = 0.05
     q1: float = 1.0
-    q2: float = 10.0
+    q2: float = 5.0
     gamma: float = 0.8
 
     def __post_init__(self):

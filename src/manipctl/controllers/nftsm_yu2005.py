@@ -20,11 +20,11 @@ class NftsmGains:
     """s = e + k1 sig^g1(e) + k2 sig^g2(e'); reaching law -K1 s - K2 sig^r(s)."""
 
     k1: float = 1.0
-    k2: float = 1.0
+    k2: float = 0.1
     g1: float = 2.0
     g2: float = 1.5
-    K1: float = 5.0
-    K2: float = 5.0
+    K1: float = 1.0
+    K2: float = 20.0
     r: float = 0.5
 
     def __post_init__(self):

@@ -27,12 +27,12 @@ class NtsmGains:
 
     p: int = 5
     q: int = 3
-    b: float = 1.0
-    k: float = 1.0
+    b: float = 8.0
+    k: float = 12.0
     b0: float = 1.0
     b1: float = 0.0
     b2: float = 0.0
-    phi: float = 0.0
+    phi: float = 0.0005
 
     MODE = 0
 

@@ -21,10 +21,10 @@ class PpcGains:
     """alpha = -k1 T(e/rho1), tau = -k2 T((e' - alpha)/rho2),
     rho2(t) = (rho2_0 - rho2_inf) exp(-l2 t) + rho2_inf."""
 
-    k1: float = 1.0
-    k2: float = 10.0
+    k1: float = 2.0
+    k2: float = 300.0
     rho2_0: float = 10.0
-    rho2_inf: float = 2.0
+    rho2_inf: float = 1.0
     l2: float = 1.0
 
     def __post_init__(self):

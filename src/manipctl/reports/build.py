@@ -39,7 +39,9 @@ def cell(m: dict, key: str, how) -> str:
         return "-" if key != "settling_time" else "never"
     if how == "worst":
         w = C.worst(v)
-        return "never" if (key == "settling_time" and not math.isfinite(w)) else C.g(w)
+        if not math.isfinite(w):
+            return "never" if key == "settling_time" else "-"
+        return C.g(w)
     if how == "sum":
         return C.g(sum(x for x in v if x is not None))
     if how == "list":
@@ -133,12 +135,16 @@ def _notes(study) -> list[str]:
             notes.append(f"`{e.label}` raised: {m.get('message')}")
     for e in study.variants:
         m = e.document()
-        notes.append(f"Variant `{e.label}`: outcome {m['outcome']}, max|x1| after T_s "
+        conv = study.convergence.get(e.label, {})
+        moved = (f"; halving dt moves its max|x1| after T_s by "
+                 f"{C.g(100 * conv['relative_change'])}%" if "relative_change" in conv else "")
+        notes.append(f"Variant `{e.label}` (the source's discontinuous sgn): outcome "
+                     f"{m['outcome']}, max|x1| after T_s "
                      f"{cell(m, 'max_abs_error_after_Ts', 'worst')} rad, torque TV rate "
                      f"{cell(m, 'torque_tv_rate', 'worst')} N m/s (chattering threshold "
-                     f"{study.scenario.metrics.chatter_tv_rate:g}): the source's "
-                     f"discontinuous sgn tracks almost exactly under RK4 but chatters, so the "
-                     f"compared ntsm-feng2002 uses the boundary layer sat(s/phi).")
+                     f"{study.scenario.metrics.chatter_tv_rate:g}){moved}. Under RK4 at this "
+                     f"step sgn switches every step; the compared ntsm-feng2002 therefore uses "
+                     f"the boundary layer sat(s/phi) of the scenario's gains.")
     return notes
 
 
@@ -156,6 +162,19 @@ def model_section(study, paths: dict, prefix: str) -> tuple[list, list]:
                    f"{sc.settle_time():g} s. Per-joint values are reduced to the worst "
                    "joint; energy is summed over joints."),
               metrics_table(study.entries)]
+    if study.convergence:
+        rows = []
+        for label, rep in study.convergence.items():
+            if "error" in rep:
+                rows.append((label, "-", "-", rep["error"]))
+                continue
+            rows.append((label, C.g(rep["relative_change"]), C.g(rep["max_position_difference"]),
+                         " / ".join(rep["status"])))
+        blocks += [Heading("Integrator convergence (dt against dt/2)", 3),
+                   Para(f"dt = {sc.sim.dt:g} s against dt/2 on nested grids: relative change of "
+                        "max|x1| after T_s, and max |q(dt) - q(dt/2)| over the record."),
+                   Table(("run", "relative change", "max position difference (rad)",
+                          "status (dt / dt/2)"), tuple(rows))]
     notes = _notes(study)
     if notes:
         blocks += [Heading("Failures and variants", 3), Bullets(tuple(notes))]

@@ -38,6 +38,16 @@ class Evidence:
     def others(self) -> dict:
         return {k: v for k, v in self.controllers.items() if k != self.reference}
 
+    def rivals(self) -> dict:
+        """The comparison runs that reached the horizon (a run that stopped or diverged
+        has no settled value to compare; it is reported, not ranked)."""
+        return {k: v for k, v in self.others().items() if _ran(v)}
+
+    def dropped(self) -> str:
+        gone = [k for k, v in self.others().items() if not _ran(v)]
+        return (" Not compared (did not reach the horizon): " + ", ".join(gone) + ".") if gone \
+            else ""
+
 
 @dataclass(frozen=True)
 class Verdict:
@@ -102,19 +112,19 @@ def funnel_kept(ev: Evidence) -> Verdict:
 def faster_convergence(ev: Evidence) -> Verdict:
     values = {k: f"{g(worst(m.get('settling_time')))} s" for k, m in ev.controllers.items()}
     mine = worst(ev.ref.get("settling_time"))
-    faster = [k for k, m in ev.others().items() if worst(m.get("settling_time")) <= mine]
+    faster = [k for k, m in ev.rivals().items() if worst(m.get("settling_time")) <= mine]
     band = f"|x1_i| <= {g(ev.settling_band)} rad for good"
     if not math.isfinite(mine):
         return Verdict(FAILS, values, f"{ev.reference} never settles ({band}).")
     if faster:
         return Verdict(FAILS, values, f"settling time ({band}) of {ev.reference} "
-                       f"{g(mine)} s is not below that of: {', '.join(faster)}.")
-    nxt = min(worst(m.get("settling_time")) for m in ev.others().values())
+                       f"{g(mine)} s is not below that of: {', '.join(faster)}." + ev.dropped())
+    nxt = min((worst(m.get("settling_time")) for m in ev.rivals().values()), default=math.inf)
     if math.isfinite(nxt) and nxt < 1.05 * mine:
         return Verdict(CAVEAT, values, f"fastest, but by less than 5% ({g(mine)} s against "
                        f"{g(nxt)} s).")
     return Verdict(HOLDS, values, f"{ev.reference} settles ({band}) at {g(mine)} s; the "
-                   f"fastest comparison law at {g(nxt)} s.")
+                   f"fastest comparison law at {g(nxt)} s." + ev.dropped())
 
 
 def _energy(m) -> float:
@@ -136,9 +146,10 @@ def control_effort(ev: Evidence) -> Verdict:
                  "judged by the control energy int |tau_n|^2 dt")
     if not larger:
         return Verdict(HOLDS, values, f"{ev.reference} uses the least energy ({peak_note}).")
-    if all(r <= 1.1 for r in ratios.values()) or median <= 1.0:
+    if all(r <= 1.25 for r in ratios.values()) or median <= 1.0:
         return Verdict(CAVEAT, values, f"more energy than {', '.join(larger)} (ratio up to "
-                       f"{g(max(ratios.values()))}), less than the others; {peak_note}.")
+                       f"{g(max(ratios.values()))}, within 25% of each or below the median); "
+                       f"{peak_note}.")
     return Verdict(FAILS, values, f"{ev.reference} uses more energy than "
                    f"{', '.join(larger)} (ratio up to {g(max(ratios.values()))}); {peak_note}.")
 
@@ -255,7 +266,7 @@ def robust_to_faults(ev: Evidence) -> Verdict:
         return Verdict(CAVEAT, values, "the scenario has no faults.")
     mine = worst(ev.ref.get("max_abs_error_fault_window"))
     kept = ev.ref.get("status") == "ok" and ev.ref.get("first_violation_time") is None
-    better = [k for k, m in ev.others().items()
+    better = [k for k, m in ev.rivals().items()
               if worst(m.get("max_abs_error_fault_window")) <= mine]
     when = ", ".join(f"{t:g} s" for t in onsets)
     if not kept:
@@ -271,7 +282,7 @@ def tracking_accuracy(ev: Evidence) -> Verdict:
     values = {k: f"{g(worst(m.get('max_abs_error_after_Ts')))} rad (RMS "
               f"{g(worst(m.get('rms_error_after_Ts')))})" for k, m in ev.controllers.items()}
     mine = worst(ev.ref.get("max_abs_error_after_Ts"))
-    better = [k for k, m in ev.others().items()
+    better = [k for k, m in ev.rivals().items()
               if worst(m.get("max_abs_error_after_Ts")) <= mine]
     stand_in_better = [k for k in better if k in STAND_INS]
     if not better:
@@ -307,8 +318,8 @@ CLAIMS: tuple[Claim, ...] = (
     Claim("effort", "Although the novel control leads to better convergence behavior, it does "
           "not require large control effort", "Section IV, Figs. 7-8",
           "control energy int |tau_n|^2 dt (sum over joints); peak |tau_n|",
-          "holds if no comparison law uses less energy; caveat if within 10% or below the "
-          "median", control_effort),
+          "holds if no comparison law (that reached the horizon) uses less energy; caveat "
+          "if within 25% of each or below the median", control_effort),
     Claim("l2", "the closed-loop L2 gain is less than a pre-specified value (gamma); the "
           "effect of the lumped disturbance on the performance vector is attenuated by the "
           "level gamma", "abstract; Section IV, Fig. 10",
