@@ -155,3 +155,34 @@ def test_gains_defaults_are_the_shipped_gains(paper):
     (`manipctl controllers` prints the defaults)."""
     for name in controllers.names():
         assert paper.gains(name) == controllers.get(name).gains(), name
+
+
+def test_controllers_command_lists_sources_and_gains():
+    res = CliRunner().invoke(main, ["controllers"])
+    assert res.exit_code == 0
+    for name in controllers.names():
+        assert name in res.output
+    for text in ("Feng", "Chen", "Bechlioulis", "Spong", "stand-in", "phi=0.0005"):
+        assert text in res.output
+
+
+def test_tune_command_rewrites_the_sections(tmp_path):
+    """`manipctl tune --write` on a copy of the scenario: the ctc section is replaced by the
+    grid's choice, which satisfies the rule, and the file still loads."""
+    from importlib import resources
+
+    path = tmp_path / "paper.toml"
+    path.write_text((resources.files("manipctl") / "scenarios" / "paper.toml").read_text())
+    res = CliRunner().invoke(main, ["tune", str(path), "--controllers", "ctc",
+                                    "--set", "sim.horizon=1.5", "--write", str(path),
+                                    "--out", str(tmp_path / "tune.json")])
+    assert res.exit_code == 0, res.output
+    doc = json.loads((tmp_path / "tune.json").read_text())
+    (result,) = doc["results"]
+    chosen = result["gains"]
+    feasible = [c for c in result["candidates"] if c["feasible"]]
+    assert feasible and min(c["error"] for c in feasible) == next(
+        c["error"] for c in feasible if c["values"] == {"kp": chosen["kp"], "kd": chosen["kd"]})
+    sc = load(str(path))
+    assert sc.gains("ctc").kp == chosen["kp"] and sc.gains("ctc").kd == chosen["kd"]
+    assert "# q_d = (sin 1.5 t, 1.5 cos t)" in path.read_text()       # comments kept

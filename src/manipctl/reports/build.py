@@ -148,6 +148,34 @@ def _notes(study) -> list[str]:
     return notes
 
 
+def _caveats(study) -> list[str]:
+    docs = {e.label: e.document() for e in study.entries}
+    out = ["The comparison laws' gains were tuned for the very metric of the 'superior' claim "
+           "(max|x1| after T_s) under the peak-torque cap; the letter's law keeps the letter's "
+           "gains, untuned. A tuned letter's law could do better: see the gamma study."]
+    if study.gammas:
+        best = min(study.gammas, key=lambda e: C.worst(e.metrics.get("max_abs_error_after_Ts")))
+        out.append(f"In the gamma study the letter's law reaches max|x1| after T_s = "
+                   f"{cell(best.document(), 'max_abs_error_after_Ts', 'worst')} rad at "
+                   f"{best.label} (peak |tau| {cell(best.document(), 'max_abs_torque', 'list')} "
+                   f"N m).")
+    ref = docs.get("ftnhc-ppc", {})
+    if ref.get("final_eta"):
+        out.append(f"eta, the integral of 1/(rho - |x1|), ends at "
+                   f"{', '.join(C.g(x) for x in ref['final_eta'])} after "
+                   f"{study.scenario.sim.horizon:g} s (it grows about 1/rho_T per second once "
+                   f"rho = rho_T): the gain keeps rising for as long as the run lasts.")
+    out.append("'ftnhc', 'hinf-chen1994' and 'atntsm' stand in for the letter's FTHC [28] and "
+               "ATNTSM [34], which are not printed; a verdict against them is a verdict against "
+               "these stand-ins, not against the original laws.")
+    out.append("Laws that do not need the funnel keep running after leaving it (outcome "
+               "'left_funnel', first exit time reported); their errors after T_s are still "
+               "compared. Laws undefined outside it (ppc-br2014) are stopped there.")
+    out.append(f"Chattering: torque total variation per second above "
+               f"{study.scenario.metrics.chatter_tv_rate:g} N m/s ([metrics] chatter_tv_rate).")
+    return out
+
+
 def model_section(study, paths: dict, prefix: str) -> tuple[list, list]:
     ev = evidence(study)
     verdicts = C.evaluate(ev)
@@ -260,6 +288,8 @@ def build(studies, figure_paths: dict, prefixes: dict) -> list:
                    "the lagrange plant. Note the rule's consequence: the peak torque of "
                    "every tuned law is capped by ftnhc-ppc's, which occurs at t = 0 from the "
                    "initial error, so 'effort' below is judged by the control energy.")]
+    blocks += [Heading("How to read the comparison (fairness caveats)", 2),
+               Bullets(tuple(_caveats(first)))]
     verdicts_by_model = {}
     sections = []
     for s in studies:
