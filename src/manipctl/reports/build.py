@@ -68,7 +68,12 @@ def metrics_table(entries) -> Table:
     rows = []
     for rank, e in enumerate(ranked(entries), 1):
         m = e.document()
-        rows.append((rank, e.label, *(cell(m, key, how) for _, key, how in METRIC_COLUMNS)))
+        cells = [cell(m, key, how) for _, key, how in METRIC_COLUMNS]
+        if not m.get("horizon_reached"):
+            at = C.g((m.get("event") or {}).get("time"), 4)
+            col = [k for _, k, _ in METRIC_COLUMNS].index("settling_time")
+            cells[col] = f"n/a (stopped {at} s)"
+        rows.append((rank, e.label, *cells))
     return Table(("rank", "controller", *(c[0] for c in METRIC_COLUMNS)), tuple(rows))
 
 
@@ -124,9 +129,17 @@ def _notes(study) -> list[str]:
                          f"t = {C.g(ev.get('time'), 4)} s (joint {ev.get('joint')}).")
         elif e.outcome == "diverged":
             ev = m.get("event") or {}
+            why = ""
+            if e.controller == "ppc-br2014":
+                why = (f" The transformed velocity error xi2 is driven to the edge of (-1, 1) "
+                       f"while the funnel closes (peak commanded torque "
+                       f"{cell(m, 'max_abs_torque', 'list')} N m); the failure instant is the "
+                       f"same at dt, dt/2 and dt/4 (test_ppc_failure_is_not_a_step_artefact), "
+                       f"so it is the closed loop's, not the step's. On an exponential funnel "
+                       f"with rho_T = 0.01 the same law keeps the funnel (test_ppc_on_"
+                       f"exponential_funnel).")
             notes.append(f"`{e.label}` diverged at t = {C.g(ev.get('time'), 4)} s (state not "
-                         f"finite; for ppc-br2014 this is the transformed velocity error "
-                         f"leaving (-1, 1) within one step). Left out of the overlays.")
+                         f"finite).{why} Left out of the overlaid figures.")
         elif e.outcome == "chattering":
             notes.append(f"`{e.label}` chatters: torque TV rate "
                          f"{cell(m, 'torque_tv_rate', 'worst')} N m/s exceeds "
