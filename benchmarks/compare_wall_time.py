@@ -13,9 +13,9 @@ import time
 from pathlib import Path
 
 from manipctl import io
+from manipctl.comparison.compare import run_study, write_study
 from manipctl.reports import build as report
 from manipctl.scenario import load
-from manipctl.studies.compare import run_study, write_study
 
 
 def once(models) -> dict:

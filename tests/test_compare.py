@@ -10,10 +10,10 @@ from click.testing import CliRunner
 
 from manipctl import controllers
 from manipctl.cli import main
+from manipctl.comparison import tuning
+from manipctl.comparison.compare import compare, outcome, ranked
 from manipctl.scenario import load
 from manipctl.simulation import simulate
-from manipctl.studies import tuning
-from manipctl.studies.compare import compare, outcome, ranked
 
 SHORT = ["--set", "sim.horizon=1.5"]
 
@@ -96,7 +96,7 @@ def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, needle):
 
 def test_study_survives_a_raising_controller(monkeypatch):
     """An exception inside one controller's run becomes outcome 'error'."""
-    import manipctl.studies.compare as cmp
+    import manipctl.comparison.compare as cmp
 
     real = cmp.simulate
 

@@ -47,7 +47,7 @@ def _worst(values):
 
 def ranked_table(study) -> Table:
     """One row per controller, best first; per-joint values reduced to the worst joint."""
-    from ..studies.compare import ranked
+    from ..comparison.compare import ranked
 
     table = Table(title=f"{study.scenario.name} ({study.model} plant), ranked; worst joint")
     for col in ("#", "controller", "outcome", "max|x1|>Ts", "settle s", "peak tau",
@@ -57,7 +57,7 @@ def ranked_table(study) -> Table:
         m = e.metrics
         energy = m.get("control_energy")
         table.add_row(str(i), e.label, e.outcome, fmt(_worst(m.get("max_abs_error_after_Ts")), 3),
-                      fmt(_worst(m.get("settling_time")), 3),
+                      fmt(_worst(m.get("settling_time")) if m.get("horizon_reached") else None, 3),
                       fmt(_worst(m.get("max_abs_torque")), 3),
                       fmt(sum(energy) if energy else None, 3),
                       fmt(_worst(m.get("torque_tv_rate")), 3), fmt(m.get("l2_gain_ratio"), 3))
@@ -82,8 +82,8 @@ def compare_command(scenario, names, out, overrides, gammas, no_gamma, models, n
                     check_convergence):
     """Run the controllers on the identical SCENARIO, the gamma study, and write
     metrics.json, the overlaid figures and report.md / report.html."""
+    from ..comparison.compare import run_study, write_study
     from ..reports import build as report
-    from ..studies.compare import run_study, write_study
 
     start = time.perf_counter()
     names = _names(names)
@@ -130,9 +130,9 @@ def compare_command(scenario, names, out, overrides, gammas, no_gamma, models, n
 @click.option("--out", "out", type=click.Path(dir_okay=False), default=None,
               help="Write every candidate and the choice as JSON.")
 def tune_command(scenario, names, overrides, write_path, out):
-    """Tune the comparison laws on SCENARIO by the stated rule (see manipctl.studies.tuning)
+    """Tune the comparison laws on SCENARIO by the stated rule (see manipctl.comparison.tuning)
     and print the chosen gains as scenario sections."""
-    from ..studies import tuning
+    from ..comparison import tuning
 
     sc = load(scenario, overrides)
     chosen = _names(names) if names else [n for n in controllers.names() if n in tuning.GRIDS]

@@ -63,7 +63,7 @@ def evidence(study) -> C.Evidence:
 
 
 def metrics_table(entries) -> Table:
-    from ..studies.compare import ranked
+    from ..comparison.compare import ranked
 
     rows = []
     for rank, e in enumerate(ranked(entries), 1):
@@ -78,7 +78,7 @@ def metrics_table(entries) -> Table:
 
 
 def gains_table(study) -> Table:
-    from ..studies.tuning import SOURCE_GAINS
+    from ..comparison.tuning import SOURCE_GAINS
 
     rows = []
     for e in study.entries:
@@ -274,7 +274,7 @@ def differences(studies, verdicts_by_model) -> list:
 
 
 def build(studies, figure_paths: dict, prefixes: dict) -> list:
-    from ..studies.tuning import RULE
+    from ..comparison.tuning import RULE
 
     first = studies[0]
     sc = first.scenario
@@ -297,7 +297,8 @@ def build(studies, figure_paths: dict, prefixes: dict) -> list:
               gains_table(first),
               Para(f"**Tuning rule** (gains not given by a source for this arm): {RULE}. "
                    "The shipped values in `scenarios/paper.toml` are the output of `manipctl "
-                   "tune paper --write` on the printed plant; the same gains are used on "
+                   "tune paper --write src/manipctl/scenarios/paper.toml` on the printed "
+                   "plant; the same gains are used on "
                    "the lagrange plant. Note the rule's consequence: the peak torque of "
                    "every tuned law is capped by ftnhc-ppc's, which occurs at t = 0 from the "
                    "initial error, so 'effort' below is judged by the control energy.")]

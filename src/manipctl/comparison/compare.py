@@ -1,0 +1,234 @@
+"""The comparison study of the letter's Section IV and the gamma study of Figs. 9-10.
+
+Every controller runs on the identical scenario (plant, uncertainty, disturbance, faults,
+initial state, integrator, step). One controller failing -- leaving the funnel, diverging,
+chattering, or raising -- is recorded as its outcome; the study goes on.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+from .. import controllers
+from ..config import as_table, parse
+from ..scenario import Scenario
+from ..simulation import simulate
+
+#: The gammas of the Figs. 9-10 study (the gain condition on k0 does not involve gamma).
+GAMMAS = (0.2, 0.4, 0.8, 1.6)
+#: Outcomes, best first (the order of the ranked table).
+OUTCOMES = ("ok", "left_funnel", "chattering", "left_funnel_stopped", "diverged", "error")
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One run of the study: a label, the controller and its scenario; the result (None if
+    it raised) and its outcome."""
+
+    label: str
+    controller: str
+    scenario: Scenario
+    result: object | None
+    outcome: str
+    message: str = ""
+
+    @property
+    def metrics(self) -> dict:
+        return self.result.metrics if self.result is not None else {"status": "error"}
+
+    def document(self) -> dict:
+        """The metrics.json entry: the keys of ``run`` plus outcome (and message)."""
+        doc = dict(self.metrics)
+        doc["outcome"] = self.outcome
+        doc["controller"] = self.controller
+        if self.message:
+            doc["message"] = self.message
+        return doc
+
+
+def outcome(result) -> str:
+    """ok | left_funnel (ran on outside the funnel) | chattering | left_funnel_stopped
+    (a law undefined outside the funnel, stopped there) | diverged."""
+    m = result.metrics
+    if result.status == "diverged":
+        return "diverged"
+    if result.status == "left_funnel":
+        return "left_funnel_stopped"
+    if m["chattering"]:
+        return "chattering"
+    if result.first_violation is not None:
+        return "left_funnel"
+    return "ok"
+
+
+def run_one(scenario: Scenario, controller: str, label: str | None = None) -> Entry:
+    label = label or controller
+    try:
+        result = simulate(scenario, controller)
+        _ = result.metrics
+    except Exception as err:  # noqa: BLE001 - one controller never stops the study
+        msg = f"{type(err).__name__}: {err}"
+        return Entry(label, controller, scenario, None, "error",
+                     msg + " | " + traceback.format_exc(limit=1).strip().splitlines()[-1])
+    return Entry(label, controller, scenario, result, outcome(result))
+
+
+def compare(scenario: Scenario, names=None,
+            progress: Callable[[str], None] | None = None) -> list[Entry]:
+    """Run every controller in ``names`` (default: all registered) on ``scenario``."""
+    out = []
+    for name in names or controllers.names():
+        controllers.get(name)
+        if progress:
+            progress(name)
+        out.append(run_one(scenario, name))
+    return out
+
+
+def with_gains(scenario: Scenario, name: str, **values) -> Scenario:
+    """``scenario`` with some gains of controller ``name`` replaced (validated)."""
+    ctrl = controllers.get(name)
+    gains = parse(ctrl.gains, {**as_table(scenario.gains(name)), **values},
+                  f"controllers.{name}")
+    return replace(scenario, controllers={**scenario.controllers, name: gains})
+
+
+def gamma_study(scenario: Scenario, gammas=GAMMAS, controller: str = "ftnhc-ppc",
+                progress: Callable[[str], None] | None = None) -> list[Entry]:
+    """``controller`` (the letter's law) for each gamma, everything else unchanged."""
+    out = []
+    for g in gammas:
+        label = f"gamma={g:g}"
+        if progress:
+            progress(label)
+        out.append(run_one(with_gains(scenario, controller, gamma=float(g)), controller, label))
+    return out
+
+
+def variants(scenario: Scenario) -> list[Entry]:
+    """Extra runs the report discusses: NTSM with the source's pure sgn (phi = 0)."""
+    out = []
+    if "ntsm-feng2002" in controllers.REGISTRY:
+        out.append(run_one(with_gains(scenario, "ntsm-feng2002", phi=0.0), "ntsm-feng2002",
+                           "ntsm-feng2002 (sgn, phi=0)"))
+    return out
+
+
+def ranked(entries: list[Entry]) -> list[Entry]:
+    """Best first: by outcome class (runs that reached the horizon first), then by tracking
+    (max_i max_{t>=T_s} |x1_i|)."""
+    def key(e: Entry):
+        m = e.metrics
+        reached = bool(m.get("horizon_reached"))
+        errs = m.get("max_abs_error_after_Ts") or [None]
+        worst = max(errs) if errs and None not in errs else float("inf")
+        return (not reached, OUTCOMES.index(e.outcome), worst)
+    return sorted(entries, key=key)
+
+
+def timed(fn, *args, **kwargs):
+    start = time.perf_counter()
+    value = fn(*args, **kwargs)
+    return value, time.perf_counter() - start
+
+
+@dataclass(frozen=True)
+class Study:
+    """The comparison and the gamma study on one scenario (one plant model)."""
+
+    scenario: Scenario
+    entries: list
+    gammas: list
+    variants: list
+    seconds: dict
+    convergence: dict = field(default_factory=dict)   # label -> ConvergenceReport.as_dict()
+
+    @property
+    def model(self) -> str:
+        return self.scenario.plant.model
+
+    def document(self) -> dict:
+        """metrics.json: one entry per controller under "controllers" (the keys of ``run``
+        plus outcome), the gamma study and the variants."""
+        from .tuning import RULE, SOURCE_GAINS
+
+        return {
+            "scenario": self.scenario.name,
+            "plant": {"model": self.model},
+            "control": {"rate_hz": self.scenario.control.rate_hz},
+            "controllers": {e.label: {**e.document(), **(
+                {"convergence": self.convergence[e.label]} if e.label in self.convergence
+                else {})} for e in self.entries},
+            "ranking": [e.label for e in ranked(self.entries)],
+            "gamma_study": {e.label: e.document() for e in self.gammas},
+            "variants": {e.label: e.document() for e in self.variants},
+            "gains": {e.controller: {"values": as_table(e.scenario.gains(e.controller)),
+                                     "origin": SOURCE_GAINS.get(e.controller,
+                                                                "tuned: " + RULE)}
+                      for e in self.entries},
+            "wall_time_s": self.seconds,
+        }
+
+
+def convergence(entries) -> dict:
+    """simulation.convergence_check (dt against dt/2) for every entry with a result."""
+    from ..simulation import convergence_check
+
+    out = {}
+    for e in entries:
+        if e.result is None:
+            continue
+        try:
+            out[e.label] = convergence_check(e.scenario, e.controller, base=e.result).as_dict()
+        except Exception as err:  # noqa: BLE001 - reported, never fatal
+            out[e.label] = {"error": f"{type(err).__name__}: {err}"}
+    return out
+
+
+def run_study(scenario: Scenario, names=None, gammas=GAMMAS, with_variants: bool = True,
+              check_convergence: bool = False,
+              progress: Callable[[str], None] | None = None) -> Study:
+    entries, t1 = timed(compare, scenario, names, progress)
+    gamma_entries, t2 = timed(gamma_study, scenario, gammas, progress=progress) if gammas \
+        else ([], 0.0)
+    extra, t3 = timed(variants, scenario) if with_variants else ([], 0.0)
+    seconds = {"controllers": t1, "gamma_study": t2, "variants": t3}
+    checks = {}
+    if check_convergence:
+        checks, seconds["convergence_check"] = timed(convergence, entries + extra)
+    return Study(scenario, entries, gamma_entries, extra, seconds, checks)
+
+
+def plotted(entries) -> list:
+    """Entries worth overlaying: a result with samples that did not diverge."""
+    return [e for e in entries if e.result is not None and e.result.t.size
+            and e.outcome not in ("diverged", "error")]
+
+
+def write_study(directory, study: Study, figures: bool = True) -> dict:
+    """metrics.json, figures/ (Figs. 1-10 overlaid) and gamma/ under ``directory``
+    (an existing staging directory). Returns the figure paths, relative to it."""
+    from pathlib import Path
+
+    from .. import io
+    from ..figures import letter_figures
+    from ..reports.plots import gamma_figures
+
+    directory = Path(directory)
+    io.write_json(directory / "metrics.json", study.document())
+    io.write_text(directory / "scenario.toml", study.scenario.to_toml())
+    paths: dict = {"letter": [], "gamma": {}}
+    if figures:
+        shown = plotted(study.entries)
+        if shown:
+            files = letter_figures([e.result for e in shown], directory / "figures",
+                                   labels=[e.label for e in shown])
+            paths["letter"] = [Path(f).relative_to(directory).as_posix() for f in files]
+        if study.gammas:
+            files = gamma_figures(study.gammas, directory / "gamma")
+            paths["gamma"] = {k: Path(f).relative_to(directory).as_posix()
+                              for k, f in files.items()}
+    return paths

@@ -1,0 +1,157 @@
+"""Fair gains for the comparison laws: a stated rule applied to a stated grid.
+
+RULE: among the grid's gains, keep those whose run on the scenario (i) reaches the horizon
+(status ok), (ii) is not flagged as chattering, and (iii) commands on every joint a peak
+|tau_n| not above that of ``ftnhc-ppc`` on the same scenario; of those, take the best
+tracking: the smallest max_i max_{t >= T_s} |x1_i| (ties: the smallest RMS). If no gains
+meet (i)-(iii), the candidate that runs longest (then: best tracking) is kept and marked
+infeasible. ``ftnhc`` keeps the letter's gains (it is the ablation of the letter's law).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+from .. import controllers
+from ..config import as_table, parse
+from ..scenario import Scenario
+from ..simulation import simulate
+
+RULE = ("best tracking (smallest max_i max_{t>=T_s} |x1_i|, ties by RMS) among gains that "
+        "reach the horizon without chattering and whose peak |tau_n| on every joint does "
+        "not exceed that of ftnhc-ppc on the same scenario")
+
+#: The grids searched (a product over the listed values; other gains keep their defaults).
+GRIDS: dict[str, dict[str, list]] = {
+    "hinf-chen1994": {"r": [0.01, 0.02, 0.05, 0.1, 0.2], "q2": [1, 2, 3, 5, 7, 10, 15]},
+    "ntsm-feng2002": {"b": [3, 5, 8, 12, 20], "k": [5, 8, 12, 20, 30],
+                      "phi": [0.0005, 0.002, 0.01]},
+    "atntsm": {"b": [3, 5, 8, 12, 20], "k": [5, 8, 12, 20, 30],
+               "epsilon": [0.0005, 0.002, 0.01]},
+    "nftsm-yu2005": {"k2": [0.05, 0.1, 0.2], "K1": [0.3, 1, 3], "K2": [10, 20, 40, 80]},
+    "ppc-br2014": {"k1": [0.5, 1, 2], "k2": [30, 100, 300], "rho2_inf": [1, 3]},
+    "ctc": {"kp": [4, 9, 16, 25, 36, 49], "kd": [4, 6, 8, 12, 16]},
+}
+#: Controllers whose gains come from their source, not from tuning.
+SOURCE_GAINS = {"ftnhc-ppc": "the letter, Section IV",
+                "ftnhc": "the letter's gains (ablation: eta = 0)"}
+
+
+@dataclass(frozen=True)
+class Candidate:
+    values: dict
+    status: str
+    chattering: bool
+    final_time: float
+    error: float | None          # max_i max_{t>=T_s} |x1_i|
+    rms: float | None
+    peak: list
+    feasible: bool
+
+
+@dataclass(frozen=True)
+class Tuned:
+    controller: str
+    gains: object
+    feasible: bool
+    candidates: list = field(default_factory=list)
+    reference_peak: list = field(default_factory=list)
+    source: str = ""
+
+
+def _worst(values) -> float | None:
+    vals = [v for v in values if v is not None]
+    return max(vals) if vals and len(vals) == len(values) else None
+
+
+def evaluate(scenario: Scenario, name: str, values: dict, reference_peak) -> Candidate:
+    ctrl = controllers.get(name)
+    base = as_table(scenario.gains(name))
+    gains = parse(ctrl.gains, {**base, **values}, f"controllers.{name}")
+    sc = replace(scenario, controllers={**scenario.controllers, name: gains})
+    m = simulate(sc, name).metrics
+    peak = m["max_abs_torque"]
+    ok = m["status"] == "ok" and m["horizon_reached"]
+    within = all(p is not None and p <= r * (1 + 1e-9) for p, r in zip(peak, reference_peak,
+                                                                         strict=True))
+    return Candidate(values=values, status=m["status"], chattering=m["chattering"],
+                     final_time=m["final_time"], error=_worst(m["max_abs_error_after_Ts"]),
+                     rms=_worst(m["rms_error_after_Ts"]), peak=peak,
+                     feasible=bool(ok and not m["chattering"] and within))
+
+
+def _key(c: Candidate):
+    inf = math.inf
+    return (c.error if c.error is not None else inf, c.rms if c.rms is not None else inf)
+
+
+def select(candidates: list[Candidate]) -> tuple[Candidate, bool]:
+    feasible = [c for c in candidates if c.feasible]
+    if feasible:
+        return min(feasible, key=_key), True
+    return min(candidates, key=lambda c: (-c.final_time, *_key(c))), False
+
+
+def tune(scenario: Scenario, names=None, grids=None,
+         progress: Callable[[str, int, int], None] | None = None) -> list[Tuned]:
+    """Apply the rule to every controller in ``names`` (default: all with a grid)."""
+    grids = grids or GRIDS
+    names = list(names or controllers.names())
+    reference = simulate(scenario, "ftnhc-ppc").metrics["max_abs_torque"]
+    out = []
+    for name in names:
+        if name not in grids:
+            out.append(Tuned(name, scenario.gains(name), True, [], reference,
+                             SOURCE_GAINS.get(name, "scenario gains (no grid)")))
+            continue
+        grid = grids[name]
+        combos = [dict(zip(grid, vals, strict=True)) for vals in itertools.product(*grid.values())]
+        cands = []
+        for i, values in enumerate(combos):
+            cands.append(evaluate(scenario, name, values, reference))
+            if progress:
+                progress(name, i + 1, len(combos))
+        best, feasible = select(cands)
+        base = as_table(scenario.gains(name))
+        gains = parse(controllers.get(name).gains, {**base, **best.values},
+                      f"controllers.{name}")
+        out.append(Tuned(name, gains, feasible, cands, reference, "tuned: " + RULE))
+    return out
+
+
+def toml_section(name: str, gains, note: str = "") -> str:
+    """A ``[controllers.<name>]`` section of a scenario file."""
+    head = f"[controllers.{name}]" + (f"    # {note}" if note else "")
+    lines = [head]
+    for key, value in as_table(gains).items():
+        lines.append(f"{key} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return str(value)
+
+
+def update_sections(text: str, sections: dict[str, str]) -> str:
+    """Replace (or append) the ``[controllers.<name>]`` sections of a scenario file's text,
+    leaving everything else, comments included, untouched."""
+    for name, body in sections.items():
+        pattern = re.compile(rf"^\[controllers\.{re.escape(name)}\][^\n]*\n(?:(?!\[)[^\n]+\n)*\n?",
+                             re.MULTILINE)
+        if pattern.search(text):
+            text = pattern.sub(lambda _m, b=body: b + "\n", text, count=1)
+        else:
+            marker = re.search(r"^(?:#[^\n]*\n)*\[sim\]", text, re.MULTILINE)
+            at = marker.start() if marker else len(text)
+            text = text[:at] + body + "\n" + text[at:]
+    return text
