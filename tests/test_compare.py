@@ -186,3 +186,13 @@ def test_tune_command_rewrites_the_sections(tmp_path):
     sc = load(str(path))
     assert sc.gains("ctc").kp == chosen["kp"] and sc.gains("ctc").kd == chosen["kd"]
     assert "# q_d = (sin 1.5 t, 1.5 cos t)" in path.read_text()       # comments kept
+
+
+def test_compare_without_the_letters_law(tmp_path):
+    """The claims need ftnhc-ppc; without it the report says so instead of failing."""
+    out = tmp_path / "no-ref"
+    res = CliRunner().invoke(main, ["compare", "--out", str(out), "--controllers", "ctc",
+                                    "--no-gamma", "--no-figures", "--models",
+                                    "printed,lagrange", "--set", "sim.horizon=0.5"])
+    assert res.exit_code == 0, res.output
+    assert "No claim is checked" in (out / "report.md").read_text()

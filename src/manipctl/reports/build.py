@@ -219,7 +219,10 @@ def model_section(study, paths: dict, prefix: str) -> tuple[list, list]:
     notes = _notes(study)
     if notes:
         blocks += [Heading("Failures and variants", 3), Bullets(tuple(notes))]
-    blocks += [Heading("Claims", 3), *claim_section(ev, verdicts)]
+    blocks += [Heading("Claims", 3)]
+    blocks += (claim_section(ev, verdicts) if verdicts else
+               [Para(f"No claim is checked: the letter's law `{ev.reference}` was not among "
+                     f"the controllers run.")])
     if study.gammas:
         blocks += [Heading("Gamma study (Figs. 9-10)", 3),
                    Para("ftnhc-ppc with gamma in {" + ", ".join(e.label.split("=")[1] for e in
@@ -246,6 +249,8 @@ def differences(studies, verdicts_by_model) -> list:
     models = [s.model for s in studies]
     rows, differ = [], []
     keys = [c.key for c, _ in verdicts_by_model[models[0]]]
+    if not keys:
+        return []
     for i, key in enumerate(keys):
         vs = [verdicts_by_model[m][i][1].verdict for m in models]
         rows.append((key, *vs, "yes" if len(set(vs)) > 1 else "no"))

@@ -350,4 +350,7 @@ CLAIMS: tuple[Claim, ...] = (
 
 
 def evaluate(ev: Evidence, claims=CLAIMS) -> list[tuple[Claim, Verdict]]:
+    """Every claim's verdict; none when the letter's law was not among the runs."""
+    if ev.reference not in ev.controllers:
+        return []
     return [(c, c.check(ev)) for c in claims]
