@@ -232,3 +232,15 @@ def test_pure_sign_ntsm_is_not_converged_at_the_step():
     rep = convergence_check(sc, "ntsm-feng2002")
     assert rep.relative_change > 0.5
     assert simulate(sc, "ntsm-feng2002").metrics["chattering"]
+
+
+@pytest.mark.parametrize("gamma", [0.2, 1.6])
+def test_gamma_study_converged_at_scenario_step(gamma):
+    """The extreme gammas of the Figs. 9-10 study (c = 1/(2 gamma^2) + 1 is stiffest at 0.2)."""
+    from manipctl.comparison.compare import with_gains
+    from manipctl.scenario import load
+
+    sc = with_gains(load("paper", ["sim.horizon=3.0"]), "ftnhc-ppc", gamma=gamma)
+    rep = convergence_check(sc, "ftnhc-ppc")
+    assert rep.status == ("ok", "ok")
+    assert rep.relative_change < 0.02 and rep.max_state_difference < 1e-4

@@ -163,7 +163,9 @@ class Study:
                 {"convergence": self.convergence[e.label]} if e.label in self.convergence
                 else {})} for e in self.entries},
             "ranking": [e.label for e in ranked(self.entries)],
-            "gamma_study": {e.label: e.document() for e in self.gammas},
+            "gamma_study": {e.label: {**e.document(), **(
+                {"convergence": self.convergence[e.label]} if e.label in self.convergence
+                else {})} for e in self.gammas},
             "variants": {e.label: e.document() for e in self.variants},
             "gains": {e.controller: {"values": as_table(e.scenario.gains(e.controller)),
                                      "origin": SOURCE_GAINS.get(e.controller,
@@ -198,7 +200,8 @@ def run_study(scenario: Scenario, names=None, gammas=GAMMAS, with_variants: bool
     seconds = {"controllers": t1, "gamma_study": t2, "variants": t3}
     checks = {}
     if check_convergence:
-        checks, seconds["convergence_check"] = timed(convergence, entries + extra)
+        checks, seconds["convergence_check"] = timed(convergence,
+                                                     entries + gamma_entries + extra)
     return Study(scenario, entries, gamma_entries, extra, seconds, checks)
 
 
