@@ -1,28 +1,341 @@
 """Serial revolute chains (URDF arms): recursive Newton-Euler and composite rigid body.
 
-PLACEHOLDER until the URDF plant lands: every quantity is NaN.
+Every quantity is computed in the world frame (Featherstone, "Rigid Body Dynamics
+Algorithms", 2008, ch. 5-6, in the ground-frame form that Pinocchio also uses): the joint
+motion subspaces S_i = (z_i, o_i x z_i) and the body spatial inertias are expressed at the
+world origin, so velocities, accelerations and composite inertias propagate by plain sums.
+
+Spatial vectors are (angular, linear). For a body of mass m with first moment h = m c
+(c its centre of mass) and rotational inertia J about the world origin, the spatial inertia
+maps a motion x = (w, u) to the force (J w + h x u, m u - h x w).
+
+Parameter vector ``pf`` (float64)
+---------------------------------
+    pf[0:3]                     gravity vector in the world frame (m/s^2), e.g. (0, 0, -9.81)
+    pf[3 + i*JOINT_WIDTH + ...] block of joint i = 0..n-1 (the parent of joint i is i-1,
+                                joint -1 the fixed base at the world origin):
+        P_ROT      (9)  rotation of the joint placement relative to the parent joint frame,
+                        row-major (Pinocchio's ``model.jointPlacements[i].rotation``)
+        P_POS      (3)  translation of the placement, in the parent joint frame
+        P_AXIS     (3)  unit joint axis in the joint frame
+        P_MASS     (1)  mass of the body moved by the joint (fixed children merged)
+        P_COM      (3)  centre of mass in the joint frame
+        P_INERTIA  (9)  rotational inertia about the centre of mass, joint frame, row-major
+        P_ARMATURE (1)  rotor (reflected) inertia added to H_ii
+so the joint frame is  oM_i = oM_{i-1} * placement_i * Rot(axis_i, q_i).
+
+Workspace ``ws`` (float64, shape WORKSPACE_SHAPE(n)): rows 0..n-1 per body (frame, S_i,
+world inertia, composite inertia, velocity, force), row n the fixed base, row n+1 the cache
+key (the q of the last kinematics pass, its validity flag in column CACHE_FLAG).
+``mass_matrix`` and ``bias`` share one kinematics pass per q: the second call at the same q
+reuses it.
 """
 
 import numpy as np
 
 from .jit import kernel
 
+GRAVITY = 0
+HEADER = 3
+P_ROT, P_POS, P_AXIS, P_MASS, P_COM, P_INERTIA, P_ARMATURE = 0, 9, 12, 15, 16, 19, 28
+JOINT_WIDTH = 29
+
+# workspace columns (per body row)
+W_ROT, W_POS, W_S, W_M, W_H, W_J, W_CM, W_CH, W_CJ, W_V, W_F, W_T = (
+    0, 9, 12, 18, 19, 22, 28, 29, 32, 38, 44, 50)
+# J (symmetric) is stored as xx, yy, zz, xy, xz, yz
+WORK_COLS = 72
+CACHE_FLAG = WORK_COLS - 1
+MAX_JOINTS = CACHE_FLAG - 1
+
+
+def workspace_shape(n: int) -> tuple[int, int]:
+    return (n + 2, WORK_COLS)
+
+
+def params_size(n: int) -> int:
+    return HEADER + n * JOINT_WIDTH
+
+
+@kernel
+def _kinematics(pi, pf, q, ws):
+    """Joint frames, motion subspaces and world-frame body inertias at q (cached on q)."""
+    n = pi[1]
+    key = ws[n + 1]
+    if key[CACHE_FLAG] == 1.0:
+        same = True
+        for i in range(n):
+            if key[i] != q[i]:
+                same = False
+                break
+        if same:
+            return
+    base = ws[n]
+    for k in range(12):
+        base[k] = 0.0
+    base[0] = 1.0
+    base[4] = 1.0
+    base[8] = 1.0
+    for i in range(n):
+        b = HEADER + i * JOINT_WIDTH
+        par = ws[i - 1] if i > 0 else base
+        row = ws[i]
+        # M = oR_parent * R_placement  (scratch in W_T..W_T+9)
+        for r in range(3):
+            for c in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += par[W_ROT + 3 * r + k] * pf[b + P_ROT + 3 * k + c]
+                row[W_T + 3 * r + c] = s
+        # origin o_i = o_parent + oR_parent t
+        for r in range(3):
+            s = par[W_POS + r]
+            for k in range(3):
+                s += par[W_ROT + 3 * r + k] * pf[b + P_POS + k]
+            row[W_POS + r] = s
+        ax, ay, az = pf[b + P_AXIS], pf[b + P_AXIS + 1], pf[b + P_AXIS + 2]
+        sn = np.sin(q[i])
+        cs1 = 1.0 - np.cos(q[i])
+        # Rodrigues: Rot = I + sin K + (1 - cos) K^2, K = [a]x
+        r00 = 1.0 - cs1 * (ay * ay + az * az)
+        r11 = 1.0 - cs1 * (ax * ax + az * az)
+        r22 = 1.0 - cs1 * (ax * ax + ay * ay)
+        r01 = -sn * az + cs1 * ax * ay
+        r10 = sn * az + cs1 * ax * ay
+        r02 = sn * ay + cs1 * ax * az
+        r20 = -sn * ay + cs1 * ax * az
+        r12 = -sn * ax + cs1 * ay * az
+        r21 = sn * ax + cs1 * ay * az
+        for r in range(3):
+            m0, m1, m2 = row[W_T + 3 * r], row[W_T + 3 * r + 1], row[W_T + 3 * r + 2]
+            row[W_ROT + 3 * r] = m0 * r00 + m1 * r10 + m2 * r20
+            row[W_ROT + 3 * r + 1] = m0 * r01 + m1 * r11 + m2 * r21
+            row[W_ROT + 3 * r + 2] = m0 * r02 + m1 * r12 + m2 * r22
+        # world axis z = oR_i a (= M a), S = (z, o x z)
+        zx = row[W_ROT] * ax + row[W_ROT + 1] * ay + row[W_ROT + 2] * az
+        zy = row[W_ROT + 3] * ax + row[W_ROT + 4] * ay + row[W_ROT + 5] * az
+        zz = row[W_ROT + 6] * ax + row[W_ROT + 7] * ay + row[W_ROT + 8] * az
+        ox, oy, oz = row[W_POS], row[W_POS + 1], row[W_POS + 2]
+        row[W_S] = zx
+        row[W_S + 1] = zy
+        row[W_S + 2] = zz
+        row[W_S + 3] = oy * zz - oz * zy
+        row[W_S + 4] = oz * zx - ox * zz
+        row[W_S + 5] = ox * zy - oy * zx
+        # world inertia: c_w = o + oR c, h = m c_w, J = oR Ic oR^T + m (|c|^2 1 - c c^T)
+        m = pf[b + P_MASS]
+        cw0 = ox
+        cw1 = oy
+        cw2 = oz
+        for k in range(3):
+            cw0 += row[W_ROT + k] * pf[b + P_COM + k]
+            cw1 += row[W_ROT + 3 + k] * pf[b + P_COM + k]
+            cw2 += row[W_ROT + 6 + k] * pf[b + P_COM + k]
+        row[W_M] = m
+        row[W_H] = m * cw0
+        row[W_H + 1] = m * cw1
+        row[W_H + 2] = m * cw2
+        # T = oR Ic (scratch), then J_rc = sum_k T_rk oR_ck
+        for r in range(3):
+            for c in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += row[W_ROT + 3 * r + k] * pf[b + P_INERTIA + 3 * k + c]
+                row[W_T + 3 * r + c] = s
+        jxx = 0.0
+        jyy = 0.0
+        jzz = 0.0
+        jxy = 0.0
+        jxz = 0.0
+        jyz = 0.0
+        for k in range(3):
+            t0, t1, t2 = row[W_T + k], row[W_T + 3 + k], row[W_T + 6 + k]
+            e0, e1, e2 = row[W_ROT + k], row[W_ROT + 3 + k], row[W_ROT + 6 + k]
+            jxx += t0 * e0
+            jyy += t1 * e1
+            jzz += t2 * e2
+            jxy += t0 * e1
+            jxz += t0 * e2
+            jyz += t1 * e2
+        c2 = cw0 * cw0 + cw1 * cw1 + cw2 * cw2
+        row[W_J] = jxx + m * (c2 - cw0 * cw0)
+        row[W_J + 1] = jyy + m * (c2 - cw1 * cw1)
+        row[W_J + 2] = jzz + m * (c2 - cw2 * cw2)
+        row[W_J + 3] = jxy - m * cw0 * cw1
+        row[W_J + 4] = jxz - m * cw0 * cw2
+        row[W_J + 5] = jyz - m * cw1 * cw2
+    for i in range(n):
+        key[i] = q[i]
+    key[CACHE_FLAG] = 1.0
+
+
+@kernel
+def _inertia_times(row, mo, ho, jo, x, xo, out, oo):
+    """out[oo:oo+6] = I x[xo:xo+6] for the spatial inertia stored in ``row`` at (mo, ho, jo)."""
+    m = row[mo]
+    hx, hy, hz = row[ho], row[ho + 1], row[ho + 2]
+    jxx, jyy, jzz = row[jo], row[jo + 1], row[jo + 2]
+    jxy, jxz, jyz = row[jo + 3], row[jo + 4], row[jo + 5]
+    wx, wy, wz = x[xo], x[xo + 1], x[xo + 2]
+    ux, uy, uz = x[xo + 3], x[xo + 4], x[xo + 5]
+    out[oo] = jxx * wx + jxy * wy + jxz * wz + (hy * uz - hz * uy)
+    out[oo + 1] = jxy * wx + jyy * wy + jyz * wz + (hz * ux - hx * uz)
+    out[oo + 2] = jxz * wx + jyz * wy + jzz * wz + (hx * uy - hy * ux)
+    out[oo + 3] = m * ux - (hy * wz - hz * wy)
+    out[oo + 4] = m * uy - (hz * wx - hx * wz)
+    out[oo + 5] = m * uz - (hx * wy - hy * wx)
+
+
+@kernel
+def _dot6(a, ao, b, bo):
+    s = 0.0
+    for k in range(6):
+        s += a[ao + k] * b[bo + k]
+    return s
+
 
 @kernel
 def mass_matrix(pi, pf, q, ws, out):
-    out[:, :] = np.nan
+    """H(q) by the composite rigid body algorithm: H_ij = S_i . (I^c_j S_j), i <= j."""
+    n = pi[1]
+    _kinematics(pi, pf, q, ws)
+    for k in range(10):
+        ws[n, W_CM + k] = 0.0
+    for j in range(n - 1, -1, -1):
+        row = ws[j]
+        nxt = ws[j + 1] if j + 1 < n else ws[n]
+        row[W_CM] = row[W_M] + nxt[W_CM]
+        for k in range(3):
+            row[W_CH + k] = row[W_H + k] + nxt[W_CH + k]
+        for k in range(6):
+            row[W_CJ + k] = row[W_J + k] + nxt[W_CJ + k]
+        _inertia_times(row, W_CM, W_CH, W_CJ, row, W_S, row, W_F)
+        for i in range(j + 1):
+            hij = _dot6(ws[i], W_S, row, W_F)
+            out[i, j] = hij
+            out[j, i] = hij
+        out[j, j] += pf[HEADER + j * JOINT_WIDTH + P_ARMATURE]
+
+
+@kernel
+def _cross_motion(v, vo, x, xo, out, oo):
+    """out = v x x (motion cross product), v = (w, u)."""
+    wx, wy, wz, ux, uy, uz = v[vo], v[vo + 1], v[vo + 2], v[vo + 3], v[vo + 4], v[vo + 5]
+    ax, ay, az, bx, by, bz = x[xo], x[xo + 1], x[xo + 2], x[xo + 3], x[xo + 4], x[xo + 5]
+    out[oo] = wy * az - wz * ay
+    out[oo + 1] = wz * ax - wx * az
+    out[oo + 2] = wx * ay - wy * ax
+    out[oo + 3] = wy * bz - wz * by + uy * az - uz * ay
+    out[oo + 4] = wz * bx - wx * bz + uz * ax - ux * az
+    out[oo + 5] = wx * by - wy * bx + ux * ay - uy * ax
+
+
+@kernel
+def _cross_force_add(v, vo, f, fo, out, oo, scale):
+    """out += scale * (v x* f), v = (w, u), f = (n, l): (w x n + u x l, w x l)."""
+    wx, wy, wz, ux, uy, uz = v[vo], v[vo + 1], v[vo + 2], v[vo + 3], v[vo + 4], v[vo + 5]
+    nx, ny, nz, lx, ly, lz = f[fo], f[fo + 1], f[fo + 2], f[fo + 3], f[fo + 4], f[fo + 5]
+    out[oo] += scale * (wy * nz - wz * ny + uy * lz - uz * ly)
+    out[oo + 1] += scale * (wz * nx - wx * nz + uz * lx - ux * lz)
+    out[oo + 2] += scale * (wx * ny - wy * nx + ux * ly - uy * lx)
+    out[oo + 3] += scale * (wy * lz - wz * ly)
+    out[oo + 4] += scale * (wz * lx - wx * lz)
+    out[oo + 5] += scale * (wx * ly - wy * lx)
+
+
+@kernel
+def _rnea(pi, pf, v, ws, out, with_velocity):
+    """Inverse dynamics at zero acceleration: C(q, q') q' + G(q) (or G with q' = 0).
+
+    Needs ``_kinematics`` done. Forward: v_i = v_{i-1} + S_i q'_i, a_i = a_{i-1} + v_i x
+    S_i q'_i from a_0 = -g; f_i = I_i a_i + v_i x* I_i v_i; backward: tau_i = S_i . sum_k>=i f_k.
+    Leaves v_i in the W_V columns and f_i in W_F.
+    """
+    n = pi[1]
+    base = ws[n]
+    for k in range(6):
+        base[W_V + k] = 0.0           # velocity of the base
+        base[W_T + k] = 0.0           # acceleration of the base
+    for k in range(3):
+        base[W_T + 3 + k] = -pf[GRAVITY + k]
+    for i in range(n):
+        row = ws[i]
+        par = ws[i - 1] if i > 0 else base
+        qd = v[i] if with_velocity else 0.0
+        for k in range(6):
+            row[W_V + k] = par[W_V + k] + row[W_S + k] * qd
+        # a_i = a_parent + v_i x (S_i qd): row[W_T] holds a_i
+        _cross_motion(row, W_V, row, W_S, row, W_T)
+        for k in range(6):
+            row[W_T + k] = par[W_T + k] + row[W_T + k] * qd
+        _inertia_times(row, W_M, W_H, W_J, row, W_T, row, W_F)
+        if with_velocity:
+            # f += v x* (I v), I v in the scratch W_T + 6
+            _inertia_times(row, W_M, W_H, W_J, row, W_V, row, W_T + 6)
+            _cross_force_add(row, W_V, row, W_T + 6, row, W_F, 1.0)
+    for k in range(6):
+        base[W_T + k] = 0.0           # running sum of the forces
+    for i in range(n - 1, -1, -1):
+        row = ws[i]
+        for k in range(6):
+            base[W_T + k] += row[W_F + k]
+        out[i] = _dot6(row, W_S, base, W_T)
 
 
 @kernel
 def bias(pi, pf, q, v, ws, out):
-    out[:] = np.nan
+    """C(q, q') q' + G(q) by recursive Newton-Euler."""
+    _kinematics(pi, pf, q, ws)
+    _rnea(pi, pf, v, ws, out, True)
 
 
 @kernel
 def gravity(pi, pf, q, ws, out):
-    out[:] = np.nan
+    """G(q): recursive Newton-Euler with q' = 0."""
+    _kinematics(pi, pf, q, ws)
+    _rnea(pi, pf, q, ws, out, False)
 
 
 @kernel
 def coriolis_matrix(pi, pf, q, v, ws, out):
-    out[:, :] = np.nan
+    """The Christoffel-consistent C(q, q') (H' - 2C skew-symmetric), C q' = bias - G.
+
+    Body-level factorization (Echeandia and Wensing, "Numerical methods to compute the
+    Coriolis matrix and Christoffel symbols for rigid-body systems", 2021):
+        C = sum_k J_k^T (I_k J_k' + B_k J_k),
+        B_k = 1/2 [(v_k x*) I_k - I_k (v_k x) + (I_k v_k) xbar*],  (f xbar*) x = x x* f,
+    with J_k' columns S_j' = v_j x S_j. For a chain this is
+        C_ij = S_i . sum_{k >= max(i, j)} (I_k S_j' + B_k S_j).
+    """
+    n = pi[1]
+    _kinematics(pi, pf, q, ws)
+    _rnea(pi, pf, v, ws, out[0], True)     # fills the body velocities W_V (out[0] scratch)
+    for i in range(n):                        # I_k v_k in W_F (overwrites the RNEA forces)
+        row = ws[i]
+        _inertia_times(row, W_M, W_H, W_J, row, W_V, row, W_F)
+    base = ws[n]
+    for j in range(n):
+        sj = ws[j]
+        # S_j' = v_j x S_j in base[W_V:W_V+6]
+        _cross_motion(sj, W_V, sj, W_S, base, W_V)
+        for k in range(6):
+            base[W_CM + k] = 0.0             # running sum Z
+        for kk in range(n - 1, j - 1, -1):
+            row = ws[kk]
+            # I_k S_j'
+            _inertia_times(row, W_M, W_H, W_J, base, W_V, row, W_T)
+            for k in range(6):
+                base[W_CM + k] += row[W_T + k]
+            # 1/2 v_k x* (I_k S_j)
+            _inertia_times(row, W_M, W_H, W_J, sj, W_S, row, W_T)
+            _cross_force_add(row, W_V, row, W_T, base, W_CM, 0.5)
+            # -1/2 I_k (v_k x S_j)
+            _cross_motion(row, W_V, sj, W_S, row, W_T + 6)
+            _inertia_times(row, W_M, W_H, W_J, row, W_T + 6, row, W_T)
+            for k in range(6):
+                base[W_CM + k] -= 0.5 * row[W_T + k]
+            # 1/2 S_j x* (I_k v_k)
+            _cross_force_add(sj, W_S, row, W_F, base, W_CM, 0.5)
+            out[kk, j] = _dot6(row, W_S, base, W_CM)
+        for i in range(j):
+            out[i, j] = _dot6(ws[i], W_S, base, W_CM)

@@ -13,6 +13,10 @@ def build(config) -> tuple[PlantModel, PlantModel]:
     if config.model in ("printed", "lagrange"):
         return (twolink_model(config.actual, config.model, config.gravity),
                 twolink_model(config.nominal, config.model, config.gravity))
+    if config.model == "urdf":
+        from .urdf import models
+
+        return models(config.urdf, config.gravity)
     raise NotImplementedError(f"plant model {config.model!r}")
 
 

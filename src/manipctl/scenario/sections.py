@@ -11,16 +11,59 @@ from .components import Component, PerJoint
 
 
 @dataclass(frozen=True)
-class PlantConfig:
-    """[plant]: which arm, and the actual and nominal parameters (Table I)."""
+class UrdfConfig:
+    """[plant.urdf]: a serial revolute arm from a URDF and how the actual arm differs.
 
-    model: Literal["printed", "lagrange"] = "printed"
+    ``robot`` names an example-robot-data arm (panda, ur5, ur3, ur10), or ``path`` gives a
+    URDF file. ``locked_joints`` are fixed at 0 and merged (default: the Panda's fingers).
+    The nominal arm is the URDF; the actual arm's link i has mass m_i s_i and rotational
+    inertia I_i s_i r_i with s_i ~ U(mass_scale), r_i ~ U(inertia_scale) drawn from ``seed``,
+    plus a payload (a solid sphere of ``payload_radius``, m) of ``payload_mass`` (kg) at
+    ``payload_offset`` (m) in the last joint frame.
+    """
+
+    robot: str | None = None
+    path: str | None = None
+    locked_joints: tuple[str, ...] | None = None
+    payload_mass: float = 0.0
+    payload_offset: tuple[float, ...] = (0.0, 0.0, 0.0)
+    payload_radius: float = 0.0
+    mass_scale: tuple[float, ...] = (1.0, 1.0)
+    inertia_scale: tuple[float, ...] = (1.0, 1.0)
+    seed: int = 0
+
+    def __post_init__(self):
+        require((self.robot is None) != (self.path is None), "robot",
+                "give exactly one of robot and path")
+        require(self.payload_mass >= 0, "payload_mass", "must be >= 0", self.payload_mass)
+        require(self.payload_radius >= 0, "payload_radius", "must be >= 0",
+                self.payload_radius)
+        require(len(self.payload_offset) == 3, "payload_offset", "expected 3 values (m)",
+                self.payload_offset)
+        for name in ("mass_scale", "inertia_scale"):
+            lo_hi = getattr(self, name)
+            require(len(lo_hi) == 2 and 0 < lo_hi[0] <= lo_hi[1], name,
+                    "expected [low, high] with 0 < low <= high", lo_hi)
+        require(self.seed >= 0, "seed", "must be >= 0", self.seed)
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """[plant]: which arm. Two-link (printed, lagrange): the actual and nominal parameters
+    (Table I). ``urdf``: a serial arm from a URDF, described by [plant.urdf]."""
+
+    model: Literal["printed", "lagrange", "urdf"] = "printed"
     gravity: float = 9.81
     actual: TwoLinkParameters = ACTUAL
     nominal: TwoLinkParameters = NOMINAL
+    urdf: UrdfConfig | None = None
 
     def __post_init__(self):
         require(self.gravity >= 0, "gravity", "must be >= 0", self.gravity)
+        if self.model == "urdf":
+            require(self.urdf is not None, "urdf", "model = 'urdf' needs a [plant.urdf] table")
+        else:
+            require(self.urdf is None, "urdf", "only for model = 'urdf'")
 
 
 @dataclass(frozen=True)
