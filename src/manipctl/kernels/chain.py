@@ -27,13 +27,14 @@ so the joint frame is  oM_i = oM_{i-1} * placement_i * Rot(axis_i, q_i).
 Workspace ``ws`` (float64, shape WORKSPACE_SHAPE(n)): rows 0..n-1 per body (frame, S_i,
 world inertia, composite inertia, velocity, force), row n the fixed base, row n+1 the cache
 key (the q of the last kinematics pass, its validity flag in column CACHE_FLAG).
-``mass_matrix`` and ``bias`` share one kinematics pass per q: the second call at the same q
+The four public kernels are thin inlined wrappers around ``routine`` functions compiled
+once. ``mass_matrix`` and ``bias`` share one kinematics pass per q: the second call at the same q
 reuses it.
 """
 
 import numpy as np
 
-from .jit import kernel
+from .jit import kernel, routine
 
 GRAVITY = 0
 HEADER = 3
@@ -194,8 +195,8 @@ def _dot6(a, ao, b, bo):
     return s
 
 
-@kernel
-def mass_matrix(pi, pf, q, ws, out):
+@routine
+def _mass_matrix(pi, pf, q, ws, out):
     """H(q) by the composite rigid body algorithm: H_ij = S_i . (I^c_j S_j), i <= j."""
     n = pi[1]
     _kinematics(pi, pf, q, ws)
@@ -282,22 +283,22 @@ def _rnea(pi, pf, v, ws, out, with_velocity):
         out[i] = _dot6(row, W_S, base, W_T)
 
 
-@kernel
-def bias(pi, pf, q, v, ws, out):
+@routine
+def _bias(pi, pf, q, v, ws, out):
     """C(q, q') q' + G(q) by recursive Newton-Euler."""
     _kinematics(pi, pf, q, ws)
     _rnea(pi, pf, v, ws, out, True)
 
 
-@kernel
-def gravity(pi, pf, q, ws, out):
+@routine
+def _gravity(pi, pf, q, ws, out):
     """G(q): recursive Newton-Euler with q' = 0."""
     _kinematics(pi, pf, q, ws)
     _rnea(pi, pf, q, ws, out, False)
 
 
-@kernel
-def coriolis_matrix(pi, pf, q, v, ws, out):
+@routine
+def _coriolis_matrix(pi, pf, q, v, ws, out):
     """The Christoffel-consistent C(q, q') (H' - 2C skew-symmetric), C q' = bias - G.
 
     Body-level factorization (Echeandia and Wensing, "Numerical methods to compute the
@@ -339,3 +340,23 @@ def coriolis_matrix(pi, pf, q, v, ws, out):
             out[kk, j] = _dot6(row, W_S, base, W_CM)
         for i in range(j):
             out[i, j] = _dot6(ws[i], W_S, base, W_CM)
+
+
+@kernel
+def mass_matrix(pi, pf, q, ws, out):
+    _mass_matrix(pi, pf, q, ws, out)
+
+
+@kernel
+def bias(pi, pf, q, v, ws, out):
+    _bias(pi, pf, q, v, ws, out)
+
+
+@kernel
+def gravity(pi, pf, q, ws, out):
+    _gravity(pi, pf, q, ws, out)
+
+
+@kernel
+def coriolis_matrix(pi, pf, q, v, ws, out):
+    _coriolis_matrix(pi, pf, q, v, ws, out)
