@@ -61,6 +61,9 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
     if tp is Any:
         return value
     if origin in (typing.Union, types.UnionType):
+        present = [a for a in get_args(tp) if a is not type(None)]
+        if value is not None and len(present) == 1:
+            return coerce(value, present[0], where)      # Optional[X]: X's own message
         for option in get_args(tp):
             try:
                 return coerce(value, option, where)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import io
+from . import io, plants
 from .figures import letter_figures
 
 
@@ -19,7 +19,7 @@ def default_directory(scenario_name: str, root: str | Path = "runs") -> Path:
 def metrics_document(scenario, results, extra: dict | None = None) -> dict:
     doc = {
         "scenario": scenario.name,
-        "plant": {"model": scenario.plant.model},
+        "plant": {"model": scenario.plant.model, **plants.describe(scenario.plant)},
         "control": {"rate_hz": scenario.control.rate_hz},
         "controllers": {r.controller: r.metrics for r in results},
     }

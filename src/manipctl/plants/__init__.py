@@ -20,4 +20,17 @@ def build(config) -> tuple[PlantModel, PlantModel]:
     raise NotImplementedError(f"plant model {config.model!r}")
 
 
-__all__ = ["PlantModel", "TwoLinkParameters", "build"]
+def describe(config) -> dict:
+    """What a run records about its plant beyond the model name: for a URDF arm, the robot,
+    the URDF, the joints and the uncertainty draw that made the actual arm."""
+    if config.model != "urdf":
+        return {}
+    actual, nominal = build(config)
+    meta = dict(actual.metadata)
+    meta.pop("role", None)
+    meta["link_mass_actual"] = meta.pop("link_mass")
+    meta["link_mass_nominal"] = nominal.metadata["link_mass"]
+    return meta
+
+
+__all__ = ["PlantModel", "TwoLinkParameters", "build", "describe"]

@@ -196,7 +196,7 @@ def add_payload(mass, com, inertia, payload_mass, offset, radius):
     mass, com, inertia = mass.copy(), com.copy(), inertia.copy()
     if payload_mass <= 0.0:
         return mass, com, inertia
-    m1, c1, i1 = mass[-1], com[-1], inertia[-1]
+    m1, c1, i1 = float(mass[-1]), com[-1].copy(), inertia[-1].copy()
     m2, c2 = payload_mass, np.asarray(offset, float)
     i2 = np.eye(3) * 0.4 * m2 * radius**2
     m = m1 + m2
