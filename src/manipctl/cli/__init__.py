@@ -30,9 +30,9 @@ def main():
 
 
 def _register():
-    from . import run
+    from . import crosscheck, run
 
-    for module in (run,):
+    for module in (run, crosscheck):
         for command in module.COMMANDS:
             main.add_command(command)
 

@@ -277,3 +277,21 @@ def models(config, gravity: float = 9.81) -> tuple[PlantModel, PlantModel]:
                     {**common, "role": "actual", "link_mass": a_mass.tolist(),
                      "uncertainty": draw})
     return actual, nominal
+
+
+def pinocchio_model(plant: PlantModel):
+    """The Pinocchio model of a URDF ``PlantModel``, with the plant's own (possibly
+    perturbed) bodies: the reference that the compiled chain dynamics are checked against."""
+    import pinocchio as pin
+
+    meta = plant.metadata
+    model = load(meta["urdf"], tuple(meta["locked_joints"])).copy()
+    pf = np.asarray(plant.params)
+    for i in range(plant.dof):
+        b = kchain.HEADER + i * kchain.JOINT_WIDTH
+        model.inertias[i + 1] = pin.Inertia(
+            pf[b + kchain.P_MASS], pf[b + kchain.P_COM:b + kchain.P_COM + 3].copy(),
+            pf[b + kchain.P_INERTIA:b + kchain.P_INERTIA + 9].reshape(3, 3).copy())
+        model.armature[model.joints[i + 1].idx_v] = pf[b + kchain.P_ARMATURE]
+    model.gravity.linear = pf[kchain.GRAVITY:kchain.GRAVITY + 3].copy()
+    return model
