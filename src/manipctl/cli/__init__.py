@@ -30,9 +30,9 @@ def main():
 
 
 def _register():
-    from . import crosscheck, run
+    from . import arm, crosscheck, run
 
-    for module in (run, crosscheck):
+    for module in (run, crosscheck, arm):
         for command in module.COMMANDS:
             main.add_command(command)
 

@@ -1,0 +1,83 @@
+"""``manipctl arm RUNDIR``: stick pictures (pose figure, animation) of a URDF arm's run."""
+
+from __future__ import annotations
+
+import io as _io
+from pathlib import Path
+
+import click
+import numpy as np
+
+from ..errors import ConfigError
+from .common import console
+
+
+def _series(npz, name: str, n: int, controller: str | None):
+    keys = list(npz.keys())
+    prefixes = sorted({k.split("/")[0] for k in keys if "/" in k})
+    if prefixes:
+        if controller is None:
+            controller = prefixes[0]
+        if controller not in prefixes:
+            raise ConfigError(f"--controller: '{controller}' is not in this run "
+                              f"({', '.join(prefixes)})")
+        pre = f"{controller}/"
+    else:
+        pre = ""
+    t = npz[f"{pre}t"]
+    return t, np.column_stack([npz[f"{pre}{name}{j + 1}"] for j in range(n)])
+
+
+@click.command("arm")
+@click.argument("rundir", type=click.Path(file_okay=False))
+@click.option("--times", default=None, metavar="T1,T2,...",
+              help="Instants (s) to draw (default: 5 over the run).")
+@click.option("--animate", is_flag=True, help="Also write arm.gif (or --video PATH).")
+@click.option("--video", type=click.Path(dir_okay=False), default=None,
+              help="Animation file (.gif, or .mp4 with imageio's ffmpeg plugin).")
+@click.option("--fps", type=int, default=20, show_default=True)
+@click.option("--speed", type=float, default=1.0, show_default=True,
+              help="Simulated seconds per second of animation.")
+@click.option("--controller", default=None, help="Which run of a multi-controller directory.")
+def arm_command(rundir, times, animate, video, fps, speed, controller):
+    """Draw the arm of the run in RUNDIR (written by `manipctl run` on a URDF scenario):
+    figures/arm_pose.png, and an animation on request."""
+    from .. import figures_arm, io, plants
+    from ..scenario import load
+
+    run = Path(rundir)
+    if not (run / "scenario.toml").is_file() or not (run / "timeseries.npz").is_file():
+        raise ConfigError(f"{run}: not a run directory (needs scenario.toml and "
+                          "timeseries.npz)")
+    sc = load(run / "scenario.toml")
+    if sc.plant.model != "urdf":
+        raise ConfigError(f"{run}: the arm picture needs a URDF arm (plant.model = "
+                          f"'{sc.plant.model}')")
+    if fps < 1 or speed <= 0:
+        raise ConfigError("--fps must be >= 1 and --speed > 0")
+    _, nominal = plants.build(sc.plant)
+    try:
+        chosen = None if times is None else [float(x) for x in times.split(",") if x.strip()]
+    except ValueError:
+        raise ConfigError(f"--times: expected numbers separated by commas (got {times!r})"
+                          ) from None
+    with np.load(run / "timeseries.npz") as npz:
+        t, q = _series(npz, "q", nominal.dof, controller)
+        _, q_ref = _series(npz, "q_ref", nominal.dof, controller)
+    fig = figures_arm.pose_figure(nominal, t, q, q_ref, chosen,
+                                  title=f"{sc.name}: arm pose (solid: tracked, dashed: "
+                                        "reference)")
+    buf = _io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    out = io.write_bytes(run / "figures" / "arm_pose.png", buf.getvalue())
+    console.print(f"wrote {out}")
+    if animate or video:
+        path = Path(video) if video else run / "arm.gif"
+        figures_arm.animate(nominal, t, q, path, q_ref, fps=fps, speed=speed, title=sc.name)
+        console.print(f"wrote {path}")
+
+
+COMMANDS = (arm_command,)
