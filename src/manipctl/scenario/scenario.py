@@ -127,6 +127,9 @@ class Scenario:
         out: dict[str, Any] = {"name": self.name, "description": self.description}
         for key in SECTIONS:
             out[key] = as_table(getattr(self, key))
+        if self.plant.model == "urdf":           # the two-link parameters do not apply
+            out["plant"].pop("actual", None)
+            out["plant"].pop("nominal", None)
         out["reference"] = [c.to_table() for c in self.reference]
         out["disturbance"] = [c.to_table() for c in self.disturbance]
         out["faults"] = {
