@@ -45,3 +45,20 @@ def test_short_closed_loop_crosscheck():
     assert max(report.acceleration_error.values()) <= crosscheck.ACCELERATION_TOLERANCE
     assert report.max_position_difference <= crosscheck.TRAJECTORY_TOLERANCE
     assert report.passed
+
+
+def test_one_step_on_a_skew_chain(tmp_path):
+    """Negative and skew axes, rotated inertial frames: MuJoCo's own reading of the URDF."""
+    from test_urdf_plant import unaligned_chain
+
+    from manipctl.plants import urdf
+    from manipctl.scenario.sections import UrdfConfig
+
+    _, nominal = urdf.models(UrdfConfig(path=str(unaligned_chain(tmp_path))))
+    arm = mujoco_plant.build(nominal, use_urdf_inertia=True)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        q, v, tau = rng.uniform(-3, 3, 4), rng.normal(0, 2, 4), rng.normal(0, 5, 4)
+        ref = dynamics.forward_dynamics(nominal, q, v, tau)
+        assert np.max(np.abs(arm.acceleration(q, v, tau) - ref)) <= 1e-9 * max(
+            1.0, np.max(np.abs(ref)))

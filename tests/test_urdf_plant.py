@@ -153,3 +153,43 @@ def test_config_rules():
         load("ur5", ["plant.urdf.path='x.urdf'"])
     with pytest.raises(ConfigError, match="needs a \\[plant.urdf\\] table"):
         load("paper", ["plant.model='urdf'"])
+
+
+UNALIGNED_LINK = ('<link name="{0}"><inertial><origin xyz="0.05 0.02 0.1" rpy="0.1 0.2 0.3"/>'
+                  '<mass value="1.3"/><inertia ixx="0.02" iyy="0.015" izz="0.01" ixy="0.001" '
+                  'ixz="-0.002" iyz="0.0005"/></inertial></link>')
+UNALIGNED_JOINT = ('<joint name="{0}" type="revolute"><parent link="{1}"/><child link="{2}"/>'
+                   '<origin xyz="0.1 0.0 0.2" rpy="0.3 -0.2 0.5"/><axis xyz="{3}"/>'
+                   '<limit lower="-1" upper="1" effort="5" velocity="2"/></joint>')
+
+
+def unaligned_chain(tmp_path):
+    """A 4-joint URDF with negative and skew axes, rotated placements and inertial frames."""
+    axes = ["0 0 -1", "0.6 0.8 0", "-1 0 0", "0 1 0"]
+    links = [f"l{i}" for i in range(5)]
+    text = ('<robot name="skew">' + "".join(UNALIGNED_LINK.format(x) for x in links)
+            + "".join(UNALIGNED_JOINT.format(f"j{i}", links[i], links[i + 1], a)
+                      for i, a in enumerate(axes)) + "</robot>")
+    return _write(tmp_path, text, "skew.urdf")
+
+
+def test_unaligned_axes_match_pinocchio(tmp_path):
+    import pinocchio as pin
+
+    from manipctl import dynamics
+
+    path = unaligned_chain(tmp_path)
+    model = urdf.load(str(path))
+    assert "JointModelRevoluteUnaligned" in [j.shortname() for j in model.joints]
+    _, nominal = urdf.models(UrdfConfig(path=str(path)))
+    data = model.createData()
+    rng = np.random.default_rng(8)
+    for _ in range(10):
+        q, v = rng.uniform(-3, 3, 4), rng.normal(0, 2, 4)
+        h = pin.crba(model, data, q)
+        h = np.triu(h) + np.triu(h, 1).T
+        np.testing.assert_allclose(dynamics.mass_matrix(nominal, q), h, atol=1e-12)
+        np.testing.assert_allclose(dynamics.bias(nominal, q, v),
+                                   pin.nonLinearEffects(model, data, q, v), atol=1e-12)
+        np.testing.assert_allclose(dynamics.coriolis_matrix(nominal, q, v),
+                                   pin.computeCoriolisMatrix(model, data, q, v), atol=1e-12)
