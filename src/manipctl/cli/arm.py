@@ -25,7 +25,8 @@ def _series(npz, name: str, n: int, controller: str | None):
     else:
         pre = ""
     t = npz[f"{pre}t"]
-    return t, np.column_stack([npz[f"{pre}{name}{j + 1}"] for j in range(n)])
+    sep = "_" if f"{pre}{name}_1" in keys else ""       # q_1 (current) or q1 (older runs)
+    return t, np.column_stack([npz[f"{pre}{name}{sep}{j + 1}"] for j in range(n)])
 
 
 @click.command("arm")
