@@ -125,3 +125,30 @@ def test_payload_merge_matches_pinocchio_inertia_sum():
     np.testing.assert_allclose(c2[-1], total.lever, atol=1e-14)
     np.testing.assert_allclose(i2[-1], total.inertia, atol=1e-14)
     np.testing.assert_array_equal(m2[:-1], mass[:-1])
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_pair_equals_separate_calls(robot):
+    """The closed loop's pair call (actual and nominal at one state, sharing frames and RNEA
+    motion) gives the separate calls' results bit for bit, also when the kinematics differ."""
+    _, (actual, nominal) = _models(robot, payload_mass=0.4, mass_scale=(0.8, 1.2), seed=5)
+    n = actual.dof
+    moved = np.array(nominal.params)
+    from manipctl.kernels import chain as kc
+
+    moved[kc.HEADER + kc.P_POS] += 0.01                  # another placement of joint 1
+    for other in (np.array(nominal.params), moved):
+        ai, af, aws = actual.kernel_arrays()
+        bi, bf, bws = nominal.kernel_arrays()
+        bf = other
+        for q, v, _ in _states(n, count=5, seed=6):
+            ha, hb = np.zeros((n, n)), np.zeros((n, n))
+            ba, bb = np.zeros(n), np.zeros(n)
+            kplant.mass_matrix_and_bias_pair(ai, af, aws, bi, bf, bws, q, v, ha, ba, hb, bb)
+            for hi, pf, h, b in ((ai, af, ha, ba), (bi, bf, hb, bb)):
+                ws = np.zeros(actual.workspace_shape)
+                h_ref, b_ref = np.zeros((n, n)), np.zeros(n)
+                kplant.mass_matrix(hi, pf, q, ws, h_ref)
+                kplant.bias(hi, pf, q, v, ws, b_ref)
+                np.testing.assert_array_equal(h, h_ref)
+                np.testing.assert_array_equal(b, b_ref)

@@ -59,18 +59,40 @@ def params_size(n: int) -> int:
 
 
 @kernel
+def _cached(n, q, ws):
+    """True when ws already holds the kinematics pass of this q."""
+    key = ws[n + 1]
+    if key[CACHE_FLAG] != 1.0:
+        return False
+    for i in range(n):
+        if key[i] != q[i]:
+            return False
+    return True
+
+
+@kernel
+def _remember(n, q, ws):
+    key = ws[n + 1]
+    for i in range(n):
+        key[i] = q[i]
+    key[CACHE_FLAG] = 1.0
+
+
+@kernel
 def _kinematics(pi, pf, q, ws):
     """Joint frames, motion subspaces and world-frame body inertias at q (cached on q)."""
     n = pi[1]
-    key = ws[n + 1]
-    if key[CACHE_FLAG] == 1.0:
-        same = True
-        for i in range(n):
-            if key[i] != q[i]:
-                same = False
-                break
-        if same:
-            return
+    if _cached(n, q, ws):
+        return
+    _frames(pi, pf, q, ws)
+    _inertias(pi, pf, ws)
+    _remember(n, q, ws)
+
+
+@kernel
+def _frames(pi, pf, q, ws):
+    """oR_i, o_i and S_i = (z_i, o_i x z_i) of every joint at q."""
+    n = pi[1]
     base = ws[n]
     for k in range(12):
         base[k] = 0.0
@@ -123,7 +145,17 @@ def _kinematics(pi, pf, q, ws):
         row[W_S + 3] = oy * zz - oz * zy
         row[W_S + 4] = oz * zx - ox * zz
         row[W_S + 5] = ox * zy - oy * zx
-        # world inertia: c_w = o + oR c, h = m c_w, J = oR Ic oR^T + m (|c|^2 1 - c c^T)
+
+
+@kernel
+def _inertias(pi, pf, ws):
+    """World-frame body inertias from the frames: c_w = o + oR c, h = m c_w,
+    J = oR Ic oR^T + m (|c_w|^2 1 - c_w c_w^T) (about the world origin)."""
+    n = pi[1]
+    for i in range(n):
+        b = HEADER + i * JOINT_WIDTH
+        row = ws[i]
+        ox, oy, oz = row[W_POS], row[W_POS + 1], row[W_POS + 2]
         m = pf[b + P_MASS]
         cw0 = ox
         cw1 = oy
@@ -165,9 +197,6 @@ def _kinematics(pi, pf, q, ws):
         row[W_J + 3] = jxy - m * cw0 * cw1
         row[W_J + 4] = jxz - m * cw0 * cw2
         row[W_J + 5] = jyz - m * cw1 * cw2
-    for i in range(n):
-        key[i] = q[i]
-    key[CACHE_FLAG] = 1.0
 
 
 @kernel
@@ -198,8 +227,13 @@ def _dot6(a, ao, b, bo):
 @routine
 def _mass_matrix(pi, pf, q, ws, out):
     """H(q) by the composite rigid body algorithm: H_ij = S_i . (I^c_j S_j), i <= j."""
-    n = pi[1]
     _kinematics(pi, pf, q, ws)
+    _crba(pi, pf, ws, out)
+
+
+@kernel
+def _crba(pi, pf, ws, out):
+    n = pi[1]
     for k in range(10):
         ws[n, W_CM + k] = 0.0
     for j in range(n - 1, -1, -1):
@@ -269,6 +303,16 @@ def _rnea(pi, pf, v, ws, out, with_velocity):
         _cross_motion(row, W_V, row, W_S, row, W_T)
         for k in range(6):
             row[W_T + k] = par[W_T + k] + row[W_T + k] * qd
+    _rnea_forces(pi, ws, out, with_velocity)
+
+
+@kernel
+def _rnea_forces(pi, ws, out, with_velocity):
+    """The force half of ``_rnea`` from the body velocities (W_V) and accelerations (W_T)."""
+    n = pi[1]
+    base = ws[n]
+    for i in range(n):
+        row = ws[i]
         _inertia_times(row, W_M, W_H, W_J, row, W_T, row, W_F)
         if with_velocity:
             # f += v x* (I v), I v in the scratch W_T + 6
@@ -340,6 +384,57 @@ def _coriolis_matrix(pi, pf, q, v, ws, out):
             out[kk, j] = _dot6(row, W_S, base, W_CM)
         for i in range(j):
             out[i, j] = _dot6(ws[i], W_S, base, W_CM)
+
+
+@kernel
+def _same_kinematics(ai, af, bi, bf):
+    """Do two chains share joints, placements, axes and gravity (actual and nominal arms)?"""
+    n = ai[1]
+    if bi[1] != n:
+        return False
+    for k in range(3):
+        if af[GRAVITY + k] != bf[GRAVITY + k]:
+            return False
+    for i in range(n):
+        b = HEADER + i * JOINT_WIDTH
+        for k in range(P_MASS):
+            if af[b + k] != bf[b + k]:
+                return False
+    return True
+
+
+@routine
+def _mass_matrix_and_bias_pair(ai, af, aws, bi, bf, bws, q, v, ha, ba, hb, bb):
+    """H and C q' + G of two arms at one state. When they differ only in their bodies (the
+    actual and nominal arm of a URDF scenario) the frames, S_i and the RNEA velocities and
+    accelerations are computed once; the results are those of separate calls, bit for bit."""
+    n = ai[1]
+    if not _same_kinematics(ai, af, bi, bf):
+        _mass_matrix(ai, af, q, aws, ha)
+        _bias(ai, af, q, v, aws, ba)
+        _mass_matrix(bi, bf, q, bws, hb)
+        _bias(bi, bf, q, v, bws, bb)
+        return
+    _kinematics(ai, af, q, aws)
+    if not _cached(n, q, bws):
+        for i in range(n):
+            for k in range(W_M):              # frames and S_i (columns W_ROT..W_S+5)
+                bws[i, k] = aws[i, k]
+        _inertias(bi, bf, bws)
+        _remember(n, q, bws)
+    _crba(ai, af, aws, ha)
+    _crba(bi, bf, bws, hb)
+    _rnea(ai, af, v, aws, ba, True)
+    for i in range(n):
+        for k in range(6):
+            bws[i, W_V + k] = aws[i, W_V + k]
+            bws[i, W_T + k] = aws[i, W_T + k]
+    _rnea_forces(bi, bws, bb, True)
+
+
+@kernel
+def mass_matrix_and_bias_pair(ai, af, aws, bi, bf, bws, q, v, ha, ba, hb, bb):
+    _mass_matrix_and_bias_pair(ai, af, aws, bi, bf, bws, q, v, ha, ba, hb, bb)
 
 
 @kernel

@@ -68,6 +68,8 @@ def mass_matrix_and_bias_pair(ai, af, aws, bi, bf, bws, q, v, ha, ba, hb, bb):
     kind = ai[0]
     if kind != SERIAL_CHAIN and kind == bi[0]:
         twolink.mass_matrix_and_bias_pair(af, bf, kind == TWOLINK_PRINTED, q, v, ha, ba, hb, bb)
+    elif kind == SERIAL_CHAIN and bi[0] == SERIAL_CHAIN:
+        chain.mass_matrix_and_bias_pair(ai, af, aws, bi, bf, bws, q, v, ha, ba, hb, bb)
     else:
         mass_matrix_and_bias(ai, af, q, v, aws, ha, ba)
         mass_matrix_and_bias(bi, bf, q, v, bws, hb, bb)
