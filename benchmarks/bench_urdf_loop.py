@@ -5,7 +5,7 @@ compiled kernels in both, so the Python loop is, if anything, favoured).
 
 The compiled loop runs the whole scenario; the Python loop runs its first ``--python-steps``
 steps and its time is scaled by the step count (stated in the output). Both are timed in the
-same run after a warm-up (compilation excluded), medians of ``--repeat`` runs.
+same run, interleaved, after a warm-up (compilation excluded), medians of ``--repeat`` runs.
 
     PYTHONPATH=src python benchmarks/bench_urdf_loop.py [panda|ur5] [--python-steps 2000]
 """
@@ -29,19 +29,17 @@ def main() -> None:
     args = ap.parse_args()
     sc = load(args.scenario)
     simulate(sc)                                            # compile / load the cache
-    compiled = []
-    for _ in range(args.repeat):
-        r = simulate(sc)
-        compiled.append(r.wall_time)
-    steps = r.steps
     inputs = prepare(sc)
     arm, nominal = pyloop.PinocchioArm(inputs.actual), pyloop.PinocchioArm(inputs.nominal)
     pyloop.run(inputs, arm, nominal, steps=3)               # compile the kernels it calls
-    python = []
-    for _ in range(args.repeat):
+    compiled, python = [], []
+    for _ in range(args.repeat):                            # interleaved: same load on both
+        r = simulate(sc)
+        compiled.append(r.wall_time)
         t0 = time.perf_counter()
         p = pyloop.run(inputs, arm, nominal, steps=args.python_steps)
         python.append(time.perf_counter() - t0)
+    steps = r.steps
     t_c = statistics.median(compiled)
     t_p = statistics.median(python) * steps / p.steps
     n = inputs.actual.dof

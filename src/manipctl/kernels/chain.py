@@ -27,9 +27,11 @@ so the joint frame is  oM_i = oM_{i-1} * placement_i * Rot(axis_i, q_i).
 Workspace ``ws`` (float64, shape WORKSPACE_SHAPE(n)): rows 0..n-1 per body (frame, S_i,
 world inertia, composite inertia, velocity, force), row n the fixed base, row n+1 the cache
 key (the q of the last kinematics pass, its validity flag in column CACHE_FLAG).
-The four public kernels are thin inlined wrappers around ``routine`` functions compiled
-once. ``mass_matrix`` and ``bias`` share one kinematics pass per q: the second call at the same q
-reuses it.
+The public kernels are thin inlined wrappers around ``routine`` functions compiled once.
+``mass_matrix`` and ``bias`` share one kinematics pass per q: the second call at the same q
+reuses it (a workspace therefore belongs to one parameter vector). ``mass_matrix_and_bias_pair``
+serves the closed loop's actual and nominal arms at one state: when they differ only in their
+bodies it computes the frames and the RNEA motion once.
 """
 
 import numpy as np
