@@ -30,9 +30,9 @@ def main():
 
 
 def _register():
-    from . import compare, run
+    from . import arm, compare, crosscheck, run
 
-    for module in (run, compare):
+    for module in (run, compare, crosscheck, arm):
         for command in module.COMMANDS:
             main.add_command(command)
 
