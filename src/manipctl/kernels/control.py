@@ -1,9 +1,13 @@
-"""Dispatch on the controller kind. Kind numbers are assigned here and nowhere else."""
+"""Dispatch on the controller kind. Kind numbers are assigned here and nowhere else.
+
+``evaluate`` is a routine (compiled once, called): the laws are inlined into it, and it is
+called from the continuous stage and from the sampled-data path without copying them.
+"""
 
 
 import numpy as np
 
-from .jit import kernel
+from .jit import routine
 from .laws import ctc, ftnhc_ppc, hinf_chen1994, nftsm_yu2005, ntsm_feng2002, ppc_br2014
 
 FTNHC_PPC = 0
@@ -17,7 +21,7 @@ CTC = 7
 FTNHC_PPC_GUARDED = 8
 
 
-@kernel
+@routine
 def evaluate(kind, p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds, aux):
     if kind == FTNHC_PPC or kind == FTNHC:
         ftnhc_ppc.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds,

@@ -24,7 +24,7 @@ Record row layout (width 8 n + m), one row per ``record_every`` steps, at the st
 import numpy as np
 
 from . import control, funnel, plant, signals
-from .jit import entry, kernel
+from .jit import entry, kernel, routine
 from .linalg import cholesky_solve
 
 OK = 0
@@ -52,7 +52,7 @@ _QR, _VR, _AR, _D, _L, _TBAR, _RHO = range(7)
 N_SIGNAL_ROWS = 7
 
 
-@kernel
+@routine
 def _time_signals(t, t_act, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slots, j):
     """Everything that depends on time alone, into ``slots[j]`` (once per distinct time)."""
     sl = slots[j]

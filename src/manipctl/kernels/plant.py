@@ -7,7 +7,7 @@ caller allocates once (see ``manipctl.plants``).
 
 
 from . import chain, twolink
-from .jit import kernel
+from .jit import kernel, routine
 
 TWOLINK_PRINTED = 0
 TWOLINK_LAGRANGE = 1
@@ -51,7 +51,7 @@ def coriolis_matrix(pi, pf, q, v, ws, out):
         twolink.coriolis_matrix(pf, kind == TWOLINK_PRINTED, q, v, out)
 
 
-@kernel
+@routine
 def mass_matrix_and_bias(pi, pf, q, v, ws, h_out, b_out):
     """H(q) and C(q, q') q' + G(q) in one call (what the closed loop needs per stage)."""
     kind = pi[0]
