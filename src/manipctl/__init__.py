@@ -11,8 +11,9 @@ from .result import SimulationResult
 from .scenario import Scenario
 from .scenario import load as load_scenario
 from .simulation import convergence_check, simulate
+from .studies.store import load_study
 
 __version__ = "0.1.0"
 
 __all__ = ["ConfigError", "ManipctlError", "ModelError", "Scenario", "SimulationResult",
-           "convergence_check", "load_scenario", "simulate"]
+           "convergence_check", "load_scenario", "load_study", "simulate"]

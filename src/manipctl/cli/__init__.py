@@ -30,9 +30,9 @@ def main():
 
 
 def _register():
-    from . import run
+    from . import run, study
 
-    for module in (run,):
+    for module in (run, study):
         for command in module.COMMANDS:
             main.add_command(command)
 

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from ..errors import ConfigError
-from . import ftnhc, ftnhc_ppc
+from . import ftnhc, ftnhc_ppc, ftnhc_ppc_guarded
 from .base import Controller
 
 REGISTRY: dict[str, Controller] = {
-    c.name: c for c in (ftnhc_ppc.CONTROLLER, ftnhc.CONTROLLER)
+    c.name: c for c in (ftnhc_ppc.CONTROLLER, ftnhc.CONTROLLER, ftnhc_ppc_guarded.CONTROLLER)
 }
 
 

@@ -4,7 +4,7 @@
 import numpy as np
 
 from .jit import kernel
-from .laws import ftnhc_ppc
+from .laws import ftnhc_ppc, ftnhc_ppc_guarded
 
 FTNHC_PPC = 0
 FTNHC = 1
@@ -22,5 +22,8 @@ def evaluate(kind, p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv,
     if kind == FTNHC_PPC or kind == FTNHC:
         ftnhc_ppc.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds,
                       aux)
+    elif kind == FTNHC_PPC_GUARDED:
+        ftnhc_ppc_guarded.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm,
+                              tau, ds, aux)
     else:
         tau[:] = np.nan  # unknown kind: reported as divergence

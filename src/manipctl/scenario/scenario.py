@@ -41,7 +41,7 @@ SECTIONS = {
     "metrics": MetricsConfig,
 }
 SIGNALS = ("reference", "disturbance")
-TOP_LEVEL = ("name", "description", *SECTIONS, *SIGNALS, "faults", "controllers")
+TOP_LEVEL = ("name", "description", *SECTIONS, *SIGNALS, "faults", "controllers", "montecarlo")
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,7 @@ class Scenario:
     controllers: dict[str, Any] = field(default_factory=dict)
     sim: SimConfig = field(default_factory=SimConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    montecarlo: tuple = ()           # studies.distributions.Distribution, declared order
 
     # ------------------------------------------------------------------ derived data
     @property
@@ -134,6 +135,8 @@ class Scenario:
             "additive": [c.to_table() for c in self.faults.additive],
         }
         out["controllers"] = {name: as_table(self.gains(name)) for name in controllers.names()}
+        if self.montecarlo:
+            out["montecarlo"] = {"vary": {d.key: d.to_table() for d in self.montecarlo}}
         return out
 
     def to_toml(self) -> str:
@@ -189,6 +192,10 @@ def from_table(table: dict) -> Scenario:
                 raise unknown_key(name, controllers.names(), "controllers")
             gains[name] = parse(controllers.get(name).gains, values, f"controllers.{name}")
         kwargs["controllers"] = gains
+    if "montecarlo" in table:
+        from ..studies.distributions import parse as parse_distributions
+
+        kwargs["montecarlo"] = parse_distributions(table["montecarlo"])
     scenario = Scenario(**kwargs)
     validate(scenario)
     return scenario

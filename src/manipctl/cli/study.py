@@ -1,0 +1,192 @@
+"""``manipctl study sampling|montecarlo|sweep`` and ``manipctl replay``."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+from rich.table import Table
+
+from ..errors import ConfigError
+from .common import console, fmt, out_option, scenario_argument, set_option
+
+controller_option = click.option("--controller", "-c", "controllers", multiple=True,
+                                 help="Controller to run (repeatable).")
+
+
+def execution_options(f):
+    f = click.option("--jobs", "-j", type=int, default=None,
+                     help="Local worker processes (default: every core; 1 = serial).")(f)
+    f = click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                     help="Run on this Dask distributed scheduler instead.")(f)
+    f = click.option("--resume", is_flag=True,
+                     help="Continue the interrupted study in --out (same arguments).")(f)
+    f = click.option("--chunk", type=int, default=None, help="Runs per task (default: auto).")(f)
+    f = click.option("--record-every", type=int, default=20, show_default=True,
+                     help="Record (and compute metrics) every N steps.")(f)
+    f = click.option("--no-figures", is_flag=True, help="Skip the figures.")(f)
+    return f
+
+
+def _execute(spec, out, resume, jobs, scheduler, chunk, no_figures):
+    from ..studies import executor, study
+    from .common import progress_bar
+
+    if jobs is not None and jobs < 1:
+        raise ConfigError(f"--jobs: must be >= 1 (got {jobs})")
+    if chunk is not None and chunk < 1:
+        raise ConfigError(f"--chunk: must be >= 1 (got {chunk})")
+    if resume and not out:
+        raise ConfigError("--resume: name the study folder with --out")
+    client = executor.connect(scheduler) if scheduler else None
+    try:
+        with progress_bar(f"{spec.kind}: {spec.n_runs} runs") as bar:
+            task = bar.add_task("runs", total=spec.n_runs)
+            try:
+                directory, outcome = study.run(
+                    spec, out, resume=resume, jobs=jobs, client=client, chunk=chunk,
+                    figures=not no_figures,
+                    progress=lambda done, total: bar.update(task, completed=done))
+            except KeyboardInterrupt:
+                console.print("interrupted: the finished runs are stored; continue with "
+                              "the same command and --resume")
+                sys.exit(130)
+    finally:
+        if client is not None:
+            client.close()
+    counts = outcome["counts"]
+    console.print(f"{counts['total']} runs: {counts['computed']} computed, "
+                  f"{counts['already']} already stored")
+    return directory, outcome["summary"]
+
+
+def summary_table(spec, summary, title) -> Table:
+    keys = [k for k, _ in spec.grid]
+    table = Table(title=title)
+    for k in keys:
+        table.add_column(k)
+    for col in ("controller", "runs", "funnel kept", "time to failure (s)",
+                "max|x1| after T_s p50 / p95", "peak |tau| p50 / p95", "RMS tau p50"):
+        table.add_column(col, justify="right")
+    for s in summary:
+        ttf = ("-" if s["time_to_failure_min"] is None else
+               fmt(s["time_to_failure_min"]) if s["runs"] == 1 else
+               f"min {fmt(s['time_to_failure_min'])}, median "
+               f"{fmt(s['time_to_failure_median'])}")
+        rate = s["funnel_kept_rate"]
+        table.add_row(*[str(s[k]) for k in keys], s["controller"], str(s["runs"]),
+                      "-" if rate is None else f"{rate:.1%}", ttf,
+                      f"{fmt(s['max_abs_error_after_Ts_p50'])} / "
+                      f"{fmt(s['max_abs_error_after_Ts_p95'])}",
+                      f"{fmt(s['max_abs_torque_p50'])} / {fmt(s['max_abs_torque_p95'])}",
+                      fmt(s["rms_torque_p50"]))
+    return table
+
+
+def _report(spec, directory, summary, title):
+    if summary is not None:
+        console.print(summary_table(spec, summary, title))
+    console.print(f"wrote {directory}")
+
+
+@click.group("study")
+def study_group():
+    """Robustness studies: sampled-data control, Monte Carlo, parameter sweeps."""
+
+
+@study_group.command("sampling")
+@scenario_argument
+@click.option("--rates", default="500,1000,2000,5000,10000", show_default=True,
+              help="Controller rates in Hz ('continuous' for the letter's setting).")
+@controller_option
+@click.option("--runs", type=int, default=None, help="Monte Carlo draws per rate.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@set_option
+@out_option
+@execution_options
+def sampling_command(scenario, rates, controllers, runs, seed, overrides, out, jobs,
+                     scheduler, resume, chunk, record_every, no_figures):
+    """Sampled-data control: is the funnel kept at each controller rate, and when is it
+    first left? (Default controllers: all registered.)"""
+    from ..studies import builders
+
+    spec = builders.sampling(scenario, overrides, rates=rates, controllers=controllers,
+                             runs=runs, seed=seed, record_every=record_every)
+    directory, summary = _execute(spec, out, resume, jobs, scheduler, chunk, no_figures)
+    _report(spec, directory, summary, "sampled-data control")
+
+
+@study_group.command("montecarlo")
+@scenario_argument
+@click.option("--runs", "-n", type=int, required=True, help="Number of draws.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@controller_option
+@set_option
+@out_option
+@execution_options
+def montecarlo_command(scenario, runs, seed, controllers, overrides, out, jobs, scheduler,
+                       resume, chunk, record_every, no_figures):
+    """Monte Carlo over the distributions the scenario declares in [montecarlo]."""
+    from ..studies import builders
+
+    spec = builders.montecarlo(scenario, overrides, runs=runs, seed=seed,
+                               controllers=controllers, record_every=record_every)
+    directory, summary = _execute(spec, out, resume, jobs, scheduler, chunk, no_figures)
+    _report(spec, directory, summary, f"Monte Carlo, {runs} draws, seed {seed}")
+
+
+@study_group.command("sweep")
+@scenario_argument
+@click.option("--grid", "grid", multiple=True, metavar="KEY=V1,V2,...",
+              help="A scenario key and its values (repeatable: the cartesian product).")
+@click.option("--runs", type=int, default=None,
+              help="Monte Carlo draws per grid point (default: the undrawn scenario).")
+@click.option("--seed", type=int, default=0, show_default=True)
+@controller_option
+@set_option
+@out_option
+@execution_options
+def sweep_command(scenario, grid, runs, seed, controllers, overrides, out, jobs, scheduler,
+                  resume, chunk, record_every, no_figures):
+    """Sweep scenario keys over a grid (same outputs per grid point, heat map for two)."""
+    from ..studies import builders
+
+    spec = builders.sweep(scenario, overrides, grid_items=grid, runs=runs, seed=seed,
+                          controllers=controllers, record_every=record_every)
+    directory, summary = _execute(spec, out, resume, jobs, scheduler, chunk, no_figures)
+    _report(spec, directory, summary, "sweep")
+
+
+@click.command("replay")
+@click.argument("study_dir", type=click.Path())
+@click.argument("run", type=int)
+@click.option("--out", default=None, type=click.Path(file_okay=False),
+              help="Also write the replayed run's folder (metrics, time series, figures).")
+def replay_command(study_dir, run, out):
+    """Rerun run RUN of a study alone and compare its metrics with the stored ones."""
+    from pathlib import Path
+
+    from ..studies import replay
+
+    outcome = replay.replay(study_dir, run)
+    r = outcome["row"]
+    console.print(f"run {run}: point {r['point']}, draw {r['draw']}, {r['controller']}, "
+                  f"seed {r['seed']}, status {r['status']}")
+    for k, v in r["params"].items():
+        console.print(f"  {k} = {fmt(v, 8)}")
+    if outcome["stored"] is None:
+        console.print("not in the store yet: nothing to compare")
+    elif outcome["identical"]:
+        console.print("metrics identical to the stored run (bit for bit)")
+    else:
+        console.print(f"[bold red]differs from the stored run: {outcome['differences']}[/]")
+    if out:
+        from ..output import write_run
+
+        write_run(Path(out), outcome["scenario"], [outcome["result"]])
+        console.print(f"wrote {out}")
+    if outcome["stored"] is not None and not outcome["identical"]:
+        sys.exit(1)
+
+
+COMMANDS = (study_group, replay_command)
