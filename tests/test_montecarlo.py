@@ -1,0 +1,221 @@
+"""Monte Carlo studies: distributions, seeds, identical stores serially / on processes /
+on Dask, interruption and resume, retries of dead workers, bad input."""
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import manipctl
+from manipctl.cli import main
+from manipctl.errors import ConfigError
+from manipctl.studies import builders, distributions, seeds, study
+from manipctl.studies.store import VOLATILE, Store
+
+SHORT = ["sim.horizon=1.5"]
+
+
+def frame(path):
+    return manipctl.load_study(path).drop(columns=list(VOLATILE))
+
+
+def same_store(a, b):
+    fa, fb = frame(a), frame(b)
+    assert fa.equals(fb)
+    with Store(a) as sa, Store(b) as sb:
+        ta, tb = sa.trajectories(), sb.trajectories()
+    assert ta.keys() == tb.keys()
+    assert all(ta[k].tobytes() == tb[k].tobytes() for k in ta)
+
+
+# ---------------------------------------------------------------------- draws
+def test_seeds_depend_on_study_seed_and_draw_only():
+    assert seeds.run_seed(5, 3) == seeds.run_seed(5, 3)
+    assert len({seeds.run_seed(5, k) for k in range(200)}) == 200
+    assert seeds.run_seed(5, 3) != seeds.run_seed(6, 3)
+    a = seeds.generator(5, 3).uniform(size=4)
+    assert np.array_equal(a, np.random.default_rng(np.random.SeedSequence([5, 3])).uniform(
+        size=4))
+
+
+def test_distributions_draw_within_their_support_and_moments():
+    rng = np.random.default_rng(0)
+    u = distributions.parse_one("x", {"dist": "uniform", "low": [0.9, 0.4], "high": [1.1, 0.6]})
+    s = distributions.parse_one("m", {"dist": "scale", "low": 0.8, "high": 1.2})
+    g = distributions.parse_one("g", {"dist": "normal", "mean": 2.0, "std": 0.5})
+    xs = np.array([u.draw(rng, [1.0, 0.5]) for _ in range(4000)])
+    assert np.all((xs >= [0.9, 0.4]) & (xs <= [1.1, 0.6]))
+    np.testing.assert_allclose(xs.mean(axis=0), [1.0, 0.5], atol=4 * 0.2 / np.sqrt(12 * 4000))
+    ms = np.array([s.draw(rng, 1.5) for _ in range(4000)])
+    assert ms.min() >= 1.2 and ms.max() <= 1.8
+    gs = np.array([g.draw(rng, None) for _ in range(4000)])
+    assert abs(gs.mean() - 2.0) < 4 * 0.5 / np.sqrt(4000)
+    assert abs(gs.std() - 0.5) < 0.05
+
+
+@pytest.mark.parametrize("table, match", [
+    ({"dist": "uniform", "low": 2.0, "high": 1.0}, "low < high"),
+    ({"dist": "normal", "mean": 1.0, "std": -1.0}, "std: must be > 0"),
+    ({"dist": "scale", "low": -0.5, "high": 1.0}, "scale factor"),
+    ({"dist": "beta", "low": 0.0, "high": 1.0}, "unknown distribution"),
+    ({"dist": "uniform", "low": 0.0}, "needs 'high'"),
+    ({"dist": "uniform", "low": 0.0, "high": 1.0, "mode": 2}, "unknown parameter"),
+])
+def test_invalid_distributions_are_one_line_errors(table, match):
+    with pytest.raises(ConfigError, match=match):
+        distributions.parse_one("plant.actual.m2", table)
+
+
+def test_draws_are_applied_to_the_scenario_and_recorded():
+    spec = builders.montecarlo("paper", SHORT, runs=4, seed=11)
+    sc, params, seed = spec.build(2)
+    assert seed == seeds.run_seed(11, 2) and sc.control.seed == seed
+    assert sc.plant.actual.m2 == params["plant.actual.m2"]
+    assert list(sc.initial.q) == params["initial.q"]
+    assert sc.faults.additive[0].start == params["faults.additive.0.start"]
+    assert sc.disturbance[2].omega == params["disturbance.2.omega"]
+    assert sc.plant.nominal.m2 == 1.2                     # the nominal model is not drawn
+    again, params2, _ = spec.build(2)
+    assert params2 == params and again == sc
+
+
+# ---------------------------------------------------------------------- execution
+def test_serial_processes_and_dask_give_identical_stores(tmp_path):
+    from distributed import Client, LocalCluster
+
+    spec = builders.montecarlo("paper", SHORT, runs=6, seed=3)
+    study.run(spec, tmp_path / "serial", jobs=1, figures=False)
+    study.run(spec, tmp_path / "procs", jobs=2, chunk=1, figures=False)
+    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                      dashboard_address=None, host="127.0.0.1") as cluster, \
+            Client(cluster.scheduler_address, set_as_default=False) as client:
+        study.run(spec, tmp_path / "dask", client=client, chunk=2, figures=False)
+    assert len(frame(tmp_path / "serial")) == 6
+    same_store(tmp_path / "serial", tmp_path / "procs")
+    same_store(tmp_path / "serial", tmp_path / "dask")
+    workers = set(manipctl.load_study(tmp_path / "procs")["worker"])
+    assert len(workers) == 2
+
+
+def test_a_worker_that_dies_is_retried(tmp_path, monkeypatch):
+    spec = builders.montecarlo("paper", SHORT, runs=4, seed=3)
+    marker = tmp_path / "killed-once"
+    monkeypatch.setenv("MANIPCTL_KILL_WORKER", f"2:{marker}")
+    study.run(spec, tmp_path / "procs", jobs=2, chunk=1, figures=False)
+    assert marker.exists()                              # a worker really died on run 2
+    monkeypatch.delenv("MANIPCTL_KILL_WORKER")
+    study.run(spec, tmp_path / "serial", jobs=1, figures=False)
+    same_store(tmp_path / "serial", tmp_path / "procs")
+    df = manipctl.load_study(tmp_path / "procs")
+    assert df.loc[2, "attempts"] == 2 and set(df["status"]) <= {"ok", "left_funnel"}
+
+
+def _cli(*args):
+    env = dict(os.environ, PYTHONPATH=str(Path(manipctl.__file__).parents[1]))
+    return [sys.executable, "-m", "manipctl", *args], env
+
+
+def test_an_interrupted_study_resumes_without_loss_or_duplicates(tmp_path):
+    args = ["study", "montecarlo", "paper", "--runs", "24", "--seed", "9", "--set",
+            "sim.horizon=3", "--jobs", "2", "--chunk", "1", "--no-figures"]
+    out = tmp_path / "killed"
+    cmd, env = _cli(*args, "--out", str(out))
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    db = out / "results.sqlite"
+    stored = 0
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        if db.exists():
+            try:
+                with sqlite3.connect(db, timeout=1) as con:
+                    stored = con.execute("SELECT count(*) FROM runs").fetchone()[0]
+            except sqlite3.OperationalError:
+                stored = 0
+            if stored >= 4:
+                break
+        time.sleep(0.02)
+    assert proc.poll() is None, "the study finished before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGKILL)                  # the process and its workers
+    proc.wait()
+    partial = len(manipctl.load_study(out))
+    assert 4 <= partial < 24
+    resumed = subprocess.run(_cli(*args, "--out", str(out), "--resume")[0], env=env,
+                             capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{24 - partial} computed, {partial} already stored" in resumed.stdout
+    spec = builders.montecarlo("paper", ["sim.horizon=3"], runs=24, seed=9)
+    study.run(spec, tmp_path / "whole", jobs=1, figures=False)
+    same_store(out, tmp_path / "whole")
+    assert (out / "summary.csv").exists()
+
+
+def test_resume_refuses_a_different_study(tmp_path):
+    spec = builders.montecarlo("paper", SHORT, runs=2, seed=1)
+    study.run(spec, tmp_path / "s", jobs=1, figures=False)
+    other = builders.montecarlo("paper", SHORT, runs=3, seed=1)
+    with pytest.raises(ConfigError, match="different study"):
+        study.run(other, tmp_path / "s", resume=True, jobs=1)
+    with pytest.raises(ConfigError, match="a study exists"):
+        study.run(spec, tmp_path / "s", jobs=1)
+
+
+def test_montecarlo_outputs(tmp_path):
+    out = tmp_path / "mc"
+    res = CliRunner().invoke(main, ["study", "montecarlo", "paper", "--runs", "4", "--set",
+                                    "sim.horizon=1.5", "--jobs", "1", "--out", str(out),
+                                    "-c", "ftnhc-ppc", "-c", "ftnhc-ppc-guarded"])
+    assert res.exit_code == 0, res.output
+    for name in ("study.toml", "results.sqlite", "summary.csv", "summary.json",
+                 "figures/histograms.png", "figures/envelope-ftnhc-ppc.png"):
+        assert (out / name).is_file(), name
+    df = manipctl.load_study(out)
+    assert len(df) == 8
+    # paired draws: both controllers see the same plants
+    by = df.groupby("draw")["params.plant.actual.m2"].nunique()
+    assert (by == 1).all()
+    import json
+
+    summary = json.loads((out / "summary.json").read_text())["summary"]
+    assert {s["controller"] for s in summary} == {"ftnhc-ppc", "ftnhc-ppc-guarded"}
+    for s in summary:
+        kept = df[(df.controller == s["controller"])]["funnel_kept"].mean()
+        assert s["funnel_kept_rate"] == pytest.approx(kept)
+
+
+@pytest.mark.parametrize("args, match", [
+    (["--runs", "0"], "--runs"),
+    (["--runs", "3", "--scheduler", "tcp://127.0.0.1:9"], "cannot reach the scheduler"),
+    (["--runs", "3", "--seed", "-1"], "--seed"),
+])
+def test_bad_input_is_one_line_exit_2_nothing_written(tmp_path, args, match):
+    out = tmp_path / "never"
+    res = CliRunner().invoke(main, ["study", "montecarlo", "paper", *args, "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:") and match in lines[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("line, match", [
+    ('"plant.actual.mass" = { dist = "scale", low = 0.9, high = 1.1 }', "plant.actual.mass"),
+    ('"plant.actual.r1" = { dist = "uniform", low = 2.0, high = 1.0 }', "low < high"),
+    ('"plant.actual.r2" = { dist = "normal", mean = 0.8, std = 0.0 }', "std: must be > 0"),
+])
+def test_bad_distributions_in_a_scenario_are_bad_input(tmp_path, line, match):
+    text = (Path(manipctl.__file__).parent / "scenarios" / "paper.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text + line + "\n")
+    out = tmp_path / "never"
+    res = CliRunner().invoke(main, ["study", "montecarlo", str(bad), "--runs", "2",
+                                    "--out", str(out)])
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert res.exit_code == 2 and len(lines) == 1 and match in lines[0], res.output
+    assert not out.exists()
