@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import types
 import typing
@@ -103,13 +104,18 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
     raise TypeError(f"unsupported annotation {tp!r} at {where}")
 
 
+@functools.cache
+def _type_hints(cls: type) -> dict:
+    return get_type_hints(cls)
+
+
 def parse(cls: type, table: Any, where: str):
     """Build the frozen dataclass ``cls`` from ``table``; see the module docstring."""
     if isinstance(table, cls):
         return table
     if not isinstance(table, Mapping):
         raise ConfigError(f"{where}: expected a table (got {table!r})")
-    hints = get_type_hints(cls)
+    hints = _type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls) if f.init]
     for key in table:
         if key not in names:
