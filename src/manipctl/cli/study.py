@@ -8,8 +8,10 @@ import click
 from rich.table import Table
 
 from ..errors import ConfigError
-from .common import console, fmt, out_option, scenario_argument, set_option
+from .common import console, fmt, scenario_argument, set_option
 
+out_option = click.option("--out", "out", type=click.Path(file_okay=False), default=None,
+                          help="Study folder (default studies/<scenario>-<kind>-<timestamp>/).")
 controller_option = click.option("--controller", "-c", "controllers", multiple=True,
                                  help="Controller to run (repeatable).")
 
