@@ -1,0 +1,170 @@
+"""Running a study's missing runs: serially, on local processes, or on a Dask cluster.
+
+Every finished run is stored the moment its chunk comes back (``Store.add``: one
+transaction per run, unique (study, run)), so an interrupted study resumes with only the
+runs the store lacks. A worker process that dies is replaced and its chunk retried (up to
+``retries`` times; then its runs are stored with status 'failed'). Dask retries tasks
+itself (``Client.submit(..., retries=)``) and reschedules the tasks of a lost worker.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+
+from ..errors import ManipctlError
+from . import worker
+from .spec import StudySpec
+from .store import Store
+
+Progress = Callable[[int, int], None]
+
+
+def default_jobs() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def chunks(runs: list[int], size: int) -> list[list[int]]:
+    return [runs[i:i + size] for i in range(0, len(runs), size)]
+
+
+def auto_chunk(n_todo: int, workers: int) -> int:
+    """Small enough to spread the runs and to lose little on an interruption, large
+    enough to amortize a task's overhead (about a millisecond against ~0.1 s a run)."""
+    return max(1, min(8, n_todo // (8 * max(workers, 1))))
+
+
+def failed_row(spec: StudySpec, run: int, error: str) -> dict:
+    point, draw, controller = spec.locate(run)
+    return {"run": run, "point": point, "draw": draw, "controller": controller, "seed": None,
+            "params": {}, "status": "failed", "funnel_kept": None, "time_to_failure": None,
+            "metrics": None, "error": error, "trajectory": None, "wall_s": None}
+
+
+def execute(spec: StudySpec, store: Store, *, jobs: int | None = None,
+            client=None, chunk: int | None = None, retries: int = 2,
+            progress: Progress | None = None) -> dict:
+    """Run every run of ``spec`` that ``store`` lacks. ``client``: a dask Client (else
+    local: serial for ``jobs == 1``, processes otherwise). Returns counts."""
+    total = spec.n_runs
+    todo = sorted(set(range(total)) - store.done())
+    already = total - len(todo)
+    jobs = jobs or default_jobs()
+    counter = {"done": already, "stored": 0}
+
+    def keep(row, attempts=1):
+        if store.add(row, attempts=attempts):
+            counter["stored"] += 1
+        counter["done"] += 1
+        if progress:
+            progress(counter["done"], total)
+
+    if progress:
+        progress(already, total)
+    if todo:
+        if client is not None:
+            _dask(spec, todo, client, chunk or auto_chunk(len(todo), _n_workers(client)),
+                  retries, keep)
+        elif jobs == 1:
+            worker.install(spec.to_json())
+            for run in todo:
+                for row in worker.run_chunk([run]):
+                    keep(row)
+        else:
+            _processes(spec, todo, jobs, chunk or auto_chunk(len(todo), jobs), retries, keep)
+    return {"total": total, "already": already, "computed": counter["stored"]}
+
+
+def _processes(spec, todo, jobs, size, retries, keep):
+    ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods()
+                         else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(["manipctl.studies._preload"])
+    pending = deque(chunks(todo, size))
+    attempts: dict[int, int] = {}
+    spec_json = spec.to_json()
+    while pending:
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
+                                   initializer=worker.install,
+                                   initargs=(spec_json, os.environ.get("MANIPCTL_KILL_WORKER")))
+        inflight: dict = {}
+        try:
+            while pending or inflight:
+                while pending and len(inflight) < 2 * jobs:
+                    c = pending.popleft()
+                    inflight[pool.submit(worker.run_chunk, c)] = c
+                finished, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                for fut in finished:
+                    rows = fut.result()          # BrokenProcessPool when a worker died
+                    c = inflight.pop(fut)
+                    for row in rows:
+                        keep(row, attempts.get(c[0], 0) + 1)
+        except BrokenProcessPool:
+            for fut, c in inflight.items():
+                if fut.done() and not fut.cancelled() and fut.exception() is None:
+                    for row in fut.result():
+                        keep(row, attempts.get(c[0], 0) + 1)
+                    continue
+                attempts[c[0]] = attempts.get(c[0], 0) + 1
+                if attempts[c[0]] > retries:
+                    for run in c:
+                        keep(failed_row(spec, run, f"worker process died "
+                                                   f"{attempts[c[0]]} times"), attempts[c[0]])
+                else:
+                    pending.appendleft(c)
+        finally:
+            pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _n_workers(client) -> int:
+    try:
+        return max(1, len(client.scheduler_info().get("workers", {})))
+    except Exception:  # noqa: BLE001
+        return 1
+
+
+def _dask(spec, todo, client, size, retries, keep):
+    from distributed import as_completed
+
+    spec_future = client.scatter(spec.to_json(), broadcast=True)
+    futures = {}
+    for c in chunks(todo, size):
+        fut = client.submit(worker.run_chunk, c, spec_future, retries=retries, pure=False,
+                            key=f"manipctl-{c[0]}-{c[-1]}-{os.getpid()}")
+        futures[fut] = c
+    try:
+        for fut in as_completed(list(futures), loop=client.loop):
+            c = futures[fut]
+            try:
+                rows = fut.result()
+            except Exception as err:  # noqa: BLE001 - KilledWorker etc.: a stored result
+                rows = [failed_row(spec, run, f"dask: {type(err).__name__}: {err}")
+                        for run in c]
+            for row in rows:
+                keep(row)
+    finally:
+        client.cancel(list(futures))
+
+
+def connect(address: str, timeout: float = 5.0):
+    """A dask Client for ``tcp://HOST:PORT``, or a one-line error."""
+    if not isinstance(address, str) or "://" not in address:
+        raise ManipctlError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
+    try:
+        from distributed import Client
+    except ImportError:  # pragma: no cover
+        raise ManipctlError("--scheduler needs dask.distributed (pip install "
+                            "'dask[distributed]')") from None
+    try:
+        return Client(address, timeout=timeout, set_as_default=False)
+    except Exception as err:  # noqa: BLE001
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ManipctlError(f"--scheduler {address}: cannot reach the scheduler "
+                            f"({reason})") from None

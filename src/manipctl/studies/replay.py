@@ -1,0 +1,39 @@
+"""Replaying one run of a study alone: same spec, same seed, same numbers."""
+
+from __future__ import annotations
+
+import json
+
+from ..errors import ConfigError
+from ..simulation import simulate
+from .spec import run_one
+from .store import Store, path_of
+from .study import load_spec
+
+
+def replay(study_dir, run: int) -> dict:
+    if not path_of(study_dir).is_file():
+        raise ConfigError(f"{study_dir}: no study here (results.sqlite missing)")
+    spec = load_spec(study_dir)
+    spec.locate(run)
+    row = run_one(spec, run)
+    with Store(study_dir) as store:
+        stored = next((r for r in store.rows() if r["run"] == run), None)
+    scenario, _, _ = spec.build(run)
+    result = simulate(scenario, row["controller"], record_every=spec.record_every)
+    differences = []
+    if stored is not None:
+        for key in ("status", "seed", "params", "metrics", "time_to_failure", "funnel_kept"):
+            a, b = _canon(key, row[key]), _canon(key, stored[key])
+            if a != b:
+                differences.append(key)
+    return {"row": row, "stored": stored, "identical": stored is not None and not differences,
+            "differences": differences, "scenario": scenario, "result": result}
+
+
+def _canon(key, value):
+    if key == "funnel_kept" and value is not None:
+        return bool(value)
+    if isinstance(value, dict | list):
+        return json.dumps(value, sort_keys=True)
+    return value

@@ -1,0 +1,192 @@
+"""A study: a base scenario, grid points, draws and controllers, and how one run is built.
+
+Runs are enumerated point-major, then draw, then controller:
+    run = (point * draws + draw) * len(controllers) + controller_index
+Draw k of every point and controller uses the same seed, SeedSequence([seed, k]) (common
+random numbers: controllers and grid points are compared on the same plants). A study with
+``draws = 0`` runs the base scenario of each point once, undrawn.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .. import controllers as _controllers
+from ..errors import ManipctlError
+from ..io import clean_json
+from ..scenario.scenario import apply_overrides, from_table
+from . import distributions, seeds
+
+KINDS = ("montecarlo", "sweep", "sampling")
+#: instants of the stored (decimated) error trajectory of every run
+ENVELOPE_POINTS = 501
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    kind: str
+    scenario: dict                     # the resolved base scenario table
+    controllers: tuple[str, ...]
+    points: tuple[tuple[str, ...], ...] = ((),)   # overrides ("key=value") per grid point
+    grid: tuple[tuple[str, tuple[str, ...]], ...] = ()   # (key, values) of a sweep
+    draws: int = 0
+    seed: int = 0
+    record_every: int = 20
+
+    # ------------------------------------------------------------------ enumeration
+    @property
+    def per_point(self) -> int:
+        return max(self.draws, 1) * len(self.controllers)
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.points) * self.per_point
+
+    def locate(self, run: int) -> tuple[int, int, str]:
+        """(point, draw, controller) of run index ``run``."""
+        if not 0 <= run < self.n_runs:
+            raise ManipctlError(f"run {run}: the study has runs 0..{self.n_runs - 1}")
+        point, rest = divmod(run, self.per_point)
+        draw, c = divmod(rest, len(self.controllers))
+        return point, draw, self.controllers[c]
+
+    def horizon(self) -> float:
+        return float(self.scenario["sim"]["horizon"])
+
+    def envelope_times(self) -> np.ndarray:
+        return np.linspace(0.0, self.horizon(), ENVELOPE_POINTS)
+
+    # ------------------------------------------------------------------ one run
+    def point_table(self, point: int) -> dict:
+        """The base table with grid point ``point``'s overrides (a fresh copy)."""
+        cache = self.__dict__.setdefault("_points", {})
+        if point not in cache:
+            table = copy.deepcopy(self.scenario)
+            apply_overrides(table, self.points[point])
+            cache[point] = (table, distributions.parse(table.get("montecarlo", {})))
+        return copy.deepcopy(cache[point][0])
+
+    def point_distributions(self, point: int) -> tuple:
+        self.point_table(point)
+        return self.__dict__["_points"][point][1]
+
+    def build(self, run: int):
+        """(scenario, drawn values, seed) of run ``run``; the scenario is validated."""
+        point, draw, _ = self.locate(run)
+        table = self.point_table(point)
+        params: dict = {}
+        seed = None
+        if self.draws:
+            seed = seeds.run_seed(self.seed, draw)
+            rng = seeds.generator(self.seed, draw)
+            for dist in self.point_distributions(point):
+                value = dist.draw(rng, distributions.get_path(table, dist.key))
+                set_path(table, dist.key, value)
+                params[dist.key] = value
+            table.setdefault("control", {})["seed"] = seed
+        return from_table(table), params, seed
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str) -> StudySpec:
+        d = json.loads(text)
+        d["controllers"] = tuple(d["controllers"])
+        d["points"] = tuple(tuple(p) for p in d["points"])
+        d["grid"] = tuple((k, tuple(v)) for k, v in d["grid"])
+        return cls(**d)
+
+    def validate(self) -> None:
+        """Build every grid point and a draw of each (bad input fails here, before any
+        file is written)."""
+        if self.kind not in KINDS:
+            raise ManipctlError(f"study kind {self.kind!r}: expected one of {KINDS}")
+        if not self.controllers:
+            raise ManipctlError("a study needs at least one controller")
+        for name in self.controllers:
+            _controllers.get(name)
+        if self.draws < 0 or len(self.points) < 1:
+            raise ManipctlError("a study needs at least one run")
+        for point in range(len(self.points)):
+            first = point * self.per_point
+            sc, _, _ = self.build(first)
+            if self.draws and not sc.montecarlo:
+                raise ManipctlError("the scenario declares no [montecarlo] distributions")
+
+
+def set_path(table: dict, key: str, value) -> None:
+    parts = key.split(".")
+    node = table
+    for part in parts[:-1]:
+        node = node[int(part)] if isinstance(node, list) else node.setdefault(part, {})
+    last = parts[-1]
+    if isinstance(node, list):
+        node[int(last)] = value
+    else:
+        node[last] = value
+
+
+def run_one(spec: StudySpec, run: int) -> dict:
+    """Simulate run ``run`` and return its store row (never raises for a run's failure)."""
+    from ..simulation import simulate
+
+    point, draw, controller = spec.locate(run)
+    start = time.perf_counter()
+    row = {"run": run, "point": point, "draw": draw, "controller": controller,
+           "seed": None, "params": {}, "status": "error", "funnel_kept": None,
+           "time_to_failure": None, "metrics": None, "error": None, "trajectory": None}
+    try:
+        scenario, params, seed = spec.build(run)
+        row.update(seed=seed, params=params)
+        result = simulate(scenario, controller, record_every=spec.record_every)
+        metrics = dict(result.metrics)
+        row["kernel_s"] = metrics.pop("sim_wall_time_s", None)
+        row["metrics"] = clean_json(metrics)
+        row["status"] = result.status
+        row["funnel_kept"] = bool(metrics["claims"]["funnel_kept"])
+        row["time_to_failure"] = time_to_failure(result)
+        row["trajectory"] = envelope_samples(spec.envelope_times(), result)
+    except ManipctlError as err:
+        row.update(status="invalid", error=str(err))
+    except Exception as err:  # noqa: BLE001 - a run's crash is a stored result
+        row.update(status="error", error=f"{type(err).__name__}: {err}")
+    row["wall_s"] = time.perf_counter() - start
+    return row
+
+
+def time_to_failure(result) -> float | None:
+    """The first instant outside the funnel, else where the run stopped (left the funnel
+    on the measured state, or diverged); None when the funnel was kept to the horizon."""
+    times = []
+    if result.first_violation:
+        times.append(result.first_violation["time"])
+    if result.event:
+        times.append(result.event["time"])
+    return float(min(times)) if times else None
+
+
+def envelope_samples(times: np.ndarray, result) -> np.ndarray:
+    """x1 at ``times`` (linear interpolation of the record; NaN after the run stopped)."""
+    e = result.e
+    out = np.full((times.size, e.shape[1]), np.nan)
+    if result.t.size < 2:
+        return out
+    t_end = result.t[-1]
+    inside = times <= t_end + 1e-12
+    for j in range(e.shape[1]):
+        out[inside, j] = np.interp(times[inside], result.t, e[:, j])
+    return out
+
+
+def percentiles(values, qs=(5, 50, 95)) -> dict:
+    arr = np.asarray([v for v in values if v is not None and math.isfinite(v)], float)
+    if not arr.size:
+        return {f"p{q}": None for q in qs} | {"max": None}
+    return {f"p{q}": float(np.percentile(arr, q)) for q in qs} | {"max": float(arr.max())}
