@@ -123,7 +123,7 @@ def _cli(*args):
 
 
 def test_an_interrupted_study_resumes_without_loss_or_duplicates(tmp_path):
-    args = ["study", "montecarlo", "paper", "--runs", "24", "--seed", "9", "--set",
+    args = ["study", "montecarlo", "paper", "--runs", "40", "--seed", "9", "--set",
             "sim.horizon=3", "--jobs", "2", "--chunk", "1", "--no-figures"]
     out = tmp_path / "killed"
     cmd, env = _cli(*args, "--out", str(out))
@@ -146,12 +146,12 @@ def test_an_interrupted_study_resumes_without_loss_or_duplicates(tmp_path):
     os.killpg(proc.pid, signal.SIGKILL)                  # the process and its workers
     proc.wait()
     partial = len(manipctl.load_study(out))
-    assert 4 <= partial < 24
+    assert 4 <= partial < 40
     resumed = subprocess.run(_cli(*args, "--out", str(out), "--resume")[0], env=env,
                              capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stderr
-    assert f"{24 - partial} computed, {partial} already stored" in resumed.stdout
-    spec = builders.montecarlo("paper", ["sim.horizon=3"], runs=24, seed=9)
+    assert f"{40 - partial} computed, {partial} already stored" in resumed.stdout
+    spec = builders.montecarlo("paper", ["sim.horizon=3"], runs=40, seed=9)
     study.run(spec, tmp_path / "whole", jobs=1, figures=False)
     same_store(out, tmp_path / "whole")
     assert (out / "summary.csv").exists()
