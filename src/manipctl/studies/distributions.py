@@ -33,8 +33,7 @@ class Distribution:
 
     def to_table(self) -> dict:
         first, second = PARAMS[self.dist]
-        unwrap = (lambda v: v[0] if len(v) == 1 else list(v))
-        return {"dist": self.dist, first: unwrap(self.a), second: unwrap(self.b)}
+        return {"dist": self.dist, first: _unwrap(self.a), second: _unwrap(self.b)}
 
     def draw(self, rng: np.random.Generator, base: Any) -> Any:
         """One draw, shaped like ``base`` (a number or a list)."""
@@ -53,6 +52,10 @@ class Distribution:
             x = ref * rng.uniform(a, b)
         values = [float(v) for v in x]
         return values if size else values[0]
+
+
+def _unwrap(values: tuple[float, ...]):
+    return values[0] if len(values) == 1 else list(values)
 
 
 def _broadcast(values: tuple[float, ...], count: int, key: str) -> np.ndarray:

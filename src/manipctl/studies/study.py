@@ -4,8 +4,8 @@ per finished run), summary.csv/json and figures/ once every run is stored."""
 from __future__ import annotations
 
 import datetime as _dt
-import json
 import hashlib
+import json
 from pathlib import Path
 
 import numpy as np

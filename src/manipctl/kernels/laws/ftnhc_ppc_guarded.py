@@ -32,19 +32,20 @@ def law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, d
     r = sv[4]
     eta = sv[5]
     rate = sv[6]
+    sigma = sv[7]
     eta_max = p[ETA_MAX]
     for i in range(n):
         x1[i] = q[i] - qr[i]
         x2[i] = v[i] - vr[i]
         eta[i] = min(max(s[i], 0.0), eta_max)
-        sigma = 1.0 / (rho[i] - abs(x1[i]))
-        rate[i] = sigma * max(0.0, 1.0 - s[i] / eta_max)
-    virtual_control(p, x1, x2, eta, rho, phi, phi_dot)
+    virtual_control(p, x1, x2, eta, rho, phi, phi_dot, sigma)
+    for i in range(n):
+        rate[i] = sigma[i] * max(0.0, 1.0 - s[i] / eta_max)
     alpha, w2, gamma, k2 = p[ALPHA], p[W2], p[GAMMA], p[K2]
     c = 1.0 / (2.0 * gamma * gamma) + 0.5 * w2 * w2 + 0.5
     for i in range(n):
         # virtual_control used -sigma x1 for the eta' x1 term: replace it by the saturated rate
-        phi_dot[i] += (1.0 / (rho[i] - abs(x1[i])) - rate[i]) * x1[i]
+        phi_dot[i] += (sigma[i] - rate[i]) * x1[i]
         xi = x2[i] - phi[i]
         aux[i] = xi
         r[i] = -k2 * abs(xi) ** alpha * np.sign(xi) + ar[i] + phi_dot[i] - c * xi
