@@ -34,6 +34,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=None, help="processes (default: all cores)")
     ap.add_argument("--skip-serial", action="store_true")
     ap.add_argument("--record-every", type=int, default=20)
+    ap.add_argument("--keep", default=None, help="copy the last processes store here")
     args = ap.parse_args()
     spec = builders.montecarlo("paper", (), runs=args.runs, seed=0,
                                record_every=args.record_every)
@@ -66,6 +67,11 @@ def main() -> None:
         print(f"  per run (median): {total * 1e3:.1f} ms, of which kernel {kernel * 1e3:.1f} ms, "
               f"overhead {(total - kernel) * 1e3:.1f} ms")
         print(f"  funnel kept: {df['funnel_kept'].mean():.1%} of the runs")
+        if args.keep:
+            import shutil
+
+            last = sorted(root.glob("processes-*"))[-1]
+            shutil.copytree(last, args.keep, dirs_exist_ok=True)
 
 
 if __name__ == "__main__":

@@ -48,11 +48,11 @@ def test_sampling_study_reports_time_to_failure_per_rate(tmp_path):
     assert res.exit_code == 0, res.output
     summary = {(s["control.rate_hz"], s["controller"]): s
                for s in json.loads((out / "summary.json").read_text())["summary"]}
-    letter_500 = summary[("500.0", "ftnhc-ppc")]
+    letter_500 = summary[("500", "ftnhc-ppc")]
     assert letter_500["funnel_kept_rate"] == 0.0
     assert 1.0 < letter_500["time_to_failure_min"] < 3.0
-    assert summary[("10000.0", "ftnhc-ppc")]["funnel_kept_rate"] == 1.0
-    assert summary[("500.0", "ftnhc-ppc-guarded")]["funnel_kept_rate"] == 1.0
+    assert summary[("10000", "ftnhc-ppc")]["funnel_kept_rate"] == 1.0
+    assert summary[("500", "ftnhc-ppc-guarded")]["funnel_kept_rate"] == 1.0
     assert (out / "figures" / "time_to_failure_vs_rate.png").is_file()
 
 

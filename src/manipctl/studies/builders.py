@@ -114,7 +114,7 @@ def parse_rates(text: str) -> tuple[str, ...]:
             raise ConfigError(f"--rates: {v!r} is not a rate in Hz (or 'continuous')") from None
         if not rate > 0 or rate == float("inf"):
             raise ConfigError(f"--rates: must be > 0 (got {v})")
-        out.append(repr(rate))
+        out.append(str(int(rate)) if rate.is_integer() else repr(rate))
     return tuple(out)
 
 

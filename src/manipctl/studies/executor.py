@@ -36,9 +36,10 @@ def chunks(runs: list[int], size: int) -> list[list[int]]:
 
 
 def auto_chunk(n_todo: int, workers: int) -> int:
-    """Small enough to spread the runs and to lose little on an interruption, large
-    enough to amortize a task's overhead (about a millisecond against ~0.1 s a run)."""
-    return max(1, min(8, n_todo // (8 * max(workers, 1))))
+    """Runs per task: at most 4 (an interruption loses at most 4 runs' work per worker,
+    recomputed on resume), fewer when there are few runs to spread over the workers; the
+    overhead of a task (about a millisecond) is small against a run either way."""
+    return max(1, min(4, n_todo // (16 * max(workers, 1))))
 
 
 def failed_row(spec: StudySpec, run: int, error: str) -> dict:

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
-import json
 from pathlib import Path
 
 import numpy as np
@@ -146,7 +145,3 @@ def finish(spec: StudySpec, directory: Path, store: Store, figures=True) -> list
 
         plots.study_figures(spec, rows, store.trajectories(), directory / "figures")
     return summary
-
-
-def summary_json(summary) -> str:
-    return json.dumps(summary, indent=2)
