@@ -37,14 +37,27 @@ def _worst(v):
 
 
 def histograms(rows, controllers, title=""):
+    """One panel per metric, one histogram per controller on shared bins (logarithmic
+    when the values span more than a decade and a half, e.g. torque peaks)."""
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), squeeze=False)
     for ax, (key, label) in zip(axes.flat, HIST_METRICS, strict=True):
+        data = {}
         for c in controllers:
             vals = np.array([_worst(r["metrics"][key]) for r in rows
                              if r["controller"] == c and r["metrics"]], float)
-            vals = vals[np.isfinite(vals)]
-            if vals.size:
-                ax.hist(vals, bins=min(40, max(5, vals.size // 5)), alpha=0.55, label=c)
+            data[c] = vals[np.isfinite(vals) & (vals > 0)]
+        every = np.concatenate(list(data.values())) if data else np.zeros(0)
+        if every.size:
+            count = min(40, max(5, every.size // (5 * len(controllers))))
+            lo, hi = every.min(), every.max()
+            log = hi > 30 * lo
+            bins = (np.geomspace(lo, hi, count + 1) if log
+                    else np.linspace(lo, hi if hi > lo else lo + 1e-12, count + 1))
+            for c, vals in data.items():
+                if vals.size:
+                    ax.hist(vals, bins=bins, alpha=0.55, label=c)
+            if log:
+                ax.set_xscale("log")
         ax.set_xlabel(label)
         ax.set_ylabel("runs")
         ax.grid(alpha=0.3)
