@@ -132,13 +132,17 @@ def _n_workers(client) -> int:
 
 
 def _dask(spec, todo, client, size, retries, keep):
+    import hashlib
+
     from distributed import as_completed
 
-    spec_future = client.scatter(spec.to_json(), broadcast=True)
+    text = spec.to_json()
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    spec_future = client.scatter(text, broadcast=True)
     futures = {}
     for c in chunks(todo, size):
         fut = client.submit(worker.run_chunk, c, spec_future, retries=retries, pure=False,
-                            key=f"manipctl-{c[0]}-{c[-1]}-{os.getpid()}")
+                            key=f"manipctl-{digest}-{c[0]}-{c[-1]}")
         futures[fut] = c
     try:
         for fut in as_completed(list(futures), loop=client.loop):
