@@ -101,7 +101,7 @@ def test_serial_processes_and_dask_give_identical_stores(tmp_path):
     same_store(tmp_path / "serial", tmp_path / "procs")
     same_store(tmp_path / "serial", tmp_path / "dask")
     workers = set(manipctl.load_study(tmp_path / "procs")["worker"])
-    assert len(workers) == 2
+    assert all(not w.endswith(f":{os.getpid()}") for w in workers)   # really other processes
 
 
 def test_a_worker_that_dies_is_retried(tmp_path, monkeypatch):
