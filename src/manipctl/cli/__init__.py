@@ -30,9 +30,9 @@ def main():
 
 
 def _register():
-    from . import run, study
+    from . import arm, compare, crosscheck, run, study
 
-    for module in (run, study):
+    for module in (run, compare, crosscheck, arm, study):
         for command in module.COMMANDS:
             main.add_command(command)
 

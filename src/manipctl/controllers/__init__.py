@@ -3,12 +3,26 @@
 from __future__ import annotations
 
 from ..errors import ConfigError
-from . import ftnhc, ftnhc_ppc, ftnhc_ppc_guarded
+from . import (
+    atntsm,
+    ctc,
+    ftnhc,
+    ftnhc_ppc,
+    ftnhc_ppc_guarded,
+    hinf_chen1994,
+    nftsm_yu2005,
+    ntsm_feng2002,
+    ppc_br2014,
+)
 from .base import Controller
 
 REGISTRY: dict[str, Controller] = {
-    c.name: c for c in (ftnhc_ppc.CONTROLLER, ftnhc.CONTROLLER, ftnhc_ppc_guarded.CONTROLLER)
+    c.name: c for c in (ftnhc_ppc.CONTROLLER, ftnhc.CONTROLLER)
 }
+REGISTRY.update({c.name: c for c in (
+    hinf_chen1994.CONTROLLER, ntsm_feng2002.CONTROLLER, atntsm.CONTROLLER,
+    nftsm_yu2005.CONTROLLER, ppc_br2014.CONTROLLER, ctc.CONTROLLER,
+    ftnhc_ppc_guarded.CONTROLLER)})
 
 
 def get(name: str) -> Controller:

@@ -77,9 +77,15 @@ class StudySpec:
         return self.__dict__["_points"][point][1]
 
     def build(self, run: int):
-        """(scenario, drawn values, seed) of run ``run``; the scenario is validated."""
-        point, draw, _ = self.locate(run)
+        """(scenario, drawn values, seed) of run ``run``; the scenario is validated. Only the
+        gains of the run's controller and of the letter's (whose w1, w2, gamma define the
+        metrics' z) are kept: the others are never used by the run."""
+        point, draw, controller = self.locate(run)
         table = self.point_table(point)
+        gains = table.get("controllers")
+        if isinstance(gains, dict):
+            table["controllers"] = {k: v for k, v in gains.items()
+                                    if k in (controller, "ftnhc-ppc")}
         params: dict = {}
         seed = None
         if self.draws:
