@@ -60,6 +60,7 @@ def test_sampling_study_reports_time_to_failure_per_rate(tmp_path):
     (["--grid", "controllers.ftnhc-ppc.gammma=0.2,0.4"], "gammma: unknown key"),
     (["--grid", "plant.actul.m2=1,2"], "actul"),
     (["--grid", "nosuchsection.x=1"], "nosuchsection: unknown key"),
+    (["--grid", "controllers.ftnhc-ppc-guarded.eta_mx=5"], "eta_mx: unknown key"),
     (["--grid", "controllers.ftnhc-ppc.gamma="], "empty grid"),
     (["--grid", "controllers.ftnhc-ppc.gamma=0.2,,0.4"], "empty grid"),
     ([], "at least one --grid"),

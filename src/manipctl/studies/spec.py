@@ -121,6 +121,7 @@ class StudySpec:
         if self.draws < 0 or len(self.points) < 1:
             raise ManipctlError("a study needs at least one run")
         for point in range(len(self.points)):
+            from_table(self.point_table(point))          # every key, all controllers' gains
             first = point * self.per_point
             sc, _, _ = self.build(first)
             if self.draws and not sc.montecarlo:
