@@ -30,9 +30,9 @@ def main():
 
 
 def _register():
-    from . import arm, compare, crosscheck, run
+    from . import arm, compare, crosscheck, run, study
 
-    for module in (run, compare, crosscheck, arm):
+    for module in (run, compare, crosscheck, arm, study):
         for command in module.COMMANDS:
             main.add_command(command)
 

@@ -8,7 +8,15 @@ called from the continuous stage and from the sampled-data path without copying 
 import numpy as np
 
 from .jit import routine
-from .laws import ctc, ftnhc_ppc, hinf_chen1994, nftsm_yu2005, ntsm_feng2002, ppc_br2014
+from .laws import (
+    ctc,
+    ftnhc_ppc,
+    ftnhc_ppc_guarded,
+    hinf_chen1994,
+    nftsm_yu2005,
+    ntsm_feng2002,
+    ppc_br2014,
+)
 
 FTNHC_PPC = 0
 FTNHC = 1
@@ -26,6 +34,9 @@ def evaluate(kind, p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv,
     if kind == FTNHC_PPC or kind == FTNHC:
         ftnhc_ppc.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds,
                       aux)
+    elif kind == FTNHC_PPC_GUARDED:
+        ftnhc_ppc_guarded.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm,
+                              tau, ds, aux)
     elif kind == HINF_CHEN1994:
         hinf_chen1994.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau,
                           ds, aux)
