@@ -13,8 +13,11 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
+# The paper's study on the embedded default scenario: every controller on the letter's
+# Section IV, the gamma study of Figs. 9-10, and the claim-by-claim report, for the printed
+# and the Euler-Lagrange two-link models (writes runs/paper-<timestamp>/).
 run: $(STAMP)
-	$(VENV)/bin/manipctl run paper
+	$(VENV)/bin/manipctl compare paper --models printed,lagrange
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
@@ -24,6 +27,9 @@ test: $(STAMP) lint
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_paper_loop.py
+	$(PY) benchmarks/bench_urdf_loop.py panda
+	$(PY) benchmarks/bench_montecarlo.py --runs 200
+	$(PY) benchmarks/compare_wall_time.py
 
 clean:
 	rm -rf runs studies .pytest_cache .ruff_cache

@@ -136,6 +136,7 @@ def simulate(scenario: Scenario, controller: str | None = None, *, refine: int =
     a_i, a_f, a_ws = inputs.actual.kernel_arrays()
     n_i, n_f, n_ws = inputs.nominal.kernel_arrays()
     sig = inputs.signals
+    work = kloop.workspace(n, m)
     bounds = np.linspace(0, n_steps, (chunks if progress else 1) + 1).astype(np.int64)
     start = time.perf_counter()
     for k0, k1 in zip(bounds[:-1], bounds[1:], strict=True):
@@ -144,7 +145,7 @@ def simulate(scenario: Scenario, controller: str | None = None, *, refine: int =
                   inputs.funnel, sig["reference"], sig["disturbance"], sig["effectiveness"],
                   sig["additive"], inputs.grid, inputs.step_flags, inputs.sample_period,
                   inputs.noise, inputs.quantization, inputs.delay, inputs.tau_limit,
-                  y, held, counters, fcarry, int(k0), int(k1), int(every), rec)
+                  y, held, counters, fcarry, int(k0), int(k1), int(every), rec, work)
         if progress:
             progress(float(k1) / n_steps)
         if counters[kloop.C_STATUS] != kloop.OK:

@@ -1,13 +1,14 @@
 """Dispatch on the controller kind. Kind numbers are assigned here and nowhere else.
 
-``evaluate`` is a routine (compiled once, called): the laws are inlined into it, and it is
-called from the continuous stage and from the sampled-data path without copying them.
+``evaluate`` is inlined into the continuous RK4 stage (the hot path: four calls per step);
+``evaluate_routine`` is the same dispatch compiled once as a called function, for the
+sampled-data path (one call per sample), so the laws are not inlined twice into the loop.
 """
 
 
 import numpy as np
 
-from .jit import routine
+from .jit import kernel, routine
 from .laws import (
     ctc,
     ftnhc_ppc,
@@ -29,7 +30,7 @@ CTC = 7
 FTNHC_PPC_GUARDED = 8
 
 
-@routine
+@kernel
 def evaluate(kind, p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds, aux):
     if kind == FTNHC_PPC or kind == FTNHC:
         ftnhc_ppc.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds,
@@ -53,3 +54,9 @@ def evaluate(kind, p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv,
         ctc.law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds, aux)
     else:
         tau[:] = np.nan  # unknown kind: reported as divergence
+
+
+@routine
+def evaluate_routine(kind, p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau,
+                     ds, aux):
+    evaluate(kind, p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds, aux)

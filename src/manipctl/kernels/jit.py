@@ -7,7 +7,11 @@ stage, and each building block is compiled where it is used.
 ``routine``: a large building block compiled once as its own function and called, not
 inlined (the serial-chain dynamics: inlining them at every call site multiplies the
 compile time of every entry point that reaches them).
-All three are cached on disk; ``manipctl.kernels`` purges the cache when any kernel source
+``entry_no_refcount``: an entry point compiled without numba's reference counting (NRT): it
+must not allocate (the caller passes every buffer), and in exchange the arrays and views
+that its inlined building blocks pass around cost no atomic increments and decrements,
+which otherwise took about half the closed loop's time.
+All are cached on disk; ``manipctl.kernels`` purges the cache when any kernel source
 changes, because numba keys the cache on the entry point's own file only.
 """
 
@@ -16,3 +20,4 @@ from numba import njit
 kernel = njit(cache=True, inline="always")
 entry = njit(cache=True)
 routine = njit(cache=True)
+entry_no_refcount = njit(cache=True, _nrt=False)

@@ -24,7 +24,7 @@ Record row layout (width 8 n + m), one row per ``record_every`` steps, at the st
 import numpy as np
 
 from . import control, funnel, plant, signals
-from .jit import entry, kernel, routine
+from .jit import entry_no_refcount, kernel
 from .linalg import cholesky_solve
 
 OK = 0
@@ -52,7 +52,7 @@ _QR, _VR, _AR, _D, _L, _TBAR, _RHO = range(7)
 N_SIGNAL_ROWS = 7
 
 
-@routine
+@kernel
 def _time_signals(t, t_act, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slots, j):
     """Everything that depends on time alone, into ``slots[j]`` (once per distinct time)."""
     sl = slots[j]
@@ -159,8 +159,8 @@ def _sample(t, y, slots, sample_period, noise, j_noise, quantization, delay,
             if abs(qm[i] - qr[i]) >= rho[i]:
                 return i
     plant.mass_matrix_and_bias(nom_i, nom_f, qm, vm, nom_ws, h0, b0)
-    control.evaluate(ctrl_kind, ctrl_p, t, qm, vm, qr, vr, ar, rho, s, h0, b0,
-                     nom_i, nom_f, nom_ws, sv, sm, cmd, ds, aux)
+    control.evaluate_routine(ctrl_kind, ctrl_p, t, qm, vm, qr, vr, ar, rho, s, h0, b0,
+                             nom_i, nom_f, nom_ws, sv, sm, cmd, ds, aux)
     for i in range(m):
         s[i] += sample_period * ds[i]
     for i in range(n):
@@ -182,27 +182,28 @@ def _event(counters, fcarry, status, step, joint, x1, rho):
     fcarry[F_EVENT_RHO] = rho
 
 
-@entry
+def workspace(n: int, m: int):
+    """The buffers ``run`` works in, allocated once by the caller (``run`` allocates nothing)."""
+    size = 2 * n + m
+    return (np.zeros((4, size)), np.zeros(size), np.zeros((3, N_SIGNAL_ROWS, n)),
+            np.zeros((16, n)), np.zeros((4, n, n)), np.zeros((8, n)), np.zeros(m))
+
+
+@entry_no_refcount
 def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
         ctrl_kind, ctrl_p, stop_outside_funnel,
         funnel_table, ref_rows, dist_rows, loe_rows, add_rows,
         t_grid, step_flags, sample_period, noise, quantization, delay, tau_limit,
-        y, held, counters, fcarry, k_begin, k_end, record_every, rec):
+        y, held, counters, fcarry, k_begin, k_end, record_every, rec, work):
+    """Advance steps [k_begin, k_end). ``work`` is ``workspace(n, m)``."""
     n = act_i[1]
     size = y.size
-    m = size - 2 * n
-    # every buffer and view the steps use, made once
-    stages = np.zeros((4, size))
-    yt = np.zeros(size)
+    stages, yt, slots, vw, mw, sv, ds = work
     yq, yv, ys = yt[:n], yt[n:2 * n], yt[2 * n:]
     y_s = y[2 * n:]
-    slots = np.zeros((3, N_SIGNAL_ROWS, n))     # time signals at t0, t0 + h/2, t0 + h
-    qr, vr, ar, rho = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
-    tau_n, b, b0, rhs = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
-    qdd, tmp, qm, vm, aux = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
-    h, h0, chol, sm = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
-    sv = np.zeros((8, n))
-    ds = np.zeros(m)
+    qr, vr, ar, rho, tau_n, b, b0, rhs = vw[0], vw[1], vw[2], vw[3], vw[4], vw[5], vw[6], vw[7]
+    qdd, tmp, qm, vm, aux = vw[8], vw[9], vw[10], vw[11], vw[12]
+    h, h0, chol, sm = mw[0], mw[1], mw[2], mw[3]
     act = (act_i, act_f, act_ws)
     nom = (nom_i, nom_f, nom_ws)
     vecs = (qr, vr, ar, rho, tau_n, b, b0, rhs, qdd, tmp)
@@ -212,16 +213,15 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
         t0 = t_grid[k]
         hk = t_grid[k + 1] - t0
         tm = t0 + 0.5 * hk
-        if k == k_begin or step_flags[k] & REFRESH:
-            _time_signals(t0, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table,
-                          slots, 0)
-        else:
+        first = 0
+        if k > k_begin and not step_flags[k] & REFRESH:
+            first = 1                       # t0 is the last step's t0 + h: reuse its signals
             for r in range(N_SIGNAL_ROWS):
                 for i in range(n):
                     slots[0, r, i] = slots[2, r, i]
-        _time_signals(tm, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slots, 1)
-        _time_signals(t0 + hk, tm, ref_rows, dist_rows, loe_rows, add_rows, funnel_table,
-                      slots, 2)
+        for jj in range(first, 3):
+            _time_signals(t0 + 0.5 * jj * hk, tm, ref_rows, dist_rows, loe_rows, add_rows,
+                          funnel_table, slots, jj)
         if sampled and step_flags[k] & SAMPLE:
             j = counters[C_SAMPLE]
             bad = _sample(t0, y, slots, sample_period, noise, j, quantization, delay,

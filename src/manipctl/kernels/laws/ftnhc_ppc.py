@@ -15,6 +15,7 @@ Gain vector: alpha, w1, w2, gamma, beta, k0, k1, k2, use_ppf.
 import numpy as np
 
 from ..jit import kernel
+from .common import power, sig
 
 ALPHA, W1, W2, GAMMA, BETA, K0, K1, K2, USE_PPF = range(9)
 N_PARAMS = 9
@@ -36,7 +37,7 @@ def virtual_control(p, x1, x2, eta, rho, phi, phi_dot, sigma):
     ds2 = 0.0
     for j in range(n):
         ax = abs(x1[j])
-        pw2 = ax ** (2.0 * alpha)          # |x1|^(2 alpha), kept in phi_dot until used
+        pw2 = power(ax, 2.0 * alpha)       # |x1|^(2 alpha), kept in phi_dot until used
         phi_dot[j] = pw2
         b2 = k1sq * ax * ax * pw2          # (x1_j phibar_j)^2
         s2 += b2
@@ -73,7 +74,7 @@ def law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, d
     for i in range(n):
         xi = x2[i] - phi[i]
         aux[i] = xi
-        r[i] = -k2 * np.copysign(abs(xi) ** alpha, xi) + ar[i] + phi_dot[i] - c * xi
+        r[i] = -k2 * sig(xi, alpha) + ar[i] + phi_dot[i] - c * xi
     for i in range(ds.size):
         ds[i] = sigma[i]
     for i in range(n):

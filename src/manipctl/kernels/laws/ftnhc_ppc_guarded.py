@@ -14,9 +14,9 @@ saturated eta', not sigma.
 Gain vector: the nine of ``ftnhc_ppc`` followed by eta_max.
 """
 
-import numpy as np
 
 from ..jit import kernel
+from .common import sig
 from .ftnhc_ppc import ALPHA, GAMMA, K2, N_PARAMS, W2, virtual_control
 
 ETA_MAX = N_PARAMS
@@ -48,7 +48,7 @@ def law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, d
         phi_dot[i] += (sigma[i] - rate[i]) * x1[i]
         xi = x2[i] - phi[i]
         aux[i] = xi
-        r[i] = -k2 * abs(xi) ** alpha * np.sign(xi) + ar[i] + phi_dot[i] - c * xi
+        r[i] = -k2 * sig(xi, alpha) + ar[i] + phi_dot[i] - c * xi
         ds[i] = rate[i]
     for i in range(n):
         acc = b0[i]
