@@ -54,6 +54,9 @@ def _axes(n_panels: int, height=2.4):
     rows = (n_panels + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, max(3.2, height * rows)),
                              squeeze=False, sharex=True)
+    # fixed margins: a layout engine would cost more than drawing the figure
+    fig.subplots_adjust(left=0.12 / cols, right=0.98, bottom=0.5 / fig.get_figheight(),
+                        top=1 - 0.45 / fig.get_figheight(), hspace=0.3, wspace=0.25)
     for ax in axes.flat[n_panels:]:
         ax.set_visible(False)
     return fig, list(axes.flat[:n_panels])
@@ -114,6 +117,7 @@ def torques(results, joints, labels=None):
 
 def z_norm(results, labels=None):
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    fig.subplots_adjust(left=0.13, right=0.98, bottom=0.13, top=0.9)
     for r, lab in zip(results, _labels(results, labels), strict=True):
         z = metrics.series(r)["z_norm"]
         _line(ax, r.t, np.maximum(z, 1e-12), lw=0.9, label=lab, semilog=True)
@@ -127,6 +131,7 @@ def z_norm(results, labels=None):
 
 def attenuation(results, labels=None):
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    fig.subplots_adjust(left=0.13, right=0.98, bottom=0.13, top=0.9)
     for i, (r, lab) in enumerate(zip(results, _labels(results, labels), strict=True)):
         ser = metrics.series(r)
         color = f"C{i}"
@@ -175,7 +180,6 @@ def letter_figures(results, directory=None, labels=None, dpi=100) -> list:
         import io as _io
 
         buf = _io.BytesIO()
-        fig.tight_layout()
         fig.savefig(buf, format="png", dpi=dpi)
         plt.close(fig)
         out.append(write_bytes(Path(directory) / f"{name}.png", buf.getvalue()))

@@ -69,10 +69,17 @@ def write_json(path: Path, obj) -> Path:
 
 
 def write_npz(path: Path, arrays: dict) -> Path:
+    """An ``.npz`` archive (readable by ``np.load``), stored uncompressed: float64 time series
+    barely compress, and deflating them cost more time than the whole simulation."""
     import io as _io
+    import zipfile
 
     buf = _io.BytesIO()
-    np.savez_compressed(buf, **arrays)
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as zf:
+        for name, value in arrays.items():
+            member = _io.BytesIO()
+            np.save(member, np.asarray(value), allow_pickle=False)
+            zf.writestr(f"{name}.npy", member.getvalue())
     return write_bytes(path, buf.getvalue())
 
 
