@@ -15,7 +15,7 @@ Gain vector: alpha, w1, w2, gamma, beta, k0, k1, k2, use_ppf.
 import numpy as np
 
 from ..jit import kernel
-from .common import power, sig
+from .common import apply_inertia, errors, power, sig
 
 ALPHA, W1, W2, GAMMA, BETA, K0, K1, K2, USE_PPF = range(9)
 N_PARAMS = 9
@@ -65,9 +65,7 @@ def virtual_control(p, x1, x2, eta, rho, phi, phi_dot, sigma):
 def law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, ds, aux):
     n = q.size
     x1, x2, phi, phi_dot, r, sigma = sv[0], sv[1], sv[2], sv[3], sv[4], sv[5]
-    for i in range(n):
-        x1[i] = q[i] - qr[i]
-        x2[i] = v[i] - vr[i]
+    errors(q, v, qr, vr, x1, x2)
     virtual_control(p, x1, x2, s, rho, phi, phi_dot, sigma)
     alpha, w2, gamma, k2 = p[ALPHA], p[W2], p[GAMMA], p[K2]
     c = 1.0 / (2.0 * gamma * gamma) + 0.5 * w2 * w2 + 0.5
@@ -77,8 +75,4 @@ def law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, d
         r[i] = -k2 * sig(xi, alpha) + ar[i] + phi_dot[i] - c * xi
     for i in range(ds.size):
         ds[i] = sigma[i]
-    for i in range(n):
-        acc = b0[i]
-        for j in range(n):
-            acc += H0[i, j] * r[j]
-        tau[i] = acc
+    apply_inertia(H0, b0, r, tau)

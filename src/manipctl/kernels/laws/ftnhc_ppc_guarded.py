@@ -16,7 +16,7 @@ Gain vector: the nine of ``ftnhc_ppc`` followed by eta_max.
 
 
 from ..jit import kernel
-from .common import sig
+from .common import apply_inertia, sig
 from .ftnhc_ppc import ALPHA, GAMMA, K2, N_PARAMS, W2, virtual_control
 
 ETA_MAX = N_PARAMS
@@ -50,8 +50,4 @@ def law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, d
         aux[i] = xi
         r[i] = -k2 * sig(xi, alpha) + ar[i] + phi_dot[i] - c * xi
         ds[i] = rate[i]
-    for i in range(n):
-        acc = b0[i]
-        for j in range(n):
-            acc += H0[i, j] * r[j]
-        tau[i] = acc
+    apply_inertia(H0, b0, r, tau)
