@@ -14,7 +14,7 @@ import numpy as np
 from ..config import require
 from ..kernels import control as kcontrol
 from .base import Controller
-from .ntsm_feng2002 import FENG
+from .ntsm_feng2002 import FENG, check_surface
 
 
 @dataclass(frozen=True)
@@ -31,14 +31,8 @@ class AtntsmGains:
     epsilon: float = 0.0005
 
     def __post_init__(self):
-        require(self.p > 0 and self.p % 2 == 1, "p", "must be a positive odd integer", self.p)
-        require(self.q > 0 and self.q % 2 == 1, "q", "must be a positive odd integer", self.q)
-        require(1.0 < self.p / self.q < 2.0, "p", "p/q must lie in (1, 2) (non-singular)",
-                self.p / self.q)
-        for name in ("b", "k", "epsilon"):
-            require(getattr(self, name) > 0.0, name, "must be > 0", getattr(self, name))
-        for name in ("b0", "b1", "b2"):
-            require(getattr(self, name) >= 0.0, name, "must be >= 0", getattr(self, name))
+        check_surface(self)
+        require(self.epsilon > 0.0, "epsilon", "must be > 0", self.epsilon)
 
     def pack(self, n: int) -> np.ndarray:
         return np.array([self.p, self.q, self.b, self.k, self.b0, self.b1, self.b2,
