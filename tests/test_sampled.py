@@ -143,3 +143,13 @@ def test_guarded_gains_are_validated():
 
     with pytest.raises(ConfigError, match="eta_max"):
         load("paper", ["controllers.ftnhc-ppc-guarded.eta_max=0"])
+
+
+def test_a_measured_error_outside_the_funnel_is_a_first_violation():
+    """Noise larger than rho_T: the law sees the funnel left before the arm leaves it."""
+    s = load("paper", ["control.rate_hz=1000", "control.noise_q_std=0.01", "sim.horizon=2"])
+    r = simulate(s)
+    assert r.status == "left_funnel"
+    m = r.metrics
+    assert m["first_violation_time"] == r.event["time"]
+    assert abs(r.event["x1"]) >= r.event["rho"]

@@ -17,7 +17,11 @@ changes, because numba keys the cache on the entry point's own file only.
 
 from numba import njit
 
-kernel = njit(cache=True, inline="always")
-entry = njit(cache=True)
-routine = njit(cache=True)
-entry_no_refcount = njit(cache=True, _nrt=False)
+# numpy's error model: a division by zero gives inf or NaN (reported as divergence by the
+# loop) instead of raising inside compiled code, and saves a branch per division.
+OPTIONS = {"cache": True, "error_model": "numpy"}
+
+kernel = njit(inline="always", **OPTIONS)
+entry = njit(**OPTIONS)
+routine = njit(**OPTIONS)
+entry_no_refcount = njit(_nrt=False, **OPTIONS)

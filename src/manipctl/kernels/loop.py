@@ -174,6 +174,16 @@ def _sample(t, y, slots, sample_period, noise, j_noise, quantization, delay,
 
 
 @kernel
+def _first_violation(counters, fcarry, step, joint, x1, rho):
+    """Remember the first step at which a joint was found outside the funnel."""
+    if counters[C_FIRST_STEP] < 0:
+        counters[C_FIRST_STEP] = step
+        counters[C_FIRST_JOINT] = joint
+        fcarry[F_FIRST_X1] = x1
+        fcarry[F_FIRST_RHO] = rho
+
+
+@kernel
 def _event(counters, fcarry, status, step, joint, x1, rho):
     counters[C_STATUS] = status
     counters[C_EVENT_STEP] = step
@@ -228,7 +238,8 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
                           nom_i, nom_f, nom_ws, ctrl_kind, ctrl_p, stop_outside_funnel, held,
                           qm, vm, qr, vr, ar, rho, tmp, b0, h0, sm, sv, ds, aux, y_s)
             counters[C_SAMPLE] = j + 1
-            if bad >= 0:
+            if bad >= 0:                   # the measured error is outside: the law is undefined
+                _first_violation(counters, fcarry, k, bad, qm[bad] - qr[bad], rho[bad])
                 _event(counters, fcarry, LEFT_FUNNEL, k, bad, qm[bad] - qr[bad], rho[bad])
                 return
         record = k % record_every == 0
@@ -250,11 +261,7 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
                          vecs, mats, sv, ds, aux)
             if bad >= 0 and (st == 0 or stop_outside_funnel):
                 x1 = yt[bad] - qr[bad]
-                if counters[C_FIRST_STEP] < 0:
-                    counters[C_FIRST_STEP] = k
-                    counters[C_FIRST_JOINT] = bad
-                    fcarry[F_FIRST_X1] = x1
-                    fcarry[F_FIRST_RHO] = rho[bad]
+                _first_violation(counters, fcarry, k, bad, x1, rho[bad])
                 if stop_outside_funnel:
                     _event(counters, fcarry, LEFT_FUNNEL, k, bad, x1, rho[bad])
                     return
