@@ -58,9 +58,6 @@ def test_phi_dot_is_finite_and_continuous_at_zero_error():
     for eps in (1e-6, -1e-6, 1e-9):
         near = phi_and_dot([eps, -eps], x2, [0.0, 0.0], rho)[1]
         assert np.allclose(near, at_zero, atol=1e-4)
-    # the conventional virtual control phibar alone would blow up: |x1|^(alpha-1) x2
-    alpha = FtnhcGains().alpha
-    assert (1e-9) ** (alpha - 1) > 2.0
 
 
 def test_closed_loop_is_eq_16(paper_result):

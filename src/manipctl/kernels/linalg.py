@@ -47,13 +47,3 @@ def cholesky_solve(a, b, work, x):
             s -= work[k, i] * x[k]
         x[i] = s / work[i, i]
     return True
-
-
-@kernel
-def matvec(a, x, out):
-    n = a.shape[0]
-    for i in range(n):
-        s = 0.0
-        for j in range(a.shape[1]):
-            s += a[i, j] * x[j]
-        out[i] = s

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -118,10 +118,6 @@ class Scenario:
         table = self.to_table()
         apply_overrides(table, overrides)
         return from_table(table)
-
-    def with_controller(self, name: str) -> Scenario:
-        controllers.get(name)
-        return replace(self, control=replace(self.control, controller=name))
 
     # ------------------------------------------------------------------ serialisation
     def to_table(self) -> dict:
