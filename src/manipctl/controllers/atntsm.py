@@ -14,29 +14,21 @@ import numpy as np
 from ..config import require
 from ..kernels import control as kcontrol
 from .base import Controller
-from .ntsm_feng2002 import FENG, check_surface
+from .ntsm_feng2002 import FENG, SurfaceGains
 
 
 @dataclass(frozen=True)
-class AtntsmGains:
-    """NTSM gains (see ``NtsmGains``) with the arctan width epsilon."""
+class AtntsmGains(SurfaceGains):
+    """``SurfaceGains`` with epsilon, the arctan width."""
 
-    p: int = 5
-    q: int = 3
-    b: float = 8.0
-    k: float = 12.0
-    b0: float = 1.0
-    b1: float = 0.0
-    b2: float = 0.0
     epsilon: float = 0.0005
 
     def __post_init__(self):
-        check_surface(self)
+        super().__post_init__()
         require(self.epsilon > 0.0, "epsilon", "must be > 0", self.epsilon)
 
     def pack(self, n: int) -> np.ndarray:
-        return np.array([self.p, self.q, self.b, self.k, self.b0, self.b1, self.b2,
-                         self.epsilon, 1.0], dtype=np.float64)
+        return self._pack(self.epsilon, 1)
 
 
 CONTROLLER = Controller(

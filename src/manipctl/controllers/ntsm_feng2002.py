@@ -18,24 +18,11 @@ FENG = ("Y. Feng, X. Yu, Z. Man, 'Non-singular terminal sliding mode control of 
         "manipulators', Automatica 38(12):2159-2167, 2002")
 
 
-def check_surface(g) -> None:
-    """The rules of Feng et al. shared by the NTSM variants: p, q odd, 1 < p/q < 2 (the
-    non-singular surface), b, k > 0, the uncertainty bound b0 + b1 |q| + b2 |q'|^2 >= 0."""
-    require(g.p > 0 and g.p % 2 == 1, "p", "must be a positive odd integer", g.p)
-    require(g.q > 0 and g.q % 2 == 1, "q", "must be a positive odd integer", g.q)
-    require(1.0 < g.p / g.q < 2.0, "p", "p/q must lie in (1, 2) (non-singular)", g.p / g.q)
-    require(g.b > 0.0, "b", "must be > 0", g.b)
-    require(g.k > 0.0, "k", "must be > 0", g.k)
-    for name in ("b0", "b1", "b2"):
-        require(getattr(g, name) >= 0.0, name, "must be >= 0", getattr(g, name))
-
-
 @dataclass(frozen=True)
-class NtsmGains:
-    """s = e + (1/b) sig^(p/q)(e'); switching gain k + b0 + b1 |q| + b2 |q'|^2.
-
-    phi: boundary-layer width (0: the discontinuous sgn of the source).
-    """
+class SurfaceGains:
+    """The NTSM surface and switching gains shared by ``ntsm-feng2002`` and ``atntsm``:
+    s = e + (1/b) sig^(p/q)(e'), switching gain k + b0 + b1 |q| + b2 |q'|^2, with p, q odd
+    and 1 < p/q < 2 (the non-singular surface), b, k > 0 and b0, b1, b2 >= 0."""
 
     p: int = 5
     q: int = 3
@@ -44,17 +31,35 @@ class NtsmGains:
     b0: float = 1.0
     b1: float = 0.0
     b2: float = 0.0
-    phi: float = 0.0005
-
-    MODE = 0
 
     def __post_init__(self):
-        check_surface(self)
+        require(self.p > 0 and self.p % 2 == 1, "p", "must be a positive odd integer", self.p)
+        require(self.q > 0 and self.q % 2 == 1, "q", "must be a positive odd integer", self.q)
+        require(1.0 < self.p / self.q < 2.0, "p", "p/q must lie in (1, 2) (non-singular)",
+                self.p / self.q)
+        require(self.b > 0.0, "b", "must be > 0", self.b)
+        require(self.k > 0.0, "k", "must be > 0", self.k)
+        for name in ("b0", "b1", "b2"):
+            require(getattr(self, name) >= 0.0, name, "must be >= 0", getattr(self, name))
+
+    def _pack(self, width: float, mode: int) -> np.ndarray:
+        """The kernel's layout: p, q, b, k, b0, b1, b2, switching width, switching mode."""
+        return np.array([self.p, self.q, self.b, self.k, self.b0, self.b1, self.b2,
+                         width, mode], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class NtsmGains(SurfaceGains):
+    """``SurfaceGains`` with phi, the boundary-layer width (0: the source's sgn)."""
+
+    phi: float = 0.0005
+
+    def __post_init__(self):
+        super().__post_init__()
         require(self.phi >= 0.0, "phi", "must be >= 0", self.phi)
 
     def pack(self, n: int) -> np.ndarray:
-        return np.array([self.p, self.q, self.b, self.k, self.b0, self.b1, self.b2,
-                         self.phi, self.MODE], dtype=np.float64)
+        return self._pack(self.phi, 0)
 
 
 CONTROLLER = Controller(
