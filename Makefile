@@ -27,6 +27,7 @@ test: $(STAMP) lint
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_paper_loop.py
+	$(PY) benchmarks/bench_floor.py
 	$(PY) benchmarks/bench_urdf_loop.py panda
 	$(PY) benchmarks/bench_montecarlo.py --runs 200
 	$(PY) benchmarks/compare_wall_time.py

@@ -68,6 +68,33 @@ def test_paper_faults_and_disturbance(paper):
     assert d == pytest.approx(expected, abs=1e-12)
 
 
+def test_trig_recurrence_stays_at_libm_accuracy_between_synchronisations(paper):
+    """The loop advances the sine terms by rotations for SYNC_EVERY - 1 steps between exact
+    evaluations: their values stay within 1e-13 of libm's, the 50 Hz disturbance included.
+    (Early in the run: later, libm's own argument w t carries an ulp of w t, 5e-13 at
+    t = 10 s for the 50 Hz term, which dominates the comparison.)"""
+    from manipctl.kernels import loop as kloop
+    from manipctl.kernels import signals as ks
+
+    rows = paper.signal_tables(2)["disturbance"]
+    h, t0 = 1e-4, 0.3
+    trig = np.zeros((rows.shape[0], ks.TRIG_WIDTH))
+    ks.trig_exact(rows, t0, h, trig)
+    sine = rows[:, ks.KIND] == ks.SINE
+    assert sine.sum() >= 3
+    worst = 0.0
+    for k in range(1, 4 * kloop.SYNC_EVERY):
+        ks.trig_advance(rows, trig)
+        exact = np.zeros_like(trig)
+        ks.trig_exact(rows, t0 + k * h, h, exact)
+        worst = max(worst, np.abs(trig[sine, :6] - exact[sine, :6]).max())
+        out, ref = np.zeros(2), np.zeros(2)
+        ks.value_at_stage(rows, trig, 1, t0 + (k + 0.5) * h, t0, out)
+        ks.value(rows, t0 + (k + 0.5) * h, t0, ref)
+        assert out == pytest.approx(ref, abs=1e-12)
+    assert 0.0 < worst < 1e-13        # four times the longest run between synchronisations
+
+
 def test_grid_contains_breakpoints_and_nests():
     g1 = time_grid(2.0, 3e-3, [0.8, 1.0])
     g2 = time_grid(2.0, 3e-3, [0.8, 1.0], refine=2)

@@ -126,7 +126,7 @@ def simulate(scenario: Scenario, controller: str | None = None, *, refine: int =
     m = inputs.state_size
     n_steps = inputs.grid.size - 1
     n_rec = (n_steps + every - 1) // every
-    rec = np.zeros((max(n_rec, 1), 8 * n + m))
+    rec = np.empty((max(n_rec, 1), 8 * n + m))      # the kernel writes every row kept
     y = inputs.y0.copy()
     held = np.zeros((3, n))
     counters = np.zeros(kloop.N_COUNTERS, dtype=np.int64)
@@ -136,7 +136,8 @@ def simulate(scenario: Scenario, controller: str | None = None, *, refine: int =
     a_i, a_f, a_ws = inputs.actual.kernel_arrays()
     n_i, n_f, n_ws = inputs.nominal.kernel_arrays()
     sig = inputs.signals
-    work = kloop.workspace(n, m)
+    work = kloop.workspace(n, m, (sig["reference"], sig["disturbance"], sig["effectiveness"],
+                                  sig["additive"]))
     bounds = np.linspace(0, n_steps, (chunks if progress else 1) + 1).astype(np.int64)
     start = time.perf_counter()
     for k0, k1 in zip(bounds[:-1], bounds[1:], strict=True):

@@ -35,9 +35,10 @@ DIVERGED = 2
 #                   first violation step, first violation joint
 C_STATUS, C_EVENT_STEP, C_EVENT_JOINT, C_SAMPLE, C_FIRST_STEP, C_FIRST_JOINT = range(6)
 N_COUNTERS = 6
-# fcarry (float64): event x1, event rho, first-violation x1, first-violation rho
-F_EVENT_X1, F_EVENT_RHO, F_FIRST_X1, F_FIRST_RHO = range(4)
-N_FCARRY = 4
+# fcarry (float64): event x1, event rho, first-violation x1, first-violation rho,
+#                   step length of the last exact trig synchronisation
+F_EVENT_X1, F_EVENT_RHO, F_FIRST_X1, F_FIRST_RHO, F_SYNC_H = range(5)
+N_FCARRY = 5
 # held (float64, 3 x n): applied command, pending (delayed) command, aux at the last sample
 H_APPLIED, H_PENDING, H_AUX = range(3)
 
@@ -47,24 +48,51 @@ DIVERGENCE_LIMIT = 1e8
 SAMPLE = 1     # the controller samples at the start of this step
 REFRESH = 2    # a signal switches at the start of this step: re-evaluate the time signals
 
+# The sine terms of the signals are advanced along the grid by the angle-addition formulas
+# (signals.trig_advance) and recomputed with libm on every step whose index is a multiple of
+# SYNC_EVERY, at every switch (REFRESH) and whenever the step length changes: the rotations'
+# rounding then stays below 1e-13 (libm's own argument w t carries an ulp of w t, 5e-13 for
+# the 50 Hz term at t = 10 s), and the schedule depends on the step index only, so a run
+# split into chunks gives the same bits as one call.
+SYNC_EVERY = 32
+
 # rows of a time-signal slot: everything that depends on t alone
 _QR, _VR, _AR, _D, _L, _TBAR, _RHO = range(7)
 N_SIGNAL_ROWS = 7
 
 
 @kernel
-def _time_signals(t, t_act, ref_rows, dist_rows, loe_rows, add_rows, funnel_table, slots, j):
-    """Everything that depends on time alone, into ``slots[j]`` (once per distinct time)."""
+def _time_signals(t, t_act, ref_rows, dist_rows, loe_rows, add_rows, trig, funnel_table,
+                  slots, j):
+    """Everything that depends on time alone, into ``slots[j]`` (once per distinct time);
+    the sine terms come from the step's ``trig`` tables at stage time ``j``."""
     sl = slots[j]
-    signals.value_and_derivatives(ref_rows, t, t_act, sl[_QR], sl[_VR], sl[_AR])
-    signals.value(dist_rows, t, t_act, sl[_D])
-    signals.value(loe_rows, t, t_act, sl[_L])
-    signals.value(add_rows, t, t_act, sl[_TBAR])
+    ref_trig, dist_trig, loe_trig, add_trig = trig
+    signals.value_and_derivatives_at_stage(ref_rows, ref_trig, j, t, t_act,
+                                           sl[_QR], sl[_VR], sl[_AR])
+    signals.value_at_stage(dist_rows, dist_trig, j, t, t_act, sl[_D])
+    signals.value_at_stage(loe_rows, loe_trig, j, t, t_act, sl[_L])
+    signals.value_at_stage(add_rows, add_trig, j, t, t_act, sl[_TBAR])
     funnel.rho(funnel_table, t, sl[_RHO])
 
 
 @kernel
-def _stage(t, q, v, s, stages, st, sampled, record, rec, rec_k, slots, j, act, nom,
+def _step_trig(ref_rows, dist_rows, loe_rows, add_rows, trig, exact, t0, hk):
+    ref_trig, dist_trig, loe_trig, add_trig = trig
+    if exact:
+        signals.trig_exact(ref_rows, t0, hk, ref_trig)
+        signals.trig_exact(dist_rows, t0, hk, dist_trig)
+        signals.trig_exact(loe_rows, t0, hk, loe_trig)
+        signals.trig_exact(add_rows, t0, hk, add_trig)
+    else:
+        signals.trig_advance(ref_rows, ref_trig)
+        signals.trig_advance(dist_rows, dist_trig)
+        signals.trig_advance(loe_rows, loe_trig)
+        signals.trig_advance(add_rows, add_trig)
+
+
+@kernel
+def _stage(t, q, v, s, stages, st, sampled, slots, j, act, nom,
            ctrl_kind, ctrl_p, stop_outside_funnel, tau_limit, held, vecs, mats, sv, ds, aux):
     """stages[st] = f(t, y) for y = [q, v, s], with the time signals ``slots[j]``.
 
@@ -95,10 +123,6 @@ def _stage(t, q, v, s, stages, st, sampled, record, rec, rec_k, slots, j, act, n
             tau_n[i] = held[H_APPLIED, i]
         for i in range(m):
             stages[st, 2 * n + i] = 0.0
-        if record:
-            for i in range(n):
-                aux[i] = held[H_AUX, i]
-            plant.mass_matrix_and_bias(nom_i, nom_f, q, v, nom_ws, h0, b0)
         plant.mass_matrix_and_bias(act_i, act_f, q, v, act_ws, h, b)
     else:
         plant.mass_matrix_and_bias_pair(act_i, act_f, act_ws, nom_i, nom_f, nom_ws, q, v,
@@ -116,22 +140,37 @@ def _stage(t, q, v, s, stages, st, sampled, record, rec, rec_k, slots, j, act, n
         stages[st, i] = v[i]
         stages[st, n + i] = qdd[i]
 
-    if record:
-        for i in range(n):
-            rhs[i] = tau_n[i] - b0[i]
-        cholesky_solve(h0, rhs, chol, tmp)
-        for i in range(n):
-            rec[rec_k, i] = q[i]
-            rec[rec_k, n + i] = v[i]
-            rec[rec_k, 2 * n + i] = qr[i]
-            rec[rec_k, 3 * n + i] = vr[i]
-            rec[rec_k, 4 * n + i] = tau_n[i]
-            rec[rec_k, 5 * n + i] = qdd[i] - tmp[i]
-            rec[rec_k, 6 * n + i] = aux[i]
-            rec[rec_k, 7 * n + i] = rho[i]
-        for i in range(m):
-            rec[rec_k, 8 * n + i] = s[i]
     return outside
+
+
+@kernel
+def _record(rec, rec_k, q, v, s, sampled, nom, held, vecs, mats, aux):
+    """Row ``rec_k`` of the record, from what stage 0 of the step left in the buffers.
+
+    Kept out of ``_stage`` so that the stage is compiled once, not once with and once
+    without recording (the copy then crowds the instruction cache)."""
+    nom_i, nom_f, nom_ws = nom
+    qr, vr, ar, rho, tau_n, b, b0, rhs, qdd, tmp = vecs
+    h, h0, chol, sm = mats
+    n = q.size
+    if sampled:                 # the stage used the held command: no nominal terms, no aux
+        for i in range(n):
+            aux[i] = held[H_AUX, i]
+        plant.mass_matrix_and_bias(nom_i, nom_f, q, v, nom_ws, h0, b0)
+    for i in range(n):
+        rhs[i] = tau_n[i] - b0[i]
+    cholesky_solve(h0, rhs, chol, tmp)
+    for i in range(n):
+        rec[rec_k, i] = q[i]
+        rec[rec_k, n + i] = v[i]
+        rec[rec_k, 2 * n + i] = qr[i]
+        rec[rec_k, 3 * n + i] = vr[i]
+        rec[rec_k, 4 * n + i] = tau_n[i]
+        rec[rec_k, 5 * n + i] = qdd[i] - tmp[i]
+        rec[rec_k, 6 * n + i] = aux[i]
+        rec[rec_k, 7 * n + i] = rho[i]
+    for i in range(s.size):
+        rec[rec_k, 8 * n + i] = s[i]
 
 
 @kernel
@@ -192,11 +231,15 @@ def _event(counters, fcarry, status, step, joint, x1, rho):
     fcarry[F_EVENT_RHO] = rho
 
 
-def workspace(n: int, m: int):
-    """The buffers ``run`` works in, allocated once by the caller (``run`` allocates nothing)."""
+def workspace(n: int, m: int, signal_tables):
+    """The buffers ``run`` works in, allocated once by the caller (``run`` allocates nothing).
+
+    ``signal_tables``: the reference, disturbance, effectiveness and additive tables, in the
+    order ``run`` takes them (each gets its trig table)."""
     size = 2 * n + m
+    trig = tuple(np.zeros((rows.shape[0], signals.TRIG_WIDTH)) for rows in signal_tables)
     return (np.zeros((4, size)), np.zeros(size), np.zeros((3, N_SIGNAL_ROWS, n)),
-            np.zeros((16, n)), np.zeros((4, n, n)), np.zeros((8, n)), np.zeros(m))
+            np.zeros((16, n)), np.zeros((4, n, n)), np.zeros((8, n)), np.zeros(m), trig)
 
 
 @entry_no_refcount
@@ -205,10 +248,11 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
         funnel_table, ref_rows, dist_rows, loe_rows, add_rows,
         t_grid, step_flags, sample_period, noise, quantization, delay, tau_limit,
         y, held, counters, fcarry, k_begin, k_end, record_every, rec, work):
-    """Advance steps [k_begin, k_end). ``work`` is ``workspace(n, m)``."""
+    """Advance steps [k_begin, k_end). ``work`` is ``workspace(n, m, tables)``; a run starts
+    at step 0 with fresh buffers and continues from what they hold."""
     n = act_i[1]
     size = y.size
-    stages, yt, slots, vw, mw, sv, ds = work
+    stages, yt, slots, vw, mw, sv, ds, trig = work
     yq, yv, ys = yt[:n], yt[n:2 * n], yt[2 * n:]
     y_s = y[2 * n:]
     qr, vr, ar, rho, tau_n, b, b0, rhs = vw[0], vw[1], vw[2], vw[3], vw[4], vw[5], vw[6], vw[7]
@@ -219,19 +263,28 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
     vecs = (qr, vr, ar, rho, tau_n, b, b0, rhs, qdd, tmp)
     mats = (h, h0, chol, sm)
     sampled = sample_period > 0.0
+    # 4 RK4 stages and 3 stage times, read from the buffers' shapes rather than written as
+    # constants: LLVM then keeps one copy of the (large, inlined) stage instead of unrolling
+    # it four times, and the loop's hot code fits the instruction cache.
+    n_stages, n_slots = stages.shape[0], slots.shape[0]
     for k in range(k_begin, k_end):
         t0 = t_grid[k]
         hk = t_grid[k + 1] - t0
         tm = t0 + 0.5 * hk
+        refresh = k == 0 or step_flags[k] & REFRESH
+        exact = refresh or k % SYNC_EVERY == 0 or not abs(hk - fcarry[F_SYNC_H]) <= 1e-9 * hk
+        if exact:
+            fcarry[F_SYNC_H] = hk
+        _step_trig(ref_rows, dist_rows, loe_rows, add_rows, trig, exact, t0, hk)
         first = 0
-        if k > k_begin and not step_flags[k] & REFRESH:
+        if not refresh:
             first = 1                       # t0 is the last step's t0 + h: reuse its signals
             for r in range(N_SIGNAL_ROWS):
                 for i in range(n):
                     slots[0, r, i] = slots[2, r, i]
-        for jj in range(first, 3):
+        for jj in range(first, n_slots):
             _time_signals(t0 + 0.5 * jj * hk, tm, ref_rows, dist_rows, loe_rows, add_rows,
-                          funnel_table, slots, jj)
+                          trig, funnel_table, slots, jj)
         if sampled and step_flags[k] & SAMPLE:
             j = counters[C_SAMPLE]
             bad = _sample(t0, y, slots, sample_period, noise, j, quantization, delay,
@@ -244,7 +297,7 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
                 return
         record = k % record_every == 0
         rec_k = k // record_every
-        for st in range(4):
+        for st in range(n_stages):
             if st == 0:
                 for i in range(size):
                     yt[i] = y[i]
@@ -255,9 +308,8 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
                     yt[i] = y[i] + c * hk * stages[st - 1, i]
                 ts = t0 + c * hk
             j = 0 if st == 0 else (2 if st == 3 else 1)
-            rec_now = record and st == 0
-            bad = _stage(ts, yq, yv, ys, stages, st, sampled, rec_now, rec, rec_k, slots, j,
-                         act, nom, ctrl_kind, ctrl_p, stop_outside_funnel, tau_limit, held,
+            bad = _stage(ts, yq, yv, ys, stages, st, sampled, slots, j, act, nom,
+                         ctrl_kind, ctrl_p, stop_outside_funnel, tau_limit, held,
                          vecs, mats, sv, ds, aux)
             if bad >= 0 and (st == 0 or stop_outside_funnel):
                 x1 = yt[bad] - qr[bad]
@@ -265,6 +317,8 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
                 if stop_outside_funnel:
                     _event(counters, fcarry, LEFT_FUNNEL, k, bad, x1, rho[bad])
                     return
+            if record and st == 0:
+                _record(rec, rec_k, yq, yv, ys, sampled, nom, held, vecs, mats, aux)
         finite = True
         for i in range(size):
             y[i] += hk / 6.0 * (stages[0, i] + 2.0 * stages[1, i] + 2.0 * stages[2, i]

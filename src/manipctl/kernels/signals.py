@@ -22,33 +22,57 @@ SMOOTHSTEP = 3  # a s((t - start)/b), s = 10x^3 - 15x^4 + 6x^5 on [0, 1], 1 afte
 EMPTY = np.zeros((0, ROW_WIDTH))
 
 
+# trig table, one row per signal row: sin and cos of a sine term's argument at the three
+# RK4 stage times t0, t0 + h/2, t0 + h of a step, and the half-step rotation cos, sin
+TRIG_WIDTH = 8
+_ROT_COS, _ROT_SIN = 6, 7
+
+
 @kernel
-def value(rows, t, t_active, out):
-    """Sum of the active terms of every channel at time ``t`` (values only)."""
-    out[:] = 0.0
+def trig_exact(rows, t0, h, trig):
+    """Fill ``trig`` for the step [t0, t0 + h] with libm's sin and cos."""
     for r in range(rows.shape[0]):
-        if t_active < rows[r, START] or t_active >= rows[r, STOP]:
+        if int(rows[r, KIND]) != SINE:
             continue
-        ch = int(rows[r, CHANNEL])
-        kind = int(rows[r, KIND])
-        a = rows[r, A]
-        if kind == CONSTANT:
-            out[ch] += a
-        elif kind == SINE:
-            out[ch] += a * np.sin(rows[r, B] * t + rows[r, C])
-        elif kind == RAMP:
-            out[ch] += a * (t - rows[r, START])
-        else:
-            x = min(max((t - rows[r, START]) / rows[r, B], 0.0), 1.0)
-            out[ch] += a * x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+        w, c = rows[r, B], rows[r, C]
+        for j in range(3):
+            arg = w * (t0 + 0.5 * j * h) + c
+            trig[r, 2 * j] = np.sin(arg)
+            trig[r, 2 * j + 1] = np.cos(arg)
+        trig[r, _ROT_COS] = np.cos(0.5 * w * h)
+        trig[r, _ROT_SIN] = np.sin(0.5 * w * h)
 
 
 @kernel
-def value_and_derivatives(rows, t, t_active, out, out_d, out_dd):
-    """Value, first and second time derivative of every channel (for references)."""
-    out[:] = 0.0
-    out_d[:] = 0.0
-    out_dd[:] = 0.0
+def trig_advance(rows, trig):
+    """Move ``trig`` on by one step of the same length: the old end point is the new start,
+    the other two times follow by the angle-addition formulas (two rotations by w h / 2).
+
+    Each rotation adds about an ulp of error, so the caller re-synchronises with
+    ``trig_exact`` every few dozen steps (see ``loop.SYNC_EVERY``)."""
+    for r in range(rows.shape[0]):
+        if int(rows[r, KIND]) != SINE:
+            continue
+        cd, sd = trig[r, _ROT_COS], trig[r, _ROT_SIN]
+        s, co = trig[r, 4], trig[r, 5]
+        trig[r, 0] = s
+        trig[r, 1] = co
+        for j in (1, 2):
+            s, co = s * cd + co * sd, co * cd - s * sd
+            trig[r, 2 * j] = s
+            trig[r, 2 * j + 1] = co
+
+
+@kernel
+def _terms(rows, t, t_active, exact, trig, slot, derivatives, out, out_d, out_dd):
+    """Sum the active terms at ``t``. A sine term takes its sin and cos from libm when
+    ``exact``, else from ``trig[:, 2 slot: 2 slot + 2]``. ``out_d`` and ``out_dd`` (first and
+    second time derivative) are written only when ``derivatives``."""
+    for i in range(out.size):
+        out[i] = 0.0
+        if derivatives:
+            out_d[i] = 0.0
+            out_dd[i] = 0.0
     for r in range(rows.shape[0]):
         if t_active < rows[r, START] or t_active >= rows[r, STOP]:
             continue
@@ -59,21 +83,49 @@ def value_and_derivatives(rows, t, t_active, out, out_d, out_dd):
             out[ch] += a
         elif kind == SINE:
             w = rows[r, B]
-            arg = w * t + rows[r, C]
-            s = np.sin(arg)
-            co = np.cos(arg)
+            if exact:
+                arg = w * t + rows[r, C]
+                s = np.sin(arg)
+                co = np.cos(arg) if derivatives else 0.0
+            else:
+                s = trig[r, 2 * slot]
+                co = trig[r, 2 * slot + 1]
             out[ch] += a * s
-            out_d[ch] += a * w * co
-            out_dd[ch] -= a * w * w * s
+            if derivatives:
+                out_d[ch] += a * w * co
+                out_dd[ch] -= a * w * w * s
         elif kind == RAMP:
             out[ch] += a * (t - rows[r, START])
-            out_d[ch] += a
+            if derivatives:
+                out_d[ch] += a
         else:
             dur = rows[r, B]
-            x = (t - rows[r, START]) / dur
-            if x >= 1.0:
-                out[ch] += a
-            elif x > 0.0:
-                out[ch] += a * x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+            x = min(max((t - rows[r, START]) / dur, 0.0), 1.0)
+            out[ch] += a * x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+            if derivatives:
                 out_d[ch] += a * 30.0 * x * x * (1.0 - x) * (1.0 - x) / dur
                 out_dd[ch] += a * 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / (dur * dur)
+
+
+@kernel
+def value(rows, t, t_active, out):
+    """Sum of the active terms of every channel at time ``t`` (values only)."""
+    _terms(rows, t, t_active, True, rows, 0, False, out, out, out)
+
+
+@kernel
+def value_and_derivatives(rows, t, t_active, out, out_d, out_dd):
+    """Value, first and second time derivative of every channel (for references)."""
+    _terms(rows, t, t_active, True, rows, 0, True, out, out_d, out_dd)
+
+
+@kernel
+def value_at_stage(rows, trig, slot, t, t_active, out):
+    """``value`` at stage time ``slot`` of the step that ``trig`` holds."""
+    _terms(rows, t, t_active, False, trig, slot, False, out, out, out)
+
+
+@kernel
+def value_and_derivatives_at_stage(rows, trig, slot, t, t_active, out, out_d, out_dd):
+    """``value_and_derivatives`` at stage time ``slot`` of the step that ``trig`` holds."""
+    _terms(rows, t, t_active, False, trig, slot, True, out, out_d, out_dd)
