@@ -3,7 +3,7 @@
     python benchmarks/bench_floor.py [--repeats 15]
 
 Three timings of the paper scenario (printed model, 10 s, dt = 1e-4), side by side in one
-process, medians of process CPU time after compilation:
+process, run in turns, medians of process CPU time after compilation:
 
 1. ``manipctl.simulate``: the general kernel (any plant, law, signal table; recording every
    step), with the letter's law ``ftnhc-ppc``;
@@ -83,16 +83,16 @@ def _rhs(y, sig, act, nom, k):
     a0, a1 = abs(x10), abs(x11)
     p0, p1 = _power(a0, 2.0 * alpha), _power(a1, 2.0 * alpha)
     k1s = k1 * k1
-    s = np.sqrt(beta * beta + k1s * a0 * a0 * p0 + k1s * a1 * a1 * p1)
-    s_dot = 0.5 * k1s * (2.0 + 2.0 * alpha) * (x10 * p0 * x20 + x11 * p1 * x21) / s
+    inv_s = 1.0 / np.sqrt(beta * beta + k1s * a0 * a0 * p0 + k1s * a1 * a1 * p1)
+    s_dot = 0.5 * k1s * (2.0 + 2.0 * alpha) * (x10 * p0 * x20 + x11 * p1 * x21) * inv_s
     sg0, sg1 = 1.0 / (rho - a0), 1.0 / (rho - a1)
     g0, g1 = e0 + k0, e1 + k0
     ai0, ai1 = k1s * x10 * p0, k1s * x11 * p1
-    phi0, phi1 = -g0 * x10 - ai0 / s, -g1 * x11 - ai1 / s
-    pd0 = -sg0 * x10 - g0 * x20 - k1s * (2.0 * alpha + 1.0) * p0 * x20 / s \
-        + ai0 * s_dot / (s * s)
-    pd1 = -sg1 * x11 - g1 * x21 - k1s * (2.0 * alpha + 1.0) * p1 * x21 / s \
-        + ai1 * s_dot / (s * s)
+    phi0, phi1 = -g0 * x10 - ai0 * inv_s, -g1 * x11 - ai1 * inv_s
+    pd0 = -sg0 * x10 - g0 * x20 - k1s * (2.0 * alpha + 1.0) * p0 * x20 * inv_s \
+        + ai0 * s_dot * inv_s * inv_s
+    pd1 = -sg1 * x11 - g1 * x21 - k1s * (2.0 * alpha + 1.0) * p1 * x21 * inv_s \
+        + ai1 * s_dot * inv_s * inv_s
     c = 1.0 / (2.0 * gamma * gamma) + 0.5 * w2 * w2 + 0.5
     xi0, xi1 = x20 - phi0, x21 - phi1
     r0 = -k2 * np.copysign(_power(abs(xi0), alpha), xi0) + ar0 + pd0 - c * xi0
@@ -140,13 +140,16 @@ def straight_line_loop(grid, table, y0, act, nom, gains, out):
     return y
 
 
-def cpu_median(fn, repeats):
-    times = []
+def interleaved_cpu_medians(candidates, repeats):
+    """Median process CPU time of each callable, run in turns (A B C A B C ...) so that a
+    slow spell of the machine hits all of them alike."""
+    times = [[] for _ in candidates]
     for _ in range(repeats):
-        t0 = time.process_time()
-        fn()
-        times.append(time.process_time() - t0)
-    return statistics.median(times)
+        for fn, record in zip(candidates, times, strict=True):
+            t0 = time.process_time()
+            fn()
+            record.append(time.process_time() - t0)
+    return [statistics.median(t) for t in times]
 
 
 def main():
@@ -168,11 +171,12 @@ def main():
     error = np.abs(out - ours.q).max()
     assert error < 1e-9, f"the straight-line loop is not the same closed loop ({error:.2e})"
 
-    t_ours = cpu_median(lambda: manipctl.simulate(scenario), args.repeats)
-    t_ctc = cpu_median(lambda: manipctl.simulate(ctc), args.repeats)
-    t_table = cpu_median(lambda: signal_table(inputs.grid, funnel), args.repeats)
-    t_floor = cpu_median(lambda: straight_line_loop(inputs.grid, table, inputs.y0, *arm,
-                                                    inputs.gains, out), args.repeats)
+    t_ours, t_ctc, t_table, t_floor = interleaved_cpu_medians([
+        lambda: manipctl.simulate(scenario),
+        lambda: manipctl.simulate(ctc),
+        lambda: signal_table(inputs.grid, funnel),
+        lambda: straight_line_loop(inputs.grid, table, inputs.y0, *arm, inputs.gains, out),
+    ], args.repeats)
     print(f"machine: {platform.processor() or platform.machine()}, python "
           f"{platform.python_version()}, numpy {np.__version__}")
     print(f"paper scenario, 10 s at dt = 1e-4, {ours.steps} RK4 steps; medians of "
