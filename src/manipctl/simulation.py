@@ -138,15 +138,19 @@ def simulate(scenario: Scenario, controller: str | None = None, *, refine: int =
     sig = inputs.signals
     work = kloop.workspace(n, m, (sig["reference"], sig["disturbance"], sig["effectiveness"],
                                   sig["additive"]))
-    bounds = np.linspace(0, n_steps, (chunks if progress else 1) + 1).astype(np.int64)
-    start = time.perf_counter()
-    for k0, k1 in zip(bounds[:-1], bounds[1:], strict=True):
+    def advance(k0, k1):
         kloop.run(a_i, a_f, a_ws, n_i, n_f, n_ws,
                   inputs.controller.kind, inputs.gains, inputs.controller.requires_funnel,
                   inputs.funnel, sig["reference"], sig["disturbance"], sig["effectiveness"],
                   sig["additive"], inputs.grid, inputs.step_flags, inputs.sample_period,
                   inputs.noise, inputs.quantization, inputs.delay, inputs.tau_limit,
                   y, held, counters, fcarry, int(k0), int(k1), int(every), rec, work)
+
+    advance(0, 0)       # no steps: the first call in a process loads (or compiles) the kernel
+    bounds = np.linspace(0, n_steps, (chunks if progress else 1) + 1).astype(np.int64)
+    start = time.perf_counter()
+    for k0, k1 in zip(bounds[:-1], bounds[1:], strict=True):
+        advance(k0, k1)
         if progress:
             progress(float(k1) / n_steps)
         if counters[kloop.C_STATUS] != kloop.OK:
