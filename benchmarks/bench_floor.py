@@ -13,12 +13,14 @@ process, run in turns, medians of process CPU time after compilation:
 3. a straight-line loop written for this one scenario only (scalars per joint, nothing
    recorded), with every time signal (reference, funnel, disturbance, faults) precomputed
    into a table outside the timing: what is left is the work that depends on the state,
-   2 sincos, 4 log, 4 exp, a square root and 5 divisions per RK4 stage. Its trajectory is
+   2 sincos, 4 log, 4 exp, a square root and 6 divisions per RK4 stage. Its trajectory is
    checked against (1) before it is timed.
 
-(3) bounds what any implementation of this closed loop with libm-exact arithmetic reaches
-on this machine; the ratio (1)/(3) is what generality (any plant, law and signal, records
-of every step, funnel checks) costs.
+(3) bounds what an implementation of this closed loop that calls glibc's sincos, log and
+exp at every stage reaches on this machine. For (1) and (2) both the whole ``simulate``
+call and its compiled loop alone (``SimulationResult.wall_time``) are printed; the ratio of
+the loop alone to (3) is what generality (any plant, law and signal, records of every step,
+funnel checks) costs.
 """
 
 from __future__ import annotations
@@ -140,16 +142,20 @@ def straight_line_loop(grid, table, y0, act, nom, gains, out):
     return y
 
 
-def interleaved_cpu_medians(candidates, repeats):
-    """Median process CPU time of each callable, run in turns (A B C A B C ...) so that a
-    slow spell of the machine hits all of them alike."""
+def interleaved_medians(candidates, repeats):
+    """Run the callables in turns (A B C A B C ...), so that a slow spell of the machine hits
+    all of them alike. Returns, per callable, the median process CPU time of the call and
+    the median of what the call returns (an inner time, or None)."""
     times = [[] for _ in candidates]
+    inner = [[] for _ in candidates]
     for _ in range(repeats):
-        for fn, record in zip(candidates, times, strict=True):
+        for fn, record, returned in zip(candidates, times, inner, strict=True):
             t0 = time.process_time()
-            fn()
+            value = fn()
             record.append(time.process_time() - t0)
-    return [statistics.median(t) for t in times]
+            returned.append(value)
+    return [(statistics.median(t), None if v[0] is None else statistics.median(v))
+            for t, v in zip(times, inner, strict=True)]
 
 
 def main():
@@ -171,22 +177,31 @@ def main():
     error = np.abs(out - ours.q).max()
     assert error < 1e-9, f"the straight-line loop is not the same closed loop ({error:.2e})"
 
-    t_ours, t_ctc, t_table, t_floor = interleaved_cpu_medians([
-        lambda: manipctl.simulate(scenario),
-        lambda: manipctl.simulate(ctc),
-        lambda: signal_table(inputs.grid, funnel),
-        lambda: straight_line_loop(inputs.grid, table, inputs.y0, *arm, inputs.gains, out),
+    def precompute():
+        signal_table(inputs.grid, funnel)
+
+    def floor():
+        straight_line_loop(inputs.grid, table, inputs.y0, *arm, inputs.gains, out)
+
+    (t_ours, k_ours), (t_ctc, k_ctc), (t_table, _), (t_floor, _) = interleaved_medians([
+        lambda: manipctl.simulate(scenario).wall_time,
+        lambda: manipctl.simulate(ctc).wall_time,
+        precompute,
+        floor,
     ], args.repeats)
     print(f"machine: {platform.processor() or platform.machine()}, python "
           f"{platform.python_version()}, numpy {np.__version__}")
     print(f"paper scenario, 10 s at dt = 1e-4, {ours.steps} RK4 steps; medians of "
-          f"{args.repeats} runs, process CPU time")
-    print(f"manipctl.simulate, ftnhc-ppc                 : {t_ours * 1e3:7.1f} ms")
-    print(f"manipctl.simulate, ctc (no fractional powers): {t_ctc * 1e3:7.1f} ms")
+          f"{args.repeats} runs in turns (simulate: CPU time of the call, and wall time of "
+          f"its compiled loop)")
+    print(f"manipctl.simulate, ftnhc-ppc                 : {t_ours * 1e3:7.1f} ms, "
+          f"loop {k_ours * 1e3:.1f} ms")
+    print(f"manipctl.simulate, ctc (no fractional powers): {t_ctc * 1e3:7.1f} ms, "
+          f"loop {k_ctc * 1e3:.1f} ms")
     print(f"straight-line loop, time signals precomputed : {t_floor * 1e3:7.1f} ms "
           f"(agrees with manipctl to {error:.1e} rad)")
     print(f"  (precomputing those signals, not counted)  : {t_table * 1e3:7.1f} ms")
-    print(f"manipctl / straight-line loop                : {t_ours / t_floor:7.2f}x")
+    print(f"manipctl loop / straight-line loop           : {k_ours / t_floor:7.2f}x")
 
 
 if __name__ == "__main__":

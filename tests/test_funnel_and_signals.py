@@ -79,20 +79,40 @@ def test_trig_recurrence_stays_at_libm_accuracy_between_synchronisations(paper):
     rows = paper.signal_tables(2)["disturbance"]
     h, t0 = 1e-4, 0.3
     trig = np.zeros((rows.shape[0], ks.TRIG_WIDTH))
-    ks.trig_exact(rows, t0, h, trig)
+    ks.trig_exact(rows, t0, h, h, trig)
     sine = rows[:, ks.KIND] == ks.SINE
     assert sine.sum() >= 3
     worst = 0.0
     for k in range(1, 4 * kloop.SYNC_EVERY):
         ks.trig_advance(rows, trig)
         exact = np.zeros_like(trig)
-        ks.trig_exact(rows, t0 + k * h, h, exact)
+        ks.trig_exact(rows, t0 + k * h, h, h, exact)
         worst = max(worst, np.abs(trig[sine, :6] - exact[sine, :6]).max())
         out, ref = np.zeros(2), np.zeros(2)
         ks.value_at_stage(rows, trig, 1, t0 + (k + 0.5) * h, t0, out)
         ks.value(rows, t0 + (k + 0.5) * h, t0, ref)
         assert out == pytest.approx(ref, abs=1e-12)
     assert 0.0 < worst < 1e-13        # four times the longest run between synchronisations
+
+
+@pytest.mark.parametrize("dt", [1e-4, 3e-4])
+def test_rotated_sines_sit_on_the_grid_times(paper, dt):
+    """End to end, on the simulator's own rounded grid up to t = 10 s (and, at dt = 3e-4,
+    steps of different lengths on either side of the switches at 0.8 s and 1 s): the
+    recorded reference of a 50 Hz sine is libm's at the grid times to 3e-12 relative."""
+    from manipctl.scenario import from_table
+
+    table = paper.to_table()
+    omega, amplitude, phase = 100 * np.pi, 0.01, 0.3
+    table["reference"] = [{"type": "sine", "joints": [1, 2], "amplitude": amplitude,
+                           "omega": omega, "phase": phase}]
+    table["control"]["controller"] = "ctc"
+    table["sim"]["dt"] = dt
+    r = manipctl.simulate(from_table(table))
+    assert r.status == "ok" and r.t[-1] > 9.99
+    arg = omega * r.t[:, None] + phase
+    assert np.abs(r.q_ref - amplitude * np.sin(arg)).max() < 3e-12 * amplitude
+    assert np.abs(r.dq_ref - amplitude * omega * np.cos(arg)).max() < 3e-12 * amplitude * omega
 
 
 def test_grid_contains_breakpoints_and_nests():

@@ -15,7 +15,8 @@ Every signal is evaluated with the step's midpoint as its activity time, so a gr
 to the scenario's discontinuities sees each piece of a piecewise signal on its own steps.
 
 The kernel advances steps [k_begin, k_end) and keeps everything it needs to continue in
-``y``, ``held``, ``counters`` and ``fcarry``, so the caller may run it in chunks.
+``y``, ``held``, ``counters``, ``fcarry`` and the workspace ``work`` (the last step's end
+point signals, the trig tables), so the caller may run it in chunks with the same buffers.
 
 Record row layout (width 8 n + m), one row per ``record_every`` steps, at the step start:
     q, q', q_d, q_d', tau_n (commanded), w (lumped disturbance, eq. (2)), aux, rho, s
@@ -36,7 +37,7 @@ DIVERGED = 2
 C_STATUS, C_EVENT_STEP, C_EVENT_JOINT, C_SAMPLE, C_FIRST_STEP, C_FIRST_JOINT = range(6)
 N_COUNTERS = 6
 # fcarry (float64): event x1, event rho, first-violation x1, first-violation rho,
-#                   step length of the last exact trig synchronisation
+#                   step length the sine terms are rotated by (set at each synchronisation)
 F_EVENT_X1, F_EVENT_RHO, F_FIRST_X1, F_FIRST_RHO, F_SYNC_H = range(5)
 N_FCARRY = 5
 # held (float64, 3 x n): applied command, pending (delayed) command, aux at the last sample
@@ -50,11 +51,14 @@ REFRESH = 2    # a signal switches at the start of this step: re-evaluate the ti
 
 # The sine terms of the signals are advanced along the grid by the angle-addition formulas
 # (signals.trig_advance) and recomputed with libm on every step whose index is a multiple of
-# SYNC_EVERY, at every switch (REFRESH) and whenever the step length changes: the rotations'
-# rounding then stays below 1e-13 (libm's own argument w t carries an ulp of w t, 5e-13 for
-# the 50 Hz term at t = 10 s), and the schedule depends on the step index only, so a run
-# split into chunks gives the same bits as one call.
+# SYNC_EVERY, at every switch (REFRESH) and wherever the step length departs from the one
+# the rotations use. That length is the mean step up to the next scheduled synchronisation,
+# so the rotated times land on the grid's own (rounded) times to a few ulp of t: a 50 Hz
+# sine stays within 1.5e-12 (relative) of libm's at the grid times up to t = 10 s, where
+# libm's own argument w t carries an ulp of w t, 5e-13. The schedule depends on the step
+# index and the grid only, so a run split into chunks gives the same bits as one call.
 SYNC_EVERY = 32
+EPS = float(np.finfo(np.float64).eps)
 
 # rows of a time-signal slot: everything that depends on t alone
 _QR, _VR, _AR, _D, _L, _TBAR, _RHO = range(7)
@@ -77,13 +81,13 @@ def _time_signals(t, t_act, ref_rows, dist_rows, loe_rows, add_rows, trig, funne
 
 
 @kernel
-def _step_trig(ref_rows, dist_rows, loe_rows, add_rows, trig, exact, t0, hk):
+def _step_trig(ref_rows, dist_rows, loe_rows, add_rows, trig, exact, t0, hk, h_rot):
     ref_trig, dist_trig, loe_trig, add_trig = trig
     if exact:
-        signals.trig_exact(ref_rows, t0, hk, ref_trig)
-        signals.trig_exact(dist_rows, t0, hk, dist_trig)
-        signals.trig_exact(loe_rows, t0, hk, loe_trig)
-        signals.trig_exact(add_rows, t0, hk, add_trig)
+        signals.trig_exact(ref_rows, t0, hk, h_rot, ref_trig)
+        signals.trig_exact(dist_rows, t0, hk, h_rot, dist_trig)
+        signals.trig_exact(loe_rows, t0, hk, h_rot, loe_trig)
+        signals.trig_exact(add_rows, t0, hk, h_rot, add_trig)
     else:
         signals.trig_advance(ref_rows, ref_trig)
         signals.trig_advance(dist_rows, dist_trig)
@@ -272,10 +276,14 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
         hk = t_grid[k + 1] - t0
         tm = t0 + 0.5 * hk
         refresh = k == 0 or step_flags[k] & REFRESH
-        exact = refresh or k % SYNC_EVERY == 0 or not abs(hk - fcarry[F_SYNC_H]) <= 1e-9 * hk
+        # the grid's rounding moves a step length by an ulp or two of t
+        same_step = abs(hk - fcarry[F_SYNC_H]) <= 8.0 * EPS * (abs(t0) + hk)
+        exact = refresh or k % SYNC_EVERY == 0 or not same_step
         if exact:
-            fcarry[F_SYNC_H] = hk
-        _step_trig(ref_rows, dist_rows, loe_rows, add_rows, trig, exact, t0, hk)
+            k_next = min(k + SYNC_EVERY - k % SYNC_EVERY, t_grid.size - 1)
+            fcarry[F_SYNC_H] = (t_grid[k_next] - t0) / (k_next - k)
+        _step_trig(ref_rows, dist_rows, loe_rows, add_rows, trig, exact, t0, hk,
+                   fcarry[F_SYNC_H])
         first = 0
         if not refresh:
             first = 1                       # t0 is the last step's t0 + h: reuse its signals

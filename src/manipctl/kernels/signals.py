@@ -29,8 +29,9 @@ _ROT_COS, _ROT_SIN = 6, 7
 
 
 @kernel
-def trig_exact(rows, t0, h, trig):
-    """Fill ``trig`` for the step [t0, t0 + h] with libm's sin and cos."""
+def trig_exact(rows, t0, h, h_rot, trig):
+    """Fill ``trig`` for the step [t0, t0 + h] with libm's sin and cos, and the rotation
+    that ``trig_advance`` applies for steps of length ``h_rot``."""
     for r in range(rows.shape[0]):
         if int(rows[r, KIND]) != SINE:
             continue
@@ -39,14 +40,14 @@ def trig_exact(rows, t0, h, trig):
             arg = w * (t0 + 0.5 * j * h) + c
             trig[r, 2 * j] = np.sin(arg)
             trig[r, 2 * j + 1] = np.cos(arg)
-        trig[r, _ROT_COS] = np.cos(0.5 * w * h)
-        trig[r, _ROT_SIN] = np.sin(0.5 * w * h)
+        trig[r, _ROT_COS] = np.cos(0.5 * w * h_rot)
+        trig[r, _ROT_SIN] = np.sin(0.5 * w * h_rot)
 
 
 @kernel
 def trig_advance(rows, trig):
-    """Move ``trig`` on by one step of the same length: the old end point is the new start,
-    the other two times follow by the angle-addition formulas (two rotations by w h / 2).
+    """Move ``trig`` on by one step of length ``h_rot``: the old end point is the new start,
+    the other two times follow by the angle-addition formulas (two rotations by w h_rot / 2).
 
     Each rotation adds about an ulp of error, so the caller re-synchronises with
     ``trig_exact`` every few dozen steps (see ``loop.SYNC_EVERY``)."""
