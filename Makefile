@@ -26,11 +26,11 @@ test: $(STAMP) lint
 	$(PY) -m pytest -q
 
 bench: $(STAMP)
-	$(PY) benchmarks/bench_paper_loop.py
+	$(PY) benchmarks/bench_paper_loop.py --numpy-horizon 0.2
 	$(PY) benchmarks/bench_floor.py
 	$(PY) benchmarks/bench_urdf_loop.py panda
 	$(PY) benchmarks/bench_montecarlo.py --runs 200
-	$(PY) benchmarks/compare_wall_time.py
+	$(PY) benchmarks/bench_cli.py
 
 clean:
 	rm -rf runs studies .pytest_cache .ruff_cache

@@ -1,9 +1,9 @@
 """How close the general compiled loop is to a hand-written one, on the letter's 10 s study.
 
-    python benchmarks/bench_floor.py [--repeats 15]
+    python benchmarks/bench_floor.py [--repeats 21]
 
 Three timings of the paper scenario (printed model, 10 s, dt = 1e-4), side by side in one
-process, run in turns, medians of process CPU time after compilation:
+process, run in turns, medians of wall time after compilation (one thread):
 
 1. ``manipctl.simulate``: the general kernel (any plant, law, signal table; recording every
    step), with the letter's law ``ftnhc-ppc``;
@@ -144,15 +144,15 @@ def straight_line_loop(grid, table, y0, act, nom, gains, out):
 
 def interleaved_medians(candidates, repeats):
     """Run the callables in turns (A B C A B C ...), so that a slow spell of the machine hits
-    all of them alike. Returns, per callable, the median process CPU time of the call and
-    the median of what the call returns (an inner time, or None)."""
+    all of them alike. Returns, per callable, the median wall time of the call and the
+    median of what the call returns (an inner wall time, or None)."""
     times = [[] for _ in candidates]
     inner = [[] for _ in candidates]
     for _ in range(repeats):
         for fn, record, returned in zip(candidates, times, inner, strict=True):
-            t0 = time.process_time()
+            t0 = time.perf_counter()
             value = fn()
-            record.append(time.process_time() - t0)
+            record.append(time.perf_counter() - t0)
             returned.append(value)
     return [(statistics.median(t), None if v[0] is None else statistics.median(v))
             for t, v in zip(times, inner, strict=True)]
@@ -160,7 +160,7 @@ def interleaved_medians(candidates, repeats):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--repeats", type=int, default=15)
+    ap.add_argument("--repeats", type=int, default=21)
     args = ap.parse_args()
     scenario = manipctl.load_scenario("paper")
     inputs = prepare(scenario)
@@ -192,8 +192,8 @@ def main():
     print(f"machine: {platform.processor() or platform.machine()}, python "
           f"{platform.python_version()}, numpy {np.__version__}")
     print(f"paper scenario, 10 s at dt = 1e-4, {ours.steps} RK4 steps; medians of "
-          f"{args.repeats} runs in turns (simulate: CPU time of the call, and wall time of "
-          f"its compiled loop)")
+          f"{args.repeats} runs in turns, wall time (simulate: the whole call, and its "
+          f"compiled loop alone)")
     print(f"manipctl.simulate, ftnhc-ppc                 : {t_ours * 1e3:7.1f} ms, "
           f"loop {k_ours * 1e3:.1f} ms")
     print(f"manipctl.simulate, ctc (no fractional powers): {t_ctc * 1e3:7.1f} ms, "

@@ -11,7 +11,7 @@ from manipctl.kernels import plant as kplant
 from manipctl.plants import urdf
 from manipctl.scenario.sections import UrdfConfig
 
-TOL = 1e-10
+TOL = 1e-12                      # measured: 4.3e-14 at worst (UR5 bias)
 ROBOTS = ("panda", "ur5")
 
 

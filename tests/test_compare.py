@@ -196,3 +196,32 @@ def test_compare_without_the_letters_law(tmp_path):
                                     "printed,lagrange", "--set", "sim.horizon=0.5"])
     assert res.exit_code == 0, res.output
     assert "No claim is checked" in (out / "report.md").read_text()
+
+
+def test_gamma_study_reuses_the_run_at_the_scenarios_gamma(monkeypatch):
+    """gamma = the scenario's (0.8, the letter's) is the comparison's ftnhc-ppc run: reused,
+    not simulated again; every entry's convergence check lands in metrics.json, variants
+    included."""
+
+    import manipctl.comparison.compare as cmp
+
+    real, calls = cmp.simulate, []
+
+    def counted(sc, name, **kw):
+        calls.append((name, sc.gains(name).gamma if name == "ftnhc-ppc" else None))
+        return real(sc, name, **kw)
+
+    monkeypatch.setattr(cmp, "simulate", counted)
+    sc = load("paper", ["sim.horizon=0.2"])
+    study = cmp.run_study(sc, ["ftnhc-ppc"], (0.4, 0.8), check_convergence=True)
+    assert calls == [("ftnhc-ppc", 0.8), ("ftnhc-ppc", 0.4), ("ntsm-feng2002", None)]
+    (mine,), (g04, g08) = study.entries, study.gammas
+    assert g08.label == "gamma=0.8" and g08.result is mine.result
+    assert g04.result is not mine.result
+    assert g08.scenario.gains("ftnhc-ppc").gamma == 0.8
+    doc = study.document()
+    assert doc["gamma_study"]["gamma=0.8"]["convergence"] == \
+        doc["controllers"]["ftnhc-ppc"]["convergence"]
+    assert all("convergence" in v for v in doc["variants"].values()) and doc["variants"]
+    with pytest.raises(ValueError, match="missing"):
+        cmp.worst_joint([1.0], missing="zero")

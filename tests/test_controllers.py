@@ -9,6 +9,7 @@ the funnel reaches rho_T at T_s = 1 s, so 2 s of steady state are compared).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -192,7 +193,7 @@ def test_ppc_stops_at_funnel_boundary():
     assert r.steps_done < r.steps
 
 
-@pytest.mark.parametrize("name", ALL)
+@pytest.mark.parametrize("name", [n for n in ALL if n != "ppc-br2014"])
 def test_integrator_converged_at_scenario_step(name):
     """simulation.convergence_check on the paper scenario (horizon 3 s): halving dt moves
     the headline metric by under 2% and the trajectory by under 1e-4 rad."""
@@ -201,23 +202,19 @@ def test_integrator_converged_at_scenario_step(name):
     sc = load("paper", ["sim.horizon=3.0"])
     rep = convergence_check(sc, name)
     assert rep.status[0] == rep.status[1]
-    if name == "ppc-br2014" and rep.status[0] != "ok":
-        pytest.xfail(f"ppc-br2014 fails on the paper scenario ({rep.status}); its failure "
-                     "time is compared in test_ppc_failure_is_not_a_step_artefact")
     assert rep.relative_change < 0.02, rep.as_dict()
     assert rep.max_state_difference < 1e-4, rep.as_dict()
 
 
 def test_ppc_failure_is_not_a_step_artefact():
     """ppc-br2014 on the letter's funnel fails at the same instant at dt, dt/2 and dt/4:
-    the failure belongs to the closed loop, not to the step."""
+    the failure belongs to the closed loop, not to the step. (It is why ppc-br2014 has no
+    step-halving check in test_integrator_converged_at_scenario_step.)"""
     from manipctl.scenario import load
 
     sc = load("paper", ["sim.horizon=1.0"])
     runs = [simulate(sc, "ppc-br2014", refine=k) for k in (1, 2, 4)]
-    assert len({r.status for r in runs}) == 1
-    if runs[0].status == "ok":
-        return
+    assert {r.status for r in runs} == {"diverged"}
     times = [r.event["time"] for r in runs]
     assert max(times) - min(times) < 1e-3, times
 
@@ -244,3 +241,18 @@ def test_gamma_study_converged_at_scenario_step(gamma):
     rep = convergence_check(sc, "ftnhc-ppc")
     assert rep.status == ("ok", "ok")
     assert rep.relative_change < 0.02 and rep.max_state_difference < 1e-4
+
+
+def test_ftnhc_family_packs_the_ppf_switch_from_the_class():
+    """USE_PPF is a class constant (the ablation turns it off); the layouts are unchanged:
+    alpha, w1, w2, gamma, beta, k0, k1, k2, use_ppf (and eta_max for the guarded law)."""
+    letter = [0.95, 1.0, 1.0, 0.8, 0.001, 3.0, 0.7, 0.7]
+    packed = {name: controllers.get(name).pack(controllers.get(name).gains(), 2).tolist()
+              for name in ("ftnhc-ppc", "ftnhc", "ftnhc-ppc-guarded")}
+    assert packed == {"ftnhc-ppc": [*letter, 1.0], "ftnhc": [*letter, 0.0],
+                      "ftnhc-ppc-guarded": [*letter, 1.0, 1000.0]}
+    ablation = controllers.get("ftnhc").gains
+    assert ablation.USE_PPF is False and controllers.get("ftnhc-ppc").gains.USE_PPF is True
+    assert "USE_PPF" not in {f.name for f in dataclasses.fields(ablation)}
+    assert controllers.get("ftnhc").stand_in_note == "stand-in for the letter's FTHC [28]"
+    assert controllers.get("ctc").stand_in_note == ""

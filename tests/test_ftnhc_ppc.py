@@ -12,9 +12,12 @@ GAINS = FtnhcGains().pack(2)
 
 
 def phi_and_dot(x1, x2, eta, rho, gains=GAINS):
+    """phi, phi' and sigma = eta' as the law computes them."""
+    x1 = np.asarray(x1, float)
     phi, phid, sigma = np.zeros(2), np.zeros(2), np.zeros(2)
-    law.virtual_control(gains, np.asarray(x1, float), np.asarray(x2, float),
-                        np.asarray(eta, float), np.asarray(rho, float), phi, phid, sigma)
+    law.funnel_rate(gains, x1, np.asarray(rho, float), sigma)
+    law.virtual_control(gains, x1, np.asarray(x2, float), np.asarray(eta, float), sigma,
+                        phi, phid)
     return phi, phid, sigma
 
 

@@ -99,7 +99,8 @@ def test_trig_recurrence_stays_at_libm_accuracy_between_synchronisations(paper):
 def test_rotated_sines_sit_on_the_grid_times(paper, dt):
     """End to end, on the simulator's own rounded grid up to t = 10 s (and, at dt = 3e-4,
     steps of different lengths on either side of the switches at 0.8 s and 1 s): the
-    recorded reference of a 50 Hz sine is libm's at the grid times to 3e-12 relative."""
+    recorded reference of a 50 Hz sine is libm's at the grid times to 2e-12 relative
+    (measured: 1.4e-12)."""
     from manipctl.scenario import from_table
 
     table = paper.to_table()
@@ -111,8 +112,8 @@ def test_rotated_sines_sit_on_the_grid_times(paper, dt):
     r = manipctl.simulate(from_table(table))
     assert r.status == "ok" and r.t[-1] > 9.99
     arg = omega * r.t[:, None] + phase
-    assert np.abs(r.q_ref - amplitude * np.sin(arg)).max() < 3e-12 * amplitude
-    assert np.abs(r.dq_ref - amplitude * omega * np.cos(arg)).max() < 3e-12 * amplitude * omega
+    assert np.abs(r.q_ref - amplitude * np.sin(arg)).max() < 2e-12 * amplitude
+    assert np.abs(r.dq_ref - amplitude * omega * np.cos(arg)).max() < 2e-12 * amplitude * omega
 
 
 def test_grid_contains_breakpoints_and_nests():
@@ -140,3 +141,34 @@ def test_component_validation():
     with pytest.raises(manipctl.ConfigError, match="stop"):
         manipctl.scenario.from_table({"reference": [
             {"type": "step", "value": 1.0, "start": 2.0, "stop": 1.0}]})
+
+
+def test_every_joints_T_s_is_a_grid_point(paper):
+    """The finite-time funnel kinks at each joint's own T_s: each is a step boundary."""
+    from manipctl.kernels import loop as kloop
+
+    s = paper.with_overrides(["ppf.T_s=[0.7, 1.3]", "sim.horizon=2.0"])
+    assert s.breakpoints() == pytest.approx([0.7, 0.8, 1.0, 1.3])
+    inp = prepare(s)
+    for t_s in (0.7, 1.3):
+        assert np.min(np.abs(inp.grid - t_s)) == 0.0
+    flagged = inp.grid[:-1][(inp.step_flags & kloop.REFRESH) > 0]
+    assert flagged.tolist() == pytest.approx([0.7, 0.8, 1.0, 1.3])
+    exponential = paper.with_overrides(["ppf.kind='exponential'", "ppf.T_s=[0.7, 1.3]"])
+    assert exponential.breakpoints() == pytest.approx([0.8, 1.0])
+
+
+def test_component_rules_and_stop_inf():
+    base = {"type": "sine", "amplitude": 1.0, "omega": 1.0}
+    with pytest.raises(manipctl.ConfigError, match=r"reference\.0\.joints: must not list"):
+        manipctl.scenario.from_table({"reference": [{**base, "joints": [2, 1, 2]}]})
+    with pytest.raises(manipctl.ConfigError,
+                       match=r"reference\.0\.omega: expected 1 value, or one per listed "
+                             r"joint \(1\) \(got 2\)"):
+        manipctl.scenario.from_table({"reference": [{**base, "joints": [2],
+                                                     "omega": [1.0, 2.0]}]})
+    # stop = inf is "never", as when omitted (the one key where inf means something)
+    s = manipctl.scenario.from_table({"reference": [{**base, "stop": float("inf")}]})
+    assert s.reference == manipctl.scenario.from_table({"reference": [base]}).reference
+    assert "stop" not in s.to_table()["reference"][0]
+    assert issubclass(comp.Step, comp.Constant) and comp.TYPES["step"] is comp.Step

@@ -47,3 +47,38 @@ def test_lemma1_bound_exceeds_gamma_and_tends_to_it():
     b = metrics.lemma1_bound(metrics.weights(t, 100.01), w, 0.8, v0=1.0, beta=0.0,
                              t_elapsed=t)
     assert np.all(b[1:] > 0.8) and b[-1] == pytest.approx(0.8, rel=1e-2)
+
+
+def test_l2_terms_are_computed_once_per_run(paper):
+    """metrics.series, result.columns and the metrics share one cached computation."""
+    import manipctl
+
+    r = manipctl.simulate(paper.with_overrides(["sim.horizon=0.3"]))
+    assert r.l2 is r.l2
+    ser = metrics.series(r)
+    assert list(ser) == list(metrics.SERIES)
+    assert all(ser[k] is r.l2.series[k] for k in ser) and not ser["l2_ratio"].flags.writeable
+    cols = r.columns()
+    assert all(cols[k] is ser[k] for k in ser)
+    wt = metrics.weights(r.t, r.final_time)
+    w1, w2, gamma, beta = metrics.letter_weights(r)
+    z = metrics.performance_vector(r, w1, w2)
+    v0 = 0.5 * float(np.sum(r.e[0] ** 2) + np.sum(r.aux[0] ** 2))
+    assert np.array_equal(ser["l2_ratio"], metrics.running_l2_ratio(wt, z, r.w), equal_nan=True)
+    assert np.array_equal(ser["l2_bound"],
+                          metrics.lemma1_bound(wt, r.w, gamma, v0, beta, r.t + wt),
+                          equal_nan=True)
+    assert r.metrics["l2_gain_ratio"] == float(ser["l2_ratio"][-1])
+
+
+def test_worst_joint_states_what_a_missing_value_means():
+    import math
+
+    from manipctl.metrics import worst_joint
+
+    assert worst_joint([1.0, None, 3.0], missing="skip") == 3.0
+    assert worst_joint([1.0, None, 3.0], missing="none") is None
+    assert worst_joint([1.0, None], missing="inf") == math.inf
+    assert worst_joint(None, missing="skip") is None
+    assert worst_joint([], missing="inf") == math.inf
+    assert worst_joint(2, missing="none") == 2.0

@@ -37,7 +37,6 @@ def same_store(a, b):
 
 # ---------------------------------------------------------------------- draws
 def test_seeds_depend_on_study_seed_and_draw_only():
-    assert seeds.run_seed(5, 3) == seeds.run_seed(5, 3)
     assert len({seeds.run_seed(5, k) for k in range(200)}) == 200
     assert seeds.run_seed(5, 3) != seeds.run_seed(6, 3)
     a = seeds.generator(5, 3).uniform(size=4)
@@ -155,6 +154,46 @@ def test_an_interrupted_study_resumes_without_loss_or_duplicates(tmp_path):
     study.run(spec, tmp_path / "whole", jobs=1, figures=False)
     same_store(out, tmp_path / "whole")
     assert (out / "summary.csv").exists()
+
+
+def test_a_failed_run_is_retried_on_resume(tmp_path):
+    from manipctl.studies import executor
+
+    spec = builders.montecarlo("paper", SHORT, runs=3, seed=5)
+    study.run(spec, tmp_path / "whole", jobs=1, figures=False)
+    directory = tmp_path / "partial"
+    _, store = study.open_study(spec, directory, resume=False)
+    with store:
+        assert store.add(executor.failed_row(spec, 1, "dask: KilledWorker: lost"))
+        assert store.row(1)["seed"] == seeds.run_seed(5, 1)     # derivable: recorded
+        assert store.done() == set()
+    _, outcome = study.run(spec, directory, resume=True, jobs=1, figures=False)
+    assert outcome["counts"] == {"total": 3, "already": 0, "computed": 3}
+    df = manipctl.load_study(directory)
+    assert df.loc[1, "status"] != "failed" and df.loc[1, "error"] is None
+    assert df.loc[1, "attempts"] == 2
+    same_store(directory, tmp_path / "whole")
+    _, again = study.run(spec, directory, resume=True, jobs=1, figures=False)
+    assert again["counts"] == {"total": 3, "already": 3, "computed": 0}
+
+
+def test_an_interrupted_creation_leaves_no_study(tmp_path, monkeypatch):
+    spec = builders.montecarlo("paper", SHORT, runs=1, seed=1)
+    real = study.io.write_text
+
+    def crash(path, text):
+        if Path(path).name == "study.toml":
+            raise KeyboardInterrupt
+        return real(path, text)
+
+    monkeypatch.setattr(study.io, "write_text", crash)
+    with pytest.raises(KeyboardInterrupt):
+        study.open_study(spec, tmp_path / "s", resume=False)
+    assert not (tmp_path / "s").exists() and not list(tmp_path.iterdir())
+    monkeypatch.setattr(study.io, "write_text", real)
+    directory, store = study.open_study(spec, tmp_path / "s", resume=False)   # a fresh start
+    store.close()
+    assert sorted(p.name for p in directory.iterdir()) == ["results.sqlite", "study.toml"]
 
 
 def test_resume_refuses_a_different_study(tmp_path):

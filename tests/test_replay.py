@@ -31,3 +31,23 @@ def test_replay_cli(tmp_path):
     assert bad.exit_code == 2 and "runs 0..1" in bad.output
     missing = CliRunner().invoke(main, ["replay", str(tmp_path / "nothing"), "0"])
     assert missing.exit_code == 2
+
+
+def test_replay_simulates_the_run_once(tmp_path, monkeypatch):
+    import manipctl.simulation as simulation
+
+    spec = builders.montecarlo("paper", ["sim.horizon=0.5"], runs=2, seed=8)
+    directory, _ = study.run(spec, tmp_path / "mc", jobs=1, figures=False)
+    real, calls = simulation.simulate, []
+
+    def counted(*args, **kwargs):
+        calls.append(args[1] if len(args) > 1 else kwargs.get("controller"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(simulation, "simulate", counted)
+    outcome = replay.replay(directory, 1)
+    assert calls == [outcome["row"]["controller"]]
+    assert outcome["identical"] and outcome["stored"]["run"] == 1
+    assert outcome["scenario"].control.seed == outcome["row"]["seed"]
+    assert outcome["result"].metrics["max_abs_error"] == outcome["row"]["metrics"][
+        "max_abs_error"]

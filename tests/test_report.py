@@ -103,7 +103,9 @@ def test_gamma_claims_need_monotonicity():
                    control_energy=[0.8e4, 0.0])
     assert verdict("gamma-z", ev(gamma=bumpy)).verdict == C.FAILS
     v = verdict("gamma-effort", ev(gamma=bumpy))
-    assert v.verdict == C.CAVEAT and "x" in v.detail       # smallest gamma still costs most
+    assert v.verdict == C.CAVEAT
+    assert "not monotone" in v.detail and "smallest gamma costs the most" in v.detail
+    assert "peak x2.86" in v.detail                          # 200 / 70 N m
 
 
 def test_fault_and_accuracy_claims():

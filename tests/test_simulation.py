@@ -1,7 +1,6 @@
 """The paper scenario end to end: funnel kept, converged, failures reported."""
 
 import numpy as np
-import pytest
 
 import manipctl
 
@@ -77,10 +76,9 @@ def test_to_pandas_and_plot(paper):
     assert len(figs) == 10
 
 
-@pytest.mark.parametrize("override", ["sim.dt=2e-4"])
-def test_step_sizes_agree(paper, override):
-    """A coarser step still lands within 0.1 % of the reference max error after T_s."""
-    a = manipctl.simulate(paper.with_overrides([override])).metrics
+def test_a_doubled_step_agrees(paper):
+    """dt = 2e-4 still lands within 0.1 % of the dt = 1e-4 max error after T_s."""
+    a = manipctl.simulate(paper.with_overrides(["sim.dt=2e-4"])).metrics
     b = manipctl.simulate(paper).metrics
     rel = np.abs(np.subtract(a["max_abs_error_after_Ts"], b["max_abs_error_after_Ts"]))
-    assert np.all(rel / np.asarray(b["max_abs_error_after_Ts"]) < 1e-2)
+    assert np.all(rel / np.asarray(b["max_abs_error_after_Ts"]) < 1e-3)

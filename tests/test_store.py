@@ -69,3 +69,21 @@ def test_load_study_flattens_params_and_metrics(store, tmp_path):
 def test_missing_store_is_an_error(tmp_path):
     with pytest.raises(ManipctlError, match="no results store"):
         manipctl.load_study(tmp_path / "nothing")
+
+
+def test_a_failed_row_is_not_done_and_is_replaced(store):
+    failed = row(1, "failed", traj=False) | {"metrics": None, "funnel_kept": None,
+                                             "error": "worker process died 3 times"}
+    assert store.add(row(0)) and store.add(failed, attempts=3)
+    assert store.done() == {0}                         # a failed run is to be run again
+    assert store.row(1)["status"] == "failed"
+    assert not store.add(row(0, "left_funnel"))        # a computed run is never replaced
+    assert store.row(0)["status"] == "ok"
+    assert store.add(row(1))                           # the retry replaces the failed row
+    assert store.done() == {0, 1}
+    again = store.row(1)
+    assert again["status"] == "ok" and again["error"] is None and again["attempts"] == 4
+    assert again["metrics"]["max_abs_error_after_Ts"] == [1e-4, 2e-4]
+    np.testing.assert_array_equal(store.trajectories()[1], np.arange(6.0).reshape(3, 2))
+    assert [r["run"] for r in store.rows()] == [0, 1]
+    assert store.row(7) is None

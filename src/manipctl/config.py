@@ -56,6 +56,16 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
+def _fits(value: Any, tp: Any) -> bool:
+    """Whether ``value`` has the shape of the number or list type ``tp`` (whatever its items
+    or rules), so that a union reports that option's own error, e.g. a non-finite number."""
+    if get_origin(tp) is tuple:
+        return isinstance(value, list | tuple)
+    if tp in (float, int):
+        return not isinstance(value, bool) and isinstance(value, int if tp is int else int | float)
+    return False
+
+
 def coerce(value: Any, tp: Any, where: str) -> Any:
     """Check ``value`` against the annotation ``tp`` and convert it (list -> tuple)."""
     origin = get_origin(tp)
@@ -65,6 +75,9 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
         present = [a for a in get_args(tp) if a is not type(None)]
         if value is not None and len(present) == 1:
             return coerce(value, present[0], where)      # Optional[X]: X's own message
+        fitting = [a for a in present if _fits(value, a)]
+        if len(fitting) == 1:
+            return coerce(value, fitting[0], where)      # the one it can be: its own message
         for option in get_args(tp):
             try:
                 return coerce(value, option, where)
@@ -87,8 +100,8 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{where}: expected a number (got {value!r})")
-        if math.isnan(float(value)):
-            raise ConfigError(f"{where}: must not be NaN")
+        if not math.isfinite(float(value)):
+            raise ConfigError(f"{where}: must be a finite number (got {value!r})")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):

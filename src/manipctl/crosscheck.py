@@ -17,7 +17,6 @@ import numpy as np
 
 from . import dynamics, pyloop
 from .errors import ConfigError
-from .kernels import plant as kplant
 from .plants import mujoco_plant
 from .simulation import prepare, simulate
 
@@ -75,7 +74,6 @@ def _states(plant, rng, count, along=None):
 def acceleration_errors(actual, nominal, along=None, count=50, seed=0) -> tuple[dict, int]:
     """Max over states of |q''_mujoco - q''_chain| / max(1, |q''_chain|_inf), per role."""
     out = {}
-    checked = 0
     for role, plant in (("actual", actual), ("nominal", nominal)):
         arm = mujoco_plant.build(plant)
         rng = np.random.default_rng(seed)
@@ -105,8 +103,6 @@ def crosscheck(scenario, horizon: float | None = None, states: int = 50) -> Cros
                               f"(got {horizon:g})")
         scenario = replace(scenario, sim=replace(scenario.sim, horizon=horizon))
     inputs = prepare(scenario)
-    if inputs.actual.kind != kplant.SERIAL_CHAIN:
-        raise ConfigError("plant.model: the MuJoCo cross-check needs a URDF arm")
     compiled = simulate(scenario, record_every=1)
     rows = compiled.t.size
     pick = np.linspace(0, rows - 1, min(rows, 20)).astype(int)

@@ -132,8 +132,9 @@ def z_norm(results, labels=None):
 def attenuation(results, labels=None):
     fig, ax = plt.subplots(figsize=(6.4, 3.6))
     fig.subplots_adjust(left=0.13, right=0.98, bottom=0.13, top=0.9)
-    for i, (r, lab) in enumerate(zip(results, _labels(results, labels), strict=True)):
-        ser = metrics.series(r)
+    series = [metrics.series(r) for r in results]
+    for i, (r, ser, lab) in enumerate(zip(results, series, _labels(results, labels),
+                                          strict=True)):
         color = f"C{i}"
         _line(ax, r.t, ser["l2_ratio"], color=color, lw=1.1, label=f"{lab}: ratio")
         ax.axhline(ser["gamma"][0] if r.t.size else np.nan, color=color, ls="--", lw=0.8,
@@ -144,7 +145,8 @@ def attenuation(results, labels=None):
     ax.set_xlabel("t (s)")
     ax.set_ylabel(r"$(\int\|z\|^2 / \int\|w\|^2)^{1/2}$")
     ax.set_ylim(bottom=0)
-    top = max(float(np.nanmax(metrics.series(r)["gamma"][:1])) for r in results if r.t.size)
+    top = max(float(np.nanmax(ser["gamma"][:1]))
+              for r, ser in zip(results, series, strict=True) if r.t.size)
     ax.set_ylim(0, 2.5 * top)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
@@ -173,14 +175,7 @@ def letter_figures(results, directory=None, labels=None, dpi=100) -> list:
     figs = dict(sorted(figs.items()))
     if directory is None:
         return list(figs.values())
-    from .io import write_bytes
+    from .io import write_png
 
-    out = []
-    for name, fig in figs.items():
-        import io as _io
-
-        buf = _io.BytesIO()
-        fig.savefig(buf, format="png", dpi=dpi)
-        plt.close(fig)
-        out.append(write_bytes(Path(directory) / f"{name}.png", buf.getvalue()))
-    return out
+    return [write_png(Path(directory) / f"{name}.png", fig, dpi=dpi)
+            for name, fig in figs.items()]

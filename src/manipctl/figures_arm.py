@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError
+from .io import staged_file
 
 
 class StickArm:
@@ -122,7 +123,6 @@ def animate(plant, t, q, path: str | Path, q_ref=None, fps: int = 20,
     fig = plt.figure(figsize=(5, 5), dpi=80)
     ax = fig.add_subplot(projection="3d")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     tool = []
     images = []
     for k in idx:
@@ -143,11 +143,15 @@ def animate(plant, t, q, path: str | Path, q_ref=None, fps: int = 20,
         fig.canvas.draw()
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
     plt.close(fig)
-    if path.suffix.lower() == ".mp4":
-        try:
-            imageio.mimsave(path, images, fps=fps)
-        except Exception as err:  # noqa: BLE001 -- no ffmpeg plugin
-            raise ConfigError(f"{path}: cannot write MP4 ({err}); use a .gif name") from None
-    else:
-        imageio.mimsave(path, images, duration=1.0 / fps, loop=0)
+    # a temporary name in the same folder (same suffix: imageio picks the format by it),
+    # renamed onto ``path`` once complete
+    with staged_file(path, suffix=".tmp" + path.suffix.lower()) as tmp:
+        if path.suffix.lower() == ".mp4":
+            try:
+                imageio.mimsave(tmp, images, fps=fps)
+            except Exception as err:  # noqa: BLE001 -- no ffmpeg plugin
+                raise ConfigError(f"{path}: cannot write MP4 ({err}); use a .gif name"
+                                  ) from None
+        else:
+            imageio.mimsave(tmp, images, duration=1.0 / fps, loop=0)
     return path

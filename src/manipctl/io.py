@@ -40,22 +40,51 @@ def _umask() -> int:
     return mask
 
 
-def write_bytes(path: Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically (temporary name, fsync, rename), mode 0666 & ~umask."""
+@contextmanager
+def staged_file(path: Path, suffix: str = ".tmp"):
+    """Yield a temporary path next to ``path`` (ending in ``suffix``) for the block to write;
+    on success it is fsynced, given mode 0666 & ~umask and renamed onto ``path`` (atomic),
+    on error removed. For writers that need a file name (e.g. imageio)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
+        yield tmp
+        with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
+
+
+def write_bytes(path: Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically (temporary name, fsync, rename), mode 0666 & ~umask."""
+    path = Path(path)
+    with staged_file(path) as tmp:
+        tmp.write_bytes(data)
     return path
+
+
+def write_png(path: Path, fig, *, dpi: int = 100, tight_layout: bool = False,
+              **savefig) -> Path:
+    """Save the matplotlib figure ``fig`` as PNG at ``path`` atomically and close it
+    (``tight_layout``: run the layout engine first; ``savefig``: e.g. bbox_inches)."""
+    import io as _io
+
+    import matplotlib.pyplot as plt
+
+    buf = _io.BytesIO()
+    try:
+        if tight_layout:
+            fig.tight_layout()
+        fig.savefig(buf, format="png", dpi=dpi, **savefig)
+    finally:
+        plt.close(fig)
+    return write_bytes(path, buf.getvalue())
 
 
 def write_text(path: Path, text: str) -> Path:

@@ -17,6 +17,9 @@ step by default). Definitions:
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
 import numpy as np
 
 
@@ -68,19 +71,29 @@ def total_variation(x: np.ndarray) -> np.ndarray:
     return np.sum(np.abs(np.diff(x, axis=0)), axis=0) if x.shape[0] > 1 else np.zeros(x.shape[1])
 
 
-def running_l2_ratio(w_t: np.ndarray, z: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """(int_0^t |z|^2 / int_0^t |w|^2)^(1/2) at every record instant (after the first)."""
-    ez = np.cumsum(w_t * np.sum(z * z, axis=1))
-    ew = np.cumsum(w_t * np.sum(w * w, axis=1))
+def cumulative_energy(w_t: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """int_0^t |x|^2 at every record instant (rectangle rule, weights w_t)."""
+    return np.cumsum(w_t * np.sum(x * x, axis=1))
+
+
+def _ratio(ez: np.ndarray, ew: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.sqrt(ez / ew)
 
 
-def lemma1_bound(w_t, w, gamma, v0, beta, t_elapsed) -> np.ndarray:
-    """(gamma^2 + (2 V(0) + 2 beta t) / int |w|^2)^(1/2): the ratio that Lemma 1 allows."""
-    ew = np.cumsum(w_t * np.sum(w * w, axis=1))
+def _bound(ew: np.ndarray, gamma, v0, beta, t_elapsed) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.sqrt(gamma**2 + (2.0 * v0 + 2.0 * beta * t_elapsed) / ew)
+
+
+def running_l2_ratio(w_t: np.ndarray, z: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(int_0^t |z|^2 / int_0^t |w|^2)^(1/2) at every record instant (after the first)."""
+    return _ratio(cumulative_energy(w_t, z), cumulative_energy(w_t, w))
+
+
+def lemma1_bound(w_t, w, gamma, v0, beta, t_elapsed) -> np.ndarray:
+    """(gamma^2 + (2 V(0) + 2 beta t) / int |w|^2)^(1/2): the ratio that Lemma 1 allows."""
+    return _bound(cumulative_energy(w_t, w), gamma, v0, beta, t_elapsed)
 
 
 def first_time(t: np.ndarray, mask: np.ndarray):
@@ -118,20 +131,52 @@ def letter_weights(result):
     return g.w1, g.w2, g.gamma, g.beta
 
 
+SERIES = ("z_norm", "w_norm", "l2_ratio", "l2_bound", "gamma")
+
+
+@dataclass(frozen=True, eq=False)
+class L2Terms:
+    """The L2-gain terms of one run, computed once (``SimulationResult.l2``): the record
+    weights, |z|^2, gamma and the series of ``SERIES`` (read-only: they are shared)."""
+
+    weights: np.ndarray
+    z_sq: np.ndarray
+    gamma: float
+    series: dict[str, np.ndarray]
+
+
+def l2_terms(result) -> L2Terms:
+    """Compute the L2-gain terms of ``result`` (use ``result.l2``: the cached value)."""
+    t, e = result.t, result.e
+    w1, w2, gamma, beta = letter_weights(result)
+    wt = weights(t, result.final_time)
+    z = performance_vector(result, w1, w2)
+    z_sq = np.sum(z * z, axis=1)
+    ew = cumulative_energy(wt, result.w)
+    v0 = 0.5 * float(np.sum(e[0] ** 2) + np.sum(result.aux[0] ** 2)) if t.size else 0.0
+    series = {
+        "z_norm": np.linalg.norm(z, axis=1),
+        "w_norm": np.linalg.norm(result.w, axis=1),
+        "l2_ratio": _ratio(np.cumsum(wt * z_sq), ew),
+        "l2_bound": _bound(ew, gamma, v0, beta, t + wt),
+        "gamma": np.full(t.size, gamma),
+    }
+    for arr in series.values():
+        arr.setflags(write=False)
+    return L2Terms(weights=wt, z_sq=z_sq, gamma=gamma, series=series)
+
+
 def compute(result) -> dict:
     """The metrics dictionary of one run (the keys of metrics.json)."""
     s = result.scenario
     t, e, tau = result.t, result.e, result.tau
     n = e.shape[1]
     t_s = s.settle_time()
-    wt = weights(t, result.final_time)
+    l2 = result.l2
+    wt, z_sq, gamma = l2.weights, l2.z_sq, l2.gamma
+    ratio, bound = l2.series["l2_ratio"], l2.series["l2_bound"]
     late = after(t, t_s)
     margin = result.rho - np.abs(e)
-    w1, w2, gamma, beta = letter_weights(result)
-    z = performance_vector(result, w1, w2)
-    ratio = running_l2_ratio(wt, z, result.w)
-    v0 = 0.5 * float(np.sum(e[0] ** 2) + np.sum(result.aux[0] ** 2)) if t.size else 0.0
-    bound = lemma1_bound(wt, result.w, gamma, v0, beta, t + wt)
     tv = total_variation(tau)
     duration = max(result.final_time - (t[0] if t.size else 0.0), 1e-300)
     kept = result.status == "ok" and result.first_violation is None
@@ -139,7 +184,6 @@ def compute(result) -> dict:
     final_bound = float(bound[-1]) if bound.size and np.isfinite(bound[-1]) else None
     tv_rate = (tv / duration).tolist()
     chattering = bool(np.max(tv / duration) > s.metrics.chatter_tv_rate) if n else False
-    z_sq = np.sum(z * z, axis=1)
     finite = np.isfinite(ratio) & np.isfinite(bound)
     onsets = fault_onsets(s)
     if onsets:
@@ -194,16 +238,26 @@ def compute(result) -> dict:
 
 
 def series(result) -> dict[str, np.ndarray]:
-    """Derived time series for figures: |z|, the running ratio and its bound."""
-    w1, w2, gamma, beta = letter_weights(result)
-    wt = weights(result.t, result.final_time)
-    z = performance_vector(result, w1, w2)
-    e0, xi0 = (result.e[0], result.aux[0]) if result.t.size else (0.0, 0.0)
-    v0 = 0.5 * float(np.sum(np.square(e0)) + np.sum(np.square(xi0)))
-    return {
-        "z_norm": np.linalg.norm(z, axis=1),
-        "w_norm": np.linalg.norm(result.w, axis=1),
-        "l2_ratio": running_l2_ratio(wt, z, result.w),
-        "l2_bound": lemma1_bound(wt, result.w, gamma, v0, beta, result.t + wt),
-        "gamma": np.full(result.t.size, gamma),
-    }
+    """Derived time series for figures and the time-series files: |z|, |w|, the running
+    ratio, its Lemma-1 bound and gamma (``SERIES``; the arrays cached on ``result.l2``)."""
+    return dict(result.l2.series)
+
+
+def worst_joint(values, *, missing: str) -> float | None:
+    """The worst joint of a per-joint metric (max over joints; a scalar is its own worst).
+    ``missing`` says what a missing value (None, for the metric or for a joint) means:
+
+    ``"skip"``  ignore the missing joints; None when no joint has a value
+    ``"none"``  the result is missing (None) as soon as one joint is
+    ``"inf"``   it counts as +inf (a run that never got there ranks last)
+    """
+    if missing not in ("skip", "none", "inf"):
+        raise ValueError(f"missing={missing!r}: expected 'skip', 'none' or 'inf'")
+    vals = list(values) if isinstance(values, list | tuple) else [values]
+    if missing == "skip":
+        vals = [v for v in vals if v is not None]
+    elif any(v is None for v in vals):
+        return math.inf if missing == "inf" else None
+    if not vals:
+        return math.inf if missing == "inf" else None
+    return float(max(vals))

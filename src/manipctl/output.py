@@ -27,10 +27,13 @@ def metrics_document(scenario, results, extra: dict | None = None) -> dict:
     return doc
 
 
-def timeseries_arrays(results) -> dict[str, np.ndarray]:
+def timeseries_arrays(results, columns=None) -> dict[str, np.ndarray]:
+    """The arrays of timeseries.npz; ``columns``: each result's ``columns()`` if at hand."""
+    columns = columns or [r.columns() for r in results]
     if len(results) == 1:
-        return results[0].columns()
-    return {f"{r.controller}/{k}": v for r in results for k, v in r.columns().items()}
+        return columns[0]
+    return {f"{r.controller}/{k}": v
+            for r, cols in zip(results, columns, strict=True) for k, v in cols.items()}
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray]) -> Path:
@@ -48,10 +51,11 @@ def write_run(directory: Path, scenario, results, *, csv: bool = False, figures:
     """Write everything a run produced into ``directory`` (atomically)."""
     with io.staged_directory(Path(directory)) as stage:
         io.write_json(stage / "metrics.json", metrics_document(scenario, results, extra))
-        io.write_npz(stage / "timeseries.npz", timeseries_arrays(results))
+        columns = [r.columns() for r in results]
+        io.write_npz(stage / "timeseries.npz", timeseries_arrays(results, columns))
         if csv:
-            for r in results:
-                write_csv(stage / f"timeseries-{r.controller}.csv", r.columns())
+            for r, cols in zip(results, columns, strict=True):
+                write_csv(stage / f"timeseries-{r.controller}.csv", cols)
         io.write_text(stage / "scenario.toml", scenario.to_toml())
         if figures:
             letter_figures(results, stage / "figures", labels=labels)

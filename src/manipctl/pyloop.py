@@ -6,7 +6,9 @@ cross-check and the speed benchmark compare the compiled loop with.
 Same scenario arrays (``simulation.prepare``), same grid, classical RK4 with the same
 stages, signals evaluated with the step midpoint as activity time, the controller's
 nominal H0 and C0 q' + G0 from the ``nominal`` arm, the law itself evaluated by the
-compiled kernel (the controller is the thing under test, not the loop). Continuous control
+compiled kernel (the controller is the thing under test, not the loop; a law that needs
+more of the nominal model, such as the C0 matrix of hinf-chen1994, takes it from the
+compiled nominal plant). Continuous control
 only; the state is recorded at the start of every ``record_every``-th step.
 """
 
@@ -52,7 +54,6 @@ class PyLoopResult:
     state: np.ndarray
     wall_time: float
     steps: int
-    first_violation: float | None
 
 
 def run(inputs, actual, nominal, *, steps: int | None = None,
@@ -73,14 +74,11 @@ def run(inputs, actual, nominal, *, steps: int | None = None,
     d, lf, tbar = np.zeros(n), np.zeros(n), np.zeros(n)
     sv, sm = np.zeros((8, n)), np.zeros((n, n))
     tau, aux, ds = np.zeros(n), np.zeros(n), np.zeros(m)
-    first = [None]
 
     def f(t, t_act, y):
         q, v, s = y[:n], y[n:2 * n], y[2 * n:]
         signals.value_and_derivatives(ref, t, t_act, qr, vr, ar)
         funnel.rho(table, t, rho)
-        if first[0] is None and np.any(np.abs(q - qr) >= rho):
-            first[0] = t
         h0, b0 = nominal.nominal_terms(q, v)
         control.evaluate(kind, gains, t, q, v, qr, vr, ar, rho, s, h0, b0,
                          nom_i, nom_f, nom_ws, sv, sm, tau, ds, aux)
@@ -120,4 +118,4 @@ def run(inputs, actual, nominal, *, steps: int | None = None,
     wall = time.perf_counter() - start
     return PyLoopResult(t=rec_t[:rows], q=rec_y[:rows, :n], dq=rec_y[:rows, n:2 * n],
                         tau=rec_tau[:rows], state=rec_y[:rows, 2 * n:], wall_time=wall,
-                        steps=total, first_violation=first[0])
+                        steps=total)

@@ -48,7 +48,6 @@ class NumpyClosedLoop:
         self.act = s.plant.actual
         self.nom = s.plant.nominal
         self.gains = s.gains("ftnhc-ppc")
-        self.n = 2
 
     def model(self, p, q, v):
         c2, s2 = np.cos(q[1]), np.sin(q[1])

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
@@ -32,8 +32,6 @@ class SimulationResult:
     steps_done: int
     dt: float
     wall_time: float
-    refine: int = 1
-    extra: dict = field(default_factory=dict)
 
     @property
     def e(self) -> np.ndarray:
@@ -55,6 +53,14 @@ class SimulationResult:
 
         return metrics.compute(self)
 
+    @cached_property
+    def l2(self):
+        """The L2-gain terms (``metrics.L2Terms``), computed once for the metrics, the
+        time-series columns and the figures."""
+        from . import metrics
+
+        return metrics.l2_terms(self)
+
     def to_pandas(self):
         """The recorded time series as a DataFrame indexed by time."""
         import pandas as pd
@@ -62,8 +68,7 @@ class SimulationResult:
         return pd.DataFrame(self.columns()).set_index("t")
 
     def columns(self) -> dict[str, np.ndarray]:
-        from . import metrics
-
+        """The recorded arrays, one column per joint, and the L2 series (``self.l2``)."""
         cols: dict[str, np.ndarray] = {"t": self.t}
         for name, arr in (("q", self.q), ("q_ref", self.q_ref), ("x1", self.e),
                           ("dq", self.dq), ("dq_ref", self.dq_ref), ("x2", self.de),
@@ -71,8 +76,7 @@ class SimulationResult:
                           ("aux", self.aux), ("eta", self.state)):
             for j in range(arr.shape[1]):
                 cols[f"{name}_{j + 1}"] = arr[:, j]
-        for key, arr in metrics.series(self).items():
-            cols[key] = arr
+        cols.update(self.l2.series)
         return cols
 
     def plot(self, directory=None, **kwargs):
@@ -81,8 +85,3 @@ class SimulationResult:
         from . import figures
 
         return figures.letter_figures([self], directory, **kwargs)
-
-    def summary(self) -> str:
-        m = self.metrics
-        return (f"{self.controller}: {self.status}, max|x1| after T_s = "
-                f"{m['max_abs_error_after_Ts']}, L2 ratio = {m['l2_gain_ratio']}")

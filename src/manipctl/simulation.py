@@ -66,20 +66,19 @@ def prepare(scenario: Scenario, controller: str | None = None, *, refine: int = 
     n = actual.dof
     cfg = scenario.control
     step = dt or scenario.sim.dt
-    breakpoints = scenario.breakpoints()
+    switches = scenario.breakpoints()
     sample_period = 0.0
+    samples = np.zeros(0)
     if cfg.rate_hz is not None:
         sample_period = 1.0 / cfg.rate_hz
         n_samples = int(math.floor(scenario.sim.horizon / sample_period + 1e-9))
-        breakpoints = sorted(set(breakpoints) | {
-            i * sample_period for i in range(1, n_samples + 1)
-            if i * sample_period < scenario.sim.horizon})
-    grid = time_grid(scenario.sim.horizon, step, breakpoints, refine)
-    on_grid = np.isin(grid[:-1], np.asarray(scenario.breakpoints()))
-    step_flags = np.where(on_grid, kloop.REFRESH, 0).astype(np.int64)
+        samples = np.array([i * sample_period for i in range(n_samples + 1)
+                            if i * sample_period < scenario.sim.horizon])
+    grid = time_grid(scenario.sim.horizon, step, sorted(set(switches) | set(samples[1:])),
+                     refine)
+    step_flags = np.where(np.isin(grid[:-1], switches), kloop.REFRESH, 0).astype(np.int64)
     if sample_period > 0:
-        phase = grid[:-1] / sample_period
-        sample_flag = np.abs(phase - np.round(phase)) < 1e-6
+        sample_flag = np.isin(grid[:-1], samples)       # the sample instants are grid points
         step_flags |= np.where(sample_flag, kloop.SAMPLE, 0)
         rng = np.random.default_rng(cfg.seed)
         scale = np.concatenate([np.full(n, cfg.noise_q_std), np.full(n, cfg.noise_dq_std)])
@@ -185,7 +184,7 @@ def simulate(scenario: Scenario, controller: str | None = None, *, refine: int =
         first_violation=event(kloop.C_FIRST_STEP, kloop.C_FIRST_JOINT, kloop.F_FIRST_X1,
                               kloop.F_FIRST_RHO),
         steps=n_steps, steps_done=done, dt=float(np.max(np.diff(inputs.grid))),
-        wall_time=wall, refine=refine)
+        wall_time=wall)
 
 
 def _num(x: float):
@@ -215,8 +214,7 @@ def convergence_check(scenario: Scenario, controller: str | None = None,
                       base: SimulationResult | None = None) -> ConvergenceReport:
     """Halve the step and report how much the headline metric and the trajectory move."""
     coarse = base or simulate(scenario, controller)
-    fine = simulate(scenario, controller, refine=2,
-                    record_every=scenario.sim.record_every * 2)
+    fine = simulate(scenario, controller, refine=2)      # records the same instants
     rows = min(coarse.t.size, fine.t.size)
     a = coarse.metrics["max_abs_error_after_Ts"]
     b = fine.metrics["max_abs_error_after_Ts"]

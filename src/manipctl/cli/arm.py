@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io as _io
 from pathlib import Path
 
 import click
@@ -68,12 +67,7 @@ def arm_command(rundir, times, animate, video, fps, speed, controller):
     fig = figures_arm.pose_figure(nominal, t, q, q_ref, chosen,
                                   title=f"{sc.name}: arm pose (solid: tracked, dashed: "
                                         "reference)")
-    buf = _io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    out = io.write_bytes(run / "figures" / "arm_pose.png", buf.getvalue())
+    out = io.write_png(run / "figures" / "arm_pose.png", fig, dpi=110)
     console.print(f"wrote {out}")
     if animate or video:
         path = Path(video) if video else run / "arm.gif"

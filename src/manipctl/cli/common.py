@@ -11,8 +11,12 @@ console = Console(stderr=False, highlight=False)
 scenario_argument = click.argument("scenario", default="paper", required=False)
 set_option = click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
                           help="Override a scenario key, e.g. --set ppf.rho0=1.2 (repeatable).")
-out_option = click.option("--out", "out", type=click.Path(file_okay=False), default=None,
-                          help="Output directory (default runs/<scenario>-<timestamp>/).")
+
+
+def out_option(help: str = "Output directory (default runs/<scenario>-<timestamp>/)."):
+    """The ``--out`` folder option (``help``: what the command writes there)."""
+    return click.option("--out", "out", type=click.Path(file_okay=False), default=None,
+                        help=help)
 
 
 def fmt(value, digits=4) -> str:

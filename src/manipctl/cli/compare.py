@@ -11,7 +11,9 @@ from rich.console import Console
 from rich.table import Table
 
 from .. import controllers, io
+from ..comparison.compare import GAMMAS, ranked
 from ..errors import ConfigError
+from ..metrics import worst_joint
 from ..output import default_directory
 from ..scenario import load
 from .common import console, fmt, out_option, scenario_argument, set_option
@@ -38,16 +40,10 @@ def _floats(text: str, option: str) -> list[float]:
     return values
 
 
-def _worst(values):
-    if values is None:
-        return None
-    vals = values if isinstance(values, list) else [values]
-    return None if any(v is None for v in vals) else max(vals)
-
-
 def ranked_table(study) -> Table:
     """One row per controller, best first; per-joint values reduced to the worst joint."""
-    from ..comparison.compare import ranked
+    def worst(m, key):
+        return worst_joint(m.get(key), missing="none")
 
     table = Table(title=f"{study.scenario.name} ({study.model} plant), ranked; worst joint")
     for col in ("#", "controller", "outcome", "max|x1|>Ts", "settle s", "peak tau",
@@ -56,11 +52,11 @@ def ranked_table(study) -> Table:
     for i, e in enumerate(ranked(study.entries), 1):
         m = e.metrics
         energy = m.get("control_energy")
-        table.add_row(str(i), e.label, e.outcome, fmt(_worst(m.get("max_abs_error_after_Ts")), 3),
-                      fmt(_worst(m.get("settling_time")) if m.get("horizon_reached") else None, 3),
-                      fmt(_worst(m.get("max_abs_torque")), 3),
+        table.add_row(str(i), e.label, e.outcome, fmt(worst(m, "max_abs_error_after_Ts"), 3),
+                      fmt(worst(m, "settling_time") if m.get("horizon_reached") else None, 3),
+                      fmt(worst(m, "max_abs_torque"), 3),
                       fmt(sum(energy) if energy else None, 3),
-                      fmt(_worst(m.get("torque_tv_rate")), 3), fmt(m.get("l2_gain_ratio"), 3))
+                      fmt(worst(m, "torque_tv_rate"), 3), fmt(m.get("l2_gain_ratio"), 3))
     return table
 
 
@@ -68,9 +64,9 @@ def ranked_table(study) -> Table:
 @scenario_argument
 @click.option("--controllers", "names", default=None, metavar="A,B,...",
               help="Controllers to compare (default: all registered).")
-@out_option
+@out_option()
 @set_option
-@click.option("--gammas", default="0.2,0.4,0.8,1.6", show_default=True,
+@click.option("--gammas", default=",".join(f"{g:g}" for g in GAMMAS), show_default=True,
               help="Gammas of the ftnhc-ppc study (Figs. 9-10).")
 @click.option("--no-gamma", is_flag=True, help="Skip the gamma study.")
 @click.option("--models", default=None, metavar="M1,M2",

@@ -36,7 +36,7 @@ def run_with_progress(scenario, controller=None):
 
 @click.command("run")
 @scenario_argument
-@out_option
+@out_option()
 @set_option
 @click.option("--csv", is_flag=True, help="Also write the time series as CSV.")
 @click.option("--check-convergence", is_flag=True,
@@ -82,8 +82,8 @@ def controllers_command():
     for c in controllers.REGISTRY.values():
         console.print(f"[bold]{c.name}[/]  {c.title}")
         console.print(f"    source: {c.source}")
-        if c.stand_in_for:
-            console.print(f"    stand-in for the letter's {c.stand_in_for}")
+        if c.stand_in_note:
+            console.print(f"    {c.stand_in_note}")
         console.print(f"    implements: {c.equations}")
         gains = c.gains()
         console.print("    gains: " + ", ".join(f"{f.name}={getattr(gains, f.name)!r}"

@@ -8,10 +8,9 @@ import click
 from rich.table import Table
 
 from ..errors import ConfigError
-from .common import console, fmt, scenario_argument, set_option
+from .common import console, fmt, out_option, scenario_argument, set_option
 
-out_option = click.option("--out", "out", type=click.Path(file_okay=False), default=None,
-                          help="Study folder (default studies/<scenario>-<kind>-<timestamp>/).")
+study_out_option = out_option("Study folder (default studies/<scenario>-<kind>-<timestamp>/).")
 controller_option = click.option("--controller", "-c", "controllers", multiple=True,
                                  help="Controller to run (repeatable).")
 
@@ -104,7 +103,7 @@ def study_group():
 @click.option("--runs", type=int, default=None, help="Monte Carlo draws per rate.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @set_option
-@out_option
+@study_out_option
 @execution_options
 def sampling_command(scenario, rates, controllers, runs, seed, overrides, out, jobs,
                      scheduler, resume, chunk, record_every, no_figures):
@@ -124,7 +123,7 @@ def sampling_command(scenario, rates, controllers, runs, seed, overrides, out, j
 @click.option("--seed", type=int, default=0, show_default=True)
 @controller_option
 @set_option
-@out_option
+@study_out_option
 @execution_options
 def montecarlo_command(scenario, runs, seed, controllers, overrides, out, jobs, scheduler,
                        resume, chunk, record_every, no_figures):
@@ -146,7 +145,7 @@ def montecarlo_command(scenario, runs, seed, controllers, overrides, out, jobs, 
 @click.option("--seed", type=int, default=0, show_default=True)
 @controller_option
 @set_option
-@out_option
+@study_out_option
 @execution_options
 def sweep_command(scenario, grid, runs, seed, controllers, overrides, out, jobs, scheduler,
                   resume, chunk, record_every, no_figures):
@@ -185,6 +184,8 @@ def replay_command(study_dir, run, out):
     if out:
         from ..output import write_run
 
+        if outcome["result"] is None:
+            raise ConfigError(f"--out: run {run} has no result to write ({r['error']})")
         write_run(Path(out), outcome["scenario"], [outcome["result"]])
         console.print(f"wrote {out}")
     if outcome["stored"] is not None and not outcome["identical"]:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 
 from .. import controllers
 from ..config import as_table, parse
+from ..metrics import worst_joint
 from ..scenario import Scenario
 from ..simulation import simulate
 
@@ -97,14 +98,23 @@ def with_gains(scenario: Scenario, name: str, **values) -> Scenario:
 
 
 def gamma_study(scenario: Scenario, gammas=GAMMAS, controller: str = "ftnhc-ppc",
-                progress: Callable[[str], None] | None = None) -> list[Entry]:
-    """``controller`` (the letter's law) for each gamma, everything else unchanged."""
+                progress: Callable[[str], None] | None = None, reuse=()) -> list[Entry]:
+    """``controller`` (the letter's law) for each gamma, everything else unchanged.
+    ``reuse``: entries already run on ``scenario`` (``compare``'s); a gamma that leaves the
+    gains as they are reuses ``controller``'s entry instead of simulating it again."""
+    same = next((e for e in reuse if e.controller == controller and e.label == controller
+                 and e.scenario is scenario), None)
+    base = as_table(scenario.gains(controller))
     out = []
     for g in gammas:
         label = f"gamma={g:g}"
+        sc = with_gains(scenario, controller, gamma=float(g))
+        if same is not None and as_table(sc.gains(controller)) == base:
+            out.append(replace(same, label=label))
+            continue
         if progress:
             progress(label)
-        out.append(run_one(with_gains(scenario, controller, gamma=float(g)), controller, label))
+        out.append(run_one(sc, controller, label))
     return out
 
 
@@ -123,8 +133,7 @@ def ranked(entries: list[Entry]) -> list[Entry]:
     def key(e: Entry):
         m = e.metrics
         reached = bool(m.get("horizon_reached"))
-        errs = m.get("max_abs_error_after_Ts") or [None]
-        worst = max(errs) if errs and None not in errs else float("inf")
+        worst = worst_joint(m.get("max_abs_error_after_Ts"), missing="inf")
         return (not reached, OUTCOMES.index(e.outcome), worst)
     return sorted(entries, key=key)
 
@@ -150,6 +159,13 @@ class Study:
     def model(self) -> str:
         return self.scenario.plant.model
 
+    def _doc(self, e: Entry) -> dict:
+        """An entry's metrics.json item: ``Entry.document`` plus its convergence check."""
+        doc = e.document()
+        if e.label in self.convergence:
+            doc["convergence"] = self.convergence[e.label]
+        return doc
+
     def document(self) -> dict:
         """metrics.json: one entry per controller under "controllers" (the keys of ``run``
         plus outcome), the gamma study and the variants."""
@@ -159,14 +175,10 @@ class Study:
             "scenario": self.scenario.name,
             "plant": {"model": self.model},
             "control": {"rate_hz": self.scenario.control.rate_hz},
-            "controllers": {e.label: {**e.document(), **(
-                {"convergence": self.convergence[e.label]} if e.label in self.convergence
-                else {})} for e in self.entries},
+            "controllers": {e.label: self._doc(e) for e in self.entries},
             "ranking": [e.label for e in ranked(self.entries)],
-            "gamma_study": {e.label: {**e.document(), **(
-                {"convergence": self.convergence[e.label]} if e.label in self.convergence
-                else {})} for e in self.gammas},
-            "variants": {e.label: e.document() for e in self.variants},
+            "gamma_study": {e.label: self._doc(e) for e in self.gammas},
+            "variants": {e.label: self._doc(e) for e in self.variants},
             "gains": {e.controller: {"values": as_table(e.scenario.gains(e.controller)),
                                      "origin": SOURCE_GAINS.get(e.controller,
                                                                 "tuned: " + RULE)}
@@ -179,24 +191,26 @@ def convergence(entries) -> dict:
     """simulation.convergence_check (dt against dt/2) for every entry with a result."""
     from ..simulation import convergence_check
 
-    out = {}
+    out, checked = {}, {}
     for e in entries:
         if e.result is None:
             continue
-        try:
-            out[e.label] = convergence_check(e.scenario, e.controller, base=e.result).as_dict()
-        except Exception as err:  # noqa: BLE001 - reported, never fatal
-            out[e.label] = {"error": f"{type(err).__name__}: {err}"}
+        if id(e.result) not in checked:          # a reused entry (gamma study) is checked once
+            try:
+                checked[id(e.result)] = convergence_check(e.scenario, e.controller,
+                                                          base=e.result).as_dict()
+            except Exception as err:  # noqa: BLE001 - reported, never fatal
+                checked[id(e.result)] = {"error": f"{type(err).__name__}: {err}"}
+        out[e.label] = checked[id(e.result)]
     return out
 
 
-def run_study(scenario: Scenario, names=None, gammas=GAMMAS, with_variants: bool = True,
-              check_convergence: bool = False,
+def run_study(scenario: Scenario, names=None, gammas=GAMMAS, check_convergence: bool = False,
               progress: Callable[[str], None] | None = None) -> Study:
     entries, t1 = timed(compare, scenario, names, progress)
-    gamma_entries, t2 = timed(gamma_study, scenario, gammas, progress=progress) if gammas \
-        else ([], 0.0)
-    extra, t3 = timed(variants, scenario) if with_variants else ([], 0.0)
+    gamma_entries, t2 = timed(gamma_study, scenario, gammas, progress=progress,
+                              reuse=entries) if gammas else ([], 0.0)
+    extra, t3 = timed(variants, scenario)
     seconds = {"controllers": t1, "gamma_study": t2, "variants": t3}
     checks = {}
     if check_convergence:

@@ -14,12 +14,14 @@ import itertools
 import math
 import re
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from .. import controllers
-from ..config import as_table, parse
+from ..config import as_table
+from ..metrics import worst_joint
 from ..scenario import Scenario
 from ..simulation import simulate
+from .compare import with_gains
 
 RULE = ("best tracking (smallest max_i max_{t>=T_s} |x1_i|, ties by RMS) among gains that "
         "reach the horizon without chattering and whose peak |tau_n| on every joint does "
@@ -60,27 +62,18 @@ class Tuned:
     feasible: bool
     candidates: list = field(default_factory=list)
     reference_peak: list = field(default_factory=list)
-    source: str = ""
-
-
-def _worst(values) -> float | None:
-    vals = [v for v in values if v is not None]
-    return max(vals) if vals and len(vals) == len(values) else None
 
 
 def evaluate(scenario: Scenario, name: str, values: dict, reference_peak) -> Candidate:
-    ctrl = controllers.get(name)
-    base = as_table(scenario.gains(name))
-    gains = parse(ctrl.gains, {**base, **values}, f"controllers.{name}")
-    sc = replace(scenario, controllers={**scenario.controllers, name: gains})
-    m = simulate(sc, name).metrics
+    m = simulate(with_gains(scenario, name, **values), name).metrics
     peak = m["max_abs_torque"]
     ok = m["status"] == "ok" and m["horizon_reached"]
     within = all(p is not None and p <= r * (1 + 1e-9) for p, r in zip(peak, reference_peak,
                                                                          strict=True))
     return Candidate(values=values, status=m["status"], chattering=m["chattering"],
-                     final_time=m["final_time"], error=_worst(m["max_abs_error_after_Ts"]),
-                     rms=_worst(m["rms_error_after_Ts"]), peak=peak,
+                     final_time=m["final_time"],
+                     error=worst_joint(m["max_abs_error_after_Ts"], missing="none"),
+                     rms=worst_joint(m["rms_error_after_Ts"], missing="none"), peak=peak,
                      feasible=bool(ok and not m["chattering"] and within))
 
 
@@ -105,8 +98,7 @@ def tune(scenario: Scenario, names=None, grids=None,
     out = []
     for name in names:
         if name not in grids:
-            out.append(Tuned(name, scenario.gains(name), True, [], reference,
-                             SOURCE_GAINS.get(name, "scenario gains (no grid)")))
+            out.append(Tuned(name, scenario.gains(name), True, [], reference))
             continue
         grid = grids[name]
         combos = [dict(zip(grid, vals, strict=True)) for vals in itertools.product(*grid.values())]
@@ -116,10 +108,8 @@ def tune(scenario: Scenario, names=None, grids=None,
             if progress:
                 progress(name, i + 1, len(combos))
         best, feasible = select(cands)
-        base = as_table(scenario.gains(name))
-        gains = parse(controllers.get(name).gains, {**base, **best.values},
-                      f"controllers.{name}")
-        out.append(Tuned(name, gains, feasible, cands, reference, "tuned: " + RULE))
+        gains = with_gains(scenario, name, **best.values).gains(name)
+        out.append(Tuned(name, gains, feasible, cands, reference))
     return out
 
 

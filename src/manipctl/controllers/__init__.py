@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import difflib
+
 from ..errors import ConfigError
 from . import (
     atntsm,
@@ -25,12 +27,17 @@ REGISTRY.update({c.name: c for c in (
     ftnhc_ppc_guarded.CONTROLLER)})
 
 
-def get(name: str) -> Controller:
+def get(name: str, where: str = "") -> Controller:
+    """The controller ``name``; an unknown name fails naming ``where`` (the key it came
+    from, e.g. ``control.controller``) when given."""
     try:
         return REGISTRY[name]
     except KeyError:
-        raise ConfigError(
-            f"unknown controller '{name}' (known: {', '.join(REGISTRY)})") from None
+        close = difflib.get_close_matches(str(name), list(REGISTRY), n=1)
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        prefix = f"{where}: " if where else ""
+        raise ConfigError(f"{prefix}unknown controller '{name}'{hint}; known: "
+                          f"{', '.join(REGISTRY)}") from None
 
 
 def names() -> list[str]:

@@ -31,6 +31,7 @@ class Controller:
         size = getattr(gains, "state_size", None)
         return int(size(n)) if size else 0
 
-    def describe(self) -> str:
-        extra = f" Stand-in for the letter's {self.stand_in_for}." if self.stand_in_for else ""
-        return f"{self.title}. {self.source}.{extra}"
+    @property
+    def stand_in_note(self) -> str:
+        """The phrase naming the law this one stands in for (empty when none)."""
+        return f"stand-in for the letter's {self.stand_in_for}" if self.stand_in_for else ""

@@ -2,12 +2,13 @@
 
 The ablation of baselines.md section 1: a finite-time nonlinear H-infinity backstepping
 law, the closest honest stand-in for the letter's 'FTHC [28]'. It isolates what the adaptive
-gain buys. Same kernel as ``ftnhc-ppc`` with ``use_ppf = 0``.
+gain buys. Same kernel as ``ftnhc-ppc`` with ``USE_PPF`` off (packed as 0).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from ..kernels import control as kcontrol
 from .base import Controller
@@ -16,8 +17,7 @@ from .ftnhc_ppc import FtnhcGains
 
 @dataclass(frozen=True)
 class FtnhcAblationGains(FtnhcGains):
-    def pack(self, n: int, use_ppf: bool = False):
-        return super().pack(n, use_ppf=False)
+    USE_PPF: ClassVar[bool] = False
 
     def state_size(self, n: int) -> int:
         return 0

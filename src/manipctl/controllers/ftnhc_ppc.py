@@ -6,6 +6,7 @@ Kernel: ``manipctl.kernels.laws.ftnhc_ppc``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -16,7 +17,10 @@ from .base import Controller
 
 @dataclass(frozen=True)
 class FtnhcGains:
-    """Gains of eqs. (12)-(15); defaults are Section IV's."""
+    """Gains of eqs. (12)-(15); defaults are Section IV's. ``USE_PPF`` (packed last) says
+    whether the law uses the prescribed-performance gain eta; the ablation turns it off."""
+
+    USE_PPF: ClassVar[bool] = True
 
     alpha: float = 0.95
     w1: float = 1.0
@@ -43,9 +47,9 @@ class FtnhcGains:
         """The damping coefficient of (15): 1/(2 gamma^2) + w2^2/2 + 1/2."""
         return 1.0 / (2.0 * self.gamma**2) + self.w2**2 / 2 + 0.5
 
-    def pack(self, n: int, use_ppf: bool = True) -> np.ndarray:
+    def pack(self, n: int) -> np.ndarray:
         return np.array([self.alpha, self.w1, self.w2, self.gamma, self.beta,
-                         self.k0, self.k1, self.k2, 1.0 if use_ppf else 0.0])
+                         self.k0, self.k1, self.k2, 1.0 if self.USE_PPF else 0.0])
 
     def state_size(self, n: int) -> int:
         return n

@@ -34,8 +34,8 @@ class GuardedGains(FtnhcGains):
         super().__post_init__()
         require(self.eta_max > 0.0, "eta_max", "must be > 0", self.eta_max)
 
-    def pack(self, n: int, use_ppf: bool = True) -> np.ndarray:
-        return np.append(super().pack(n, use_ppf=True), self.eta_max)
+    def pack(self, n: int) -> np.ndarray:
+        return np.append(super().pack(n), self.eta_max)
 
 
 CONTROLLER = Controller(

@@ -106,12 +106,7 @@ def _frames(pi, pf, q, ws):
         par = ws[i - 1] if i > 0 else base
         row = ws[i]
         # M = oR_parent * R_placement  (scratch in W_T..W_T+9)
-        for r in range(3):
-            for c in range(3):
-                s = 0.0
-                for k in range(3):
-                    s += par[W_ROT + 3 * r + k] * pf[b + P_ROT + 3 * k + c]
-                row[W_T + 3 * r + c] = s
+        _mat3_mul(par, W_ROT, pf, b + P_ROT, row, W_T)
         # origin o_i = o_parent + oR_parent t
         for r in range(3):
             s = par[W_POS + r]
@@ -171,12 +166,7 @@ def _inertias(pi, pf, ws):
         row[W_H + 1] = m * cw1
         row[W_H + 2] = m * cw2
         # T = oR Ic (scratch), then J_rc = sum_k T_rk oR_ck
-        for r in range(3):
-            for c in range(3):
-                s = 0.0
-                for k in range(3):
-                    s += row[W_ROT + 3 * r + k] * pf[b + P_INERTIA + 3 * k + c]
-                row[W_T + 3 * r + c] = s
+        _mat3_mul(row, W_ROT, pf, b + P_INERTIA, row, W_T)
         jxx = 0.0
         jyy = 0.0
         jzz = 0.0
@@ -216,6 +206,17 @@ def _inertia_times(row, mo, ho, jo, x, xo, out, oo):
     out[oo + 3] = m * ux - (hy * wz - hz * wy)
     out[oo + 4] = m * uy - (hz * wx - hx * wz)
     out[oo + 5] = m * uz - (hx * wy - hy * wx)
+
+
+@kernel
+def _mat3_mul(a, ao, b, bo, out, oo):
+    """out[oo:oo+9] = A B for row-major 3 x 3 matrices stored at a[ao:] and b[bo:]."""
+    for r in range(3):
+        for c in range(3):
+            s = 0.0
+            for k in range(3):
+                s += a[ao + 3 * r + k] * b[bo + 3 * k + c]
+            out[oo + 3 * r + c] = s
 
 
 @kernel
@@ -340,7 +341,7 @@ def _bias(pi, pf, q, v, ws, out):
 def _gravity(pi, pf, q, ws, out):
     """G(q): recursive Newton-Euler with q' = 0."""
     _kinematics(pi, pf, q, ws)
-    _rnea(pi, pf, q, ws, out, False)
+    _rnea(pi, pf, q, ws, out, False)     # without velocity the v argument is not read
 
 
 @routine

@@ -1,16 +1,15 @@
-"""The two decorators of the compiled kernels.
+"""The three decorators of the compiled kernels.
 
 ``kernel``: a building block (dynamics, signals, a law). Inlined into its caller at the
 numba IR level: the closed loop pays no call overhead for the dozens of small calls per RK4
 stage, and each building block is compiled where it is used.
-``entry``: an entry point called from Python (the closed loop, tools for tests).
 ``routine``: a large building block compiled once as its own function and called, not
 inlined (the serial-chain dynamics: inlining them at every call site multiplies the
 compile time of every entry point that reaches them).
-``entry_no_refcount``: an entry point compiled without numba's reference counting (NRT): it
-must not allocate (the caller passes every buffer), and in exchange the arrays and views
-that its inlined building blocks pass around cost no atomic increments and decrements,
-which otherwise took about half the closed loop's time.
+``entry_no_refcount``: the entry point (the closed loop), compiled without numba's
+reference counting (NRT): it must not allocate (the caller passes every buffer), and in
+exchange the arrays and views that its inlined building blocks pass around cost no atomic
+increments and decrements, which otherwise took about half the closed loop's time.
 All are cached on disk; ``manipctl.kernels`` purges the cache when any kernel source
 changes, because numba keys the cache on the entry point's own file only.
 """
@@ -22,6 +21,5 @@ from numba import njit
 OPTIONS = {"cache": True, "error_model": "numpy"}
 
 kernel = njit(inline="always", **OPTIONS)
-entry = njit(**OPTIONS)
 routine = njit(**OPTIONS)
 entry_no_refcount = njit(_nrt=False, **OPTIONS)

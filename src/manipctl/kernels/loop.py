@@ -3,8 +3,8 @@
 State y = [q, q', s] with s the controller's own state (eta for the letter's law).
 
 Continuous control (the letter's setting): the law is evaluated at every RK4 stage and
-s is integrated with the plant. Sampled-data control: at the steps flagged in
-``sample_flag`` the law is evaluated once on the measured state (noise, quantization),
+s is integrated with the plant. Sampled-data control: at the steps whose
+``step_flags`` carry SAMPLE the law is evaluated once on the measured state (noise, quantization),
 s is advanced by forward Euler over the sample period, and the command is held (ZOH)
 until the next sample, optionally one sample late (computation delay).
 
@@ -97,11 +97,13 @@ def _step_trig(ref_rows, dist_rows, loe_rows, add_rows, trig, exact, t0, hk, h_r
 
 @kernel
 def _stage(t, q, v, s, stages, st, sampled, slots, j, act, nom,
-           ctrl_kind, ctrl_p, stop_outside_funnel, tau_limit, held, vecs, mats, sv, ds, aux):
+           ctrl_kind, ctrl_p, check_funnel, stop_outside_funnel, tau_limit, held, vecs, mats,
+           sv, ds, aux):
     """stages[st] = f(t, y) for y = [q, v, s], with the time signals ``slots[j]``.
 
     All arrays are allocated once by ``run`` (``vecs``, ``mats``: tuples of work arrays): no
-    view or temporary is created per stage. Returns the first joint outside the funnel, or -1.
+    view or temporary is created per stage. Returns the first joint outside the funnel
+    (looked for only when ``check_funnel``), or -1.
     """
     act_i, act_f, act_ws = act
     nom_i, nom_f, nom_ws = nom
@@ -115,10 +117,11 @@ def _stage(t, q, v, s, stages, st, sampled, slots, j, act, nom,
         ar[i] = slots[j, _AR, i]
         rho[i] = slots[j, _RHO, i]
     outside = -1
-    for i in range(n):
-        if abs(q[i] - qr[i]) >= rho[i]:
-            outside = i
-            break
+    if check_funnel:
+        for i in range(n):
+            if abs(q[i] - qr[i]) >= rho[i]:
+                outside = i
+                break
     if outside >= 0 and stop_outside_funnel:
         return outside
 
@@ -243,7 +246,7 @@ def workspace(n: int, m: int, signal_tables):
     size = 2 * n + m
     trig = tuple(np.zeros((rows.shape[0], signals.TRIG_WIDTH)) for rows in signal_tables)
     return (np.zeros((4, size)), np.zeros(size), np.zeros((3, N_SIGNAL_ROWS, n)),
-            np.zeros((16, n)), np.zeros((4, n, n)), np.zeros((8, n)), np.zeros(m), trig)
+            np.zeros((13, n)), np.zeros((4, n, n)), np.zeros((8, n)), np.zeros(m), trig)
 
 
 @entry_no_refcount
@@ -316,10 +319,12 @@ def run(act_i, act_f, act_ws, nom_i, nom_f, nom_ws,
                     yt[i] = y[i] + c * hk * stages[st - 1, i]
                 ts = t0 + c * hk
             j = 0 if st == 0 else (2 if st == 3 else 1)
+            # every step start is checked (first violation); the other stages only when
+            # leaving the funnel stops the run
             bad = _stage(ts, yq, yv, ys, stages, st, sampled, slots, j, act, nom,
-                         ctrl_kind, ctrl_p, stop_outside_funnel, tau_limit, held,
-                         vecs, mats, sv, ds, aux)
-            if bad >= 0 and (st == 0 or stop_outside_funnel):
+                         ctrl_kind, ctrl_p, st == 0 or stop_outside_funnel,
+                         stop_outside_funnel, tau_limit, held, vecs, mats, sv, ds, aux)
+            if bad >= 0:
                 x1 = yt[bad] - qr[bad]
                 _first_violation(counters, fcarry, k, bad, x1, rho[bad])
                 if stop_outside_funnel:

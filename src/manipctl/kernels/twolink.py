@@ -14,29 +14,58 @@ import numpy as np
 from .jit import kernel
 
 R1, R2, J1, J2, M1, M2, GRAVITY = range(7)
-N_PARAMS = 7
+
+
+@kernel
+def _trig(q):
+    """cos q1, cos q2, sin q2, cos(q1 + q2): all that the model needs of q."""
+    s1, c1 = np.sin(q[0]), np.cos(q[0])
+    s2, c2 = np.sin(q[1]), np.cos(q[1])
+    return c1, c2, s2, c1 * c2 - s1 * s2
+
+
+@kernel
+def _mass(p, printed, c2, out):
+    r1, r2, m2 = p[R1], p[R2], p[M2]
+    m2r1r2 = m2 * r1 * r2
+    m2r2r2 = m2 * r2 * r2
+    out[0, 0] = (p[M1] + m2) * r1 * r1 + m2r2r2 + 2.0 * m2r1r2 * c2 + p[J1]
+    h12 = m2r1r2 * c2 if printed else m2r1r2 * c2 + m2r2r2
+    out[0, 1] = h12
+    out[1, 0] = h12
+    out[1, 1] = m2r2r2 + p[J2]
+
+
+@kernel
+def _gravity(p, printed, c1, c2, c12, out):
+    """G(q); printed: g1 uses cos(q2) where the Euler-Lagrange arm has cos(q1)."""
+    r1, r2, m2, g = p[R1], p[R2], p[M2], p[GRAVITY]
+    g2 = g * m2 * r2 * c12
+    out[0] = g * (p[M1] + m2) * r1 * (c2 if printed else c1) + g2
+    out[1] = g2
+
+
+@kernel
+def _add_velocity_terms(p, printed, s2, v, out):
+    """out += C(q, q') q'."""
+    h = p[M2] * p[R1] * p[R2] * s2
+    if printed:
+        out[0] += -h * v[0] * (v[0] + 2.0 * v[1])
+        out[1] += h * v[1] * v[1]
+    else:
+        out[0] += -h * v[1] * (2.0 * v[0] + v[1])
+        out[1] += h * v[0] * v[0]
 
 
 @kernel
 def mass_matrix(p, printed, q, out):
-    r1, r2, m2 = p[R1], p[R2], p[M2]
-    c2 = np.cos(q[1])
-    out[0, 0] = (p[M1] + m2) * r1 * r1 + m2 * r2 * r2 + 2.0 * m2 * r1 * r2 * c2 + p[J1]
-    h12 = m2 * r1 * r2 * c2
-    if not printed:
-        h12 += m2 * r2 * r2
-    out[0, 1] = h12
-    out[1, 0] = h12
-    out[1, 1] = m2 * r2 * r2 + p[J2]
+    _mass(p, printed, np.cos(q[1]), out)
 
 
 @kernel
 def gravity(p, printed, q, out):
-    r1, r2, m2, g = p[R1], p[R2], p[M2], p[GRAVITY]
-    c12 = np.cos(q[0] + q[1])
-    first = np.cos(q[1]) if printed else np.cos(q[0])
-    out[0] = g * ((p[M1] + m2) * r1 * first + m2 * r2 * c12)
-    out[1] = g * m2 * r2 * c12
+    c1, c2, _, c12 = _trig(q)
+    _gravity(p, printed, c1, c2, c12, out)
 
 
 @kernel
@@ -63,14 +92,9 @@ def coriolis_matrix(p, printed, q, v, out):
 @kernel
 def bias(p, printed, q, v, out):
     """C(q, q') q' + G(q)."""
-    h = p[M2] * p[R1] * p[R2] * np.sin(q[1])
-    gravity(p, printed, q, out)
-    if printed:
-        out[0] += -h * v[0] * v[0] - 2.0 * h * v[0] * v[1]
-        out[1] += h * v[1] * v[1]
-    else:
-        out[0] += -h * (2.0 * v[0] * v[1] + v[1] * v[1])
-        out[1] += h * v[0] * v[0]
+    c1, c2, s2, c12 = _trig(q)
+    _gravity(p, printed, c1, c2, c12, out)
+    _add_velocity_terms(p, printed, s2, v, out)
 
 
 @kernel
@@ -83,40 +107,21 @@ def potential_energy(p, q):
 
 
 @kernel
-def _fill(p, printed, c1, c2, s2, c12, v, h_out, b_out):
-    r1, r2, m1, m2, g = p[R1], p[R2], p[M1], p[M2], p[GRAVITY]
-    m2r1r2 = m2 * r1 * r2
-    m2r2r2 = m2 * r2 * r2
-    h_out[0, 0] = (m1 + m2) * r1 * r1 + m2r2r2 + 2.0 * m2r1r2 * c2 + p[J1]
-    h12 = m2r1r2 * c2 if printed else m2r1r2 * c2 + m2r2r2
-    h_out[0, 1] = h12
-    h_out[1, 0] = h12
-    h_out[1, 1] = m2r2r2 + p[J2]
-    h = m2r1r2 * s2
-    g2 = g * m2 * r2 * c12
-    b_out[0] = g * (m1 + m2) * r1 * (c2 if printed else c1) + g2
-    b_out[1] = g2
-    if printed:
-        b_out[0] += -h * v[0] * (v[0] + 2.0 * v[1])
-        b_out[1] += h * v[1] * v[1]
-    else:
-        b_out[0] += -h * v[1] * (2.0 * v[0] + v[1])
-        b_out[1] += h * v[0] * v[0]
-
-
-@kernel
 def mass_matrix_and_bias(p, printed, q, v, h_out, b_out):
     """H(q) and C(q, q') q' + G(q) together, sharing the trigonometry."""
-    s1, c1 = np.sin(q[0]), np.cos(q[0])
-    s2, c2 = np.sin(q[1]), np.cos(q[1])
-    _fill(p, printed, c1, c2, s2, c1 * c2 - s1 * s2, v, h_out, b_out)
+    c1, c2, s2, c12 = _trig(q)
+    _mass(p, printed, c2, h_out)
+    _gravity(p, printed, c1, c2, c12, b_out)
+    _add_velocity_terms(p, printed, s2, v, b_out)
 
 
 @kernel
 def mass_matrix_and_bias_pair(pa, pb, printed, q, v, ha, ba, hb, bb):
     """Two parameter sets of the same arm (actual and nominal) at one state."""
-    s1, c1 = np.sin(q[0]), np.cos(q[0])
-    s2, c2 = np.sin(q[1]), np.cos(q[1])
-    c12 = c1 * c2 - s1 * s2
-    _fill(pa, printed, c1, c2, s2, c12, v, ha, ba)
-    _fill(pb, printed, c1, c2, s2, c12, v, hb, bb)
+    c1, c2, s2, c12 = _trig(q)
+    _mass(pa, printed, c2, ha)
+    _gravity(pa, printed, c1, c2, c12, ba)
+    _add_velocity_terms(pa, printed, s2, v, ba)
+    _mass(pb, printed, c2, hb)
+    _gravity(pb, printed, c1, c2, c12, bb)
+    _add_velocity_terms(pb, printed, s2, v, bb)

@@ -21,7 +21,6 @@ def _frozen(a, dtype) -> np.ndarray:
 @dataclass(frozen=True)
 class PlantModel:
     name: str
-    kind: int
     header: np.ndarray                 # int64 [kind, n, ...]
     params: np.ndarray                 # float64, layout owned by the kernel module
     workspace_shape: tuple[int, int]
@@ -35,6 +34,10 @@ class PlantModel:
     def __post_init__(self):
         object.__setattr__(self, "header", _frozen(self.header, np.int64))
         object.__setattr__(self, "params", _frozen(self.params, np.float64))
+
+    @property
+    def kind(self) -> int:
+        return int(self.header[0])
 
     @property
     def dof(self) -> int:

@@ -39,7 +39,6 @@ def model(params: TwoLinkParameters, form: str, gravity: float = 9.81) -> PlantM
     p = np.array([params.r1, params.r2, params.J1, params.J2, params.m1, params.m2, gravity])
     return PlantModel(
         name=f"twolink-{form}",
-        kind=kind,
         header=np.array([kind, 2]),
         params=p,
         workspace_shape=(1, 1),

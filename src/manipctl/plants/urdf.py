@@ -222,7 +222,7 @@ def _plant(name, model, pf, description, metadata) -> PlantModel:
     n = model.njoints - 1
     position, velocity, effort = _limits(model)
     return PlantModel(
-        name=name, kind=kplant.SERIAL_CHAIN, header=np.array([kplant.SERIAL_CHAIN, n]),
+        name=name, header=np.array([kplant.SERIAL_CHAIN, n]),
         params=pf, workspace_shape=kchain.workspace_shape(n),
         joint_names=tuple(model.names[1:]), position_limits=position,
         velocity_limits=velocity, effort_limits=effort, description=description,

@@ -86,9 +86,8 @@ def gains_table(study) -> Table:
         values = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
                            for k, v in as_table(e.scenario.gains(e.controller)).items())
         origin = SOURCE_GAINS.get(e.controller, "tuned by the rule below (`manipctl tune`)")
-        rows.append((e.label, ctrl.title + (f" -- stand-in for the letter's "
-                                            f"{ctrl.stand_in_for}" if ctrl.stand_in_for
-                                            else ""), ctrl.source, values, origin))
+        law = ctrl.title + (f" -- {ctrl.stand_in_note}" if ctrl.stand_in_note else "")
+        rows.append((e.label, law, ctrl.source, values, origin))
     return Table(("controller", "law", "source", "gains", "gains from"), tuple(rows))
 
 

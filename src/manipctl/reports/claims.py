@@ -12,6 +12,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from ..metrics import worst_joint
+
 HOLDS = "holds"
 FAILS = "does not hold"
 CAVEAT = "holds only with a caveat"
@@ -68,12 +70,7 @@ class Claim:
 
 def worst(values) -> float:
     """max over joints; inf when missing (a run that never got there)."""
-    if values is None:
-        return math.inf
-    if not isinstance(values, list | tuple):
-        return math.inf if values is None else float(values)
-    vals = [math.inf if v is None else float(v) for v in values]
-    return max(vals) if vals else math.inf
+    return worst_joint(values, missing="inf")
 
 
 def g(x, digits=3) -> str:

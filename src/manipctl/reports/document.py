@@ -41,11 +41,6 @@ class Image:
     caption: str = ""
 
 
-@dataclass(frozen=True)
-class Code:
-    text: str
-
-
 def _md_cell(text) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
 
@@ -66,8 +61,6 @@ def to_markdown(blocks) -> str:
             out.append("\n".join(lines))
         elif isinstance(b, Image):
             out.append(f"![{b.caption}]({b.path})" + (f"\n\n*{b.caption}*" if b.caption else ""))
-        elif isinstance(b, Code):
-            out.append("```\n" + b.text.rstrip("\n") + "\n```")
         else:
             raise TypeError(f"unknown block {b!r}")
     return "\n\n".join(out) + "\n"
@@ -113,8 +106,6 @@ def to_html(blocks, base: Path, title: str = "report") -> str:
             cap = f"<figcaption>{inline_html(b.caption)}</figcaption>" if b.caption else ""
             body.append(f'<figure><img alt="{html.escape(b.caption)}" '
                         f'src="data:image/png;base64,{data}">{cap}</figure>')
-        elif isinstance(b, Code):
-            body.append(f"<pre><code>{html.escape(b.text)}</code></pre>")
         else:
             raise TypeError(f"unknown block {b!r}")
     return (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"

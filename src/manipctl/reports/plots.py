@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io as _io
 from pathlib import Path
 
 import matplotlib
@@ -12,15 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .. import figures  # noqa: E402
-from ..io import write_bytes  # noqa: E402
-
-
-def save(fig, path: Path, dpi: int = 100) -> Path:
-    buf = _io.BytesIO()
-    fig.tight_layout()
-    fig.savefig(buf, format="png", dpi=dpi)
-    plt.close(fig)
-    return write_bytes(Path(path), buf.getvalue())
+from ..io import write_png  # noqa: E402
 
 
 def ratio_against_gamma(gammas, metrics_list):
@@ -74,11 +65,14 @@ def gamma_figures(entries, directory: Path) -> dict[str, Path]:
     if ok:
         results = [e.result for e in ok]
         labels = [e.label for e in ok]
-        out["z_norm"] = save(figures.z_norm(results, labels), directory / "gamma_z_norm.png")
-        out["attenuation"] = save(figures.attenuation(results, labels),
-                                  directory / "gamma_attenuation.png")
+        out["z_norm"] = write_png(directory / "gamma_z_norm.png",
+                                  figures.z_norm(results, labels), tight_layout=True)
+        out["attenuation"] = write_png(directory / "gamma_attenuation.png",
+                                       figures.attenuation(results, labels), tight_layout=True)
     gammas = [e.scenario.gains(e.controller).gamma for e in entries]
     mets = [e.metrics for e in entries]
-    out["ratio"] = save(ratio_against_gamma(gammas, mets), directory / "gamma_ratio.png")
-    out["effort"] = save(effort_against_gamma(gammas, mets), directory / "gamma_effort.png")
+    out["ratio"] = write_png(directory / "gamma_ratio.png", ratio_against_gamma(gammas, mets),
+                             tight_layout=True)
+    out["effort"] = write_png(directory / "gamma_effort.png",
+                              effort_against_gamma(gammas, mets), tight_layout=True)
     return out

@@ -17,20 +17,22 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..config import Invalid, parse, require
+from ..config import as_table, parse, require
 from ..errors import ConfigError
 from ..kernels import signals as k
 
 PerJoint = float | tuple[float, ...]
 
 
-def per_joint(value: PerJoint, count: int, where: str) -> np.ndarray:
-    """Broadcast a per-joint value to ``count`` entries, or fail naming ``where``."""
+def per_joint(value: PerJoint, count: int, where: str, per: str = "joint") -> np.ndarray:
+    """Broadcast a per-joint value to ``count`` entries, or fail naming ``where``; ``per``
+    says which joints the entries are for (``listed joint`` for a component's joints)."""
     arr = np.atleast_1d(np.asarray(value, dtype=float))
     if arr.size == 1:
         return np.full(count, float(arr[0]))
     if arr.size != count:
-        raise ConfigError(f"{where}: expected 1 or {count} values (got {arr.size})")
+        raise ConfigError(f"{where}: expected 1 value, or one per {per} ({count}) "
+                          f"(got {arr.size})")
     return arr.copy()
 
 
@@ -47,6 +49,8 @@ class Component:
         if self.joints is not None:
             require(len(self.joints) > 0, "joints", "must list at least one joint")
             require(all(j >= 1 for j in self.joints), "joints", "are 1-based", self.joints)
+            require(len(set(self.joints)) == len(self.joints), "joints",
+                    "must not list a joint twice", self.joints)
 
     def targets(self, n: int, where: str) -> list[int]:
         joints = list(range(1, n + 1)) if self.joints is None else list(self.joints)
@@ -61,21 +65,25 @@ class Component:
     def rows(self, n: int, where: str) -> np.ndarray:
         raise NotImplementedError
 
+    def broadcast(self, name: str, n: int, where: str) -> np.ndarray:
+        """The field ``name`` broadcast to the joints this component acts on."""
+        count = len(self.targets(n, where))
+        per = "joint" if self.joints is None else "listed joint"
+        return per_joint(getattr(self, name), count, f"{where}.{name}", per)
+
     def _rows(self, n, where, kind, a, b=0.0, c=0.0):
+        """Rows of kind ``kind``; a, b, c are field names (or arrays broadcast already)."""
         idx = self.targets(n, where)
         out = np.zeros((len(idx), k.ROW_WIDTH))
         out[:, k.CHANNEL] = idx
         out[:, k.KIND] = kind
         out[:, k.START] = self.start
         out[:, k.STOP] = self.stop
-        out[:, k.A] = per_joint(a, len(idx), where)
-        out[:, k.B] = per_joint(b, len(idx), where)
-        out[:, k.C] = per_joint(c, len(idx), where)
+        for col, value in ((k.A, a), (k.B, b), (k.C, c)):
+            out[:, col] = self.broadcast(value, n, where) if isinstance(value, str) else value
         return out
 
     def to_table(self) -> dict:
-        from ..config import as_table
-
         table = {"type": self.type_name}
         for key, value in as_table(self).items():
             if key == "stop" and value == math.inf:
@@ -92,18 +100,14 @@ class Constant(Component):
     value: PerJoint
 
     def rows(self, n, where):
-        return self._rows(n, where, k.CONSTANT, self.value)
+        return self._rows(n, where, k.CONSTANT, "value")
 
 
 @dataclass(frozen=True, kw_only=True)
-class Step(Component):
+class Step(Constant):
     """value from ``start`` on: a step (a constant with a start time)."""
 
     type_name: ClassVar[str] = "step"
-    value: PerJoint
-
-    def rows(self, n, where):
-        return self._rows(n, where, k.CONSTANT, self.value)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -116,7 +120,7 @@ class Sine(Component):
     phase: PerJoint = 0.0
 
     def rows(self, n, where):
-        return self._rows(n, where, k.SINE, self.amplitude, self.omega, self.phase)
+        return self._rows(n, where, k.SINE, "amplitude", "omega", "phase")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -126,9 +130,8 @@ class Cosine(Sine):
     type_name: ClassVar[str] = "cosine"
 
     def rows(self, n, where):
-        idx = self.targets(n, where)
-        phase = per_joint(self.phase, len(idx), f"{where}.phase") + math.pi / 2
-        return self._rows(n, where, k.SINE, self.amplitude, self.omega, phase)
+        phase = self.broadcast("phase", n, where) + math.pi / 2
+        return self._rows(n, where, k.SINE, "amplitude", "omega", phase)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -139,7 +142,7 @@ class Ramp(Component):
     slope: PerJoint
 
     def rows(self, n, where):
-        return self._rows(n, where, k.RAMP, self.slope)
+        return self._rows(n, where, k.RAMP, "slope")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -155,7 +158,7 @@ class SmoothStep(Component):
         require(self.duration > 0, "duration", "must be > 0", self.duration)
 
     def rows(self, n, where):
-        return self._rows(n, where, k.SMOOTHSTEP, self.value, self.duration)
+        return self._rows(n, where, k.SMOOTHSTEP, "value", "duration")
 
 
 TYPES: dict[str, type[Component]] = {
@@ -180,6 +183,8 @@ def parse_components(value, where: str) -> tuple[Component, ...]:
         if kind not in TYPES:
             raise ConfigError(f"{here}.type: unknown component '{kind}' ({', '.join(TYPES)})")
         rest = {key: val for key, val in table.items() if key != "type"}
+        if rest.get("stop") == math.inf:          # stop = inf: never, as when omitted
+            del rest["stop"]
         out.append(parse(TYPES[kind], rest, here))
     return tuple(out)
 
@@ -197,4 +202,4 @@ def evaluate(components: tuple[Component, ...], n: int, t: float) -> np.ndarray:
     return out
 
 
-__all__ = ["Component", "TYPES", "parse_components", "table", "evaluate", "per_joint", "Invalid"]
+__all__ = ["Component", "TYPES", "parse_components", "table", "evaluate", "per_joint"]

@@ -9,7 +9,6 @@ that it can be replayed exactly.
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -96,18 +95,21 @@ class Scenario:
 
     def signal_tables(self, n: int) -> dict[str, np.ndarray]:
         """Kernel tables of the reference, disturbance, L(t) and tau_bar(t)."""
-        one = comp.Constant(value=1.0)
+        one = comp.Constant(value=1.0).rows(n, "faults.effectiveness")     # L = 1 + ...
+        faults = comp.table(self.faults.effectiveness, n, "faults.effectiveness")
         return {
             "reference": comp.table(self.reference, n, "reference"),
             "disturbance": comp.table(self.disturbance, n, "disturbance"),
-            "effectiveness": comp.table((one, *self.faults.effectiveness), n,
-                                        "faults.effectiveness"),
+            "effectiveness": np.ascontiguousarray(np.vstack([one, faults])),
             "additive": comp.table(self.faults.additive, n, "faults.additive"),
         }
 
     def breakpoints(self) -> list[float]:
-        """Times where a signal switches: the step grid is aligned to them."""
-        times = {self.settle_time()} if self.ppf.kind == "finite_time" else set()
+        """Times where a signal switches or a finite-time funnel reaches rho_T (every
+        joint's own T_s): the step grid is aligned to them."""
+        times: set[float] = set()
+        if self.ppf.kind == "finite_time":
+            times.update(comp.per_joint(self.ppf.T_s, len(self.initial.q), "ppf.T_s").tolist())
         for group in (self.reference, self.disturbance, self.faults.effectiveness,
                       self.faults.additive):
             for c in group:
@@ -124,9 +126,6 @@ class Scenario:
         out: dict[str, Any] = {"name": self.name, "description": self.description}
         for key in SECTIONS:
             out[key] = as_table(getattr(self, key))
-        if self.plant.model == "urdf":           # the two-link parameters do not apply
-            out["plant"].pop("actual", None)
-            out["plant"].pop("nominal", None)
         out["reference"] = [c.to_table() for c in self.reference]
         out["disturbance"] = [c.to_table() for c in self.disturbance]
         out["faults"] = {
@@ -141,15 +140,9 @@ class Scenario:
     def to_toml(self) -> str:
         import tomli_w
 
-        return tomli_w.dumps(_toml_safe(self.to_table()))
+        return tomli_w.dumps(as_table(self.to_table()))
 
 
-def _toml_safe(obj):
-    if isinstance(obj, dict):
-        return {k: _toml_safe(v) for k, v in obj.items() if v is not None}
-    if isinstance(obj, list | tuple):
-        return [_toml_safe(v) for v in obj]
-    return obj
 
 
 # ---------------------------------------------------------------------- building
@@ -202,8 +195,11 @@ def from_table(table: dict) -> Scenario:
 
 def validate(s: Scenario) -> None:
     """The rules that span sections."""
-    controllers.get(s.control.controller)
-    n = s.dof
+    from .. import plants
+
+    controllers.get(s.control.controller, "control.controller")
+    actual = plants.build(s.plant)[0]
+    n = actual.dof
     for key in ("q", "dq"):
         value = getattr(s.initial, key)
         if len(value) != n:
@@ -221,6 +217,9 @@ def validate(s: Scenario) -> None:
                           f"(joint {bad[0] + 1})")
     if s.control.torque_limit is not None:
         comp.per_joint(s.control.torque_limit, n, "control.torque_limit")
+    elif s.control.saturate and actual.effort_limits is None:
+        raise ConfigError("control.saturate: this plant has no effort limits; "
+                          "set control.torque_limit")
     from ..kernels import signals as ks
 
     qd0 = np.zeros(n)
@@ -234,8 +233,6 @@ def validate(s: Scenario) -> None:
                 f"|x1_{i + 1}(0)| = {err[i]:.6g} >= rho_{i + 1}(0) = {rho0[i]:.6g}")
     if s.control.rate_hz is not None and 1.0 / s.control.rate_hz > s.sim.horizon:
         raise ConfigError("control.rate_hz: the sample period exceeds the horizon")
-    if not math.isfinite(s.sim.horizon):
-        raise ConfigError("sim.horizon: must be finite")
 
 
 # ---------------------------------------------------------------------- overrides
@@ -249,7 +246,8 @@ def parse_value(text: str) -> Any:
 
 def apply_overrides(table: dict, overrides) -> dict:
     """Apply ``section.key=value`` overrides in place. List items are addressed by index
-    (``disturbance.0.amplitude=1``); a new key is added and checked by validation."""
+    (``disturbance.0.amplitude=1``); a new key is added and checked by validation
+    (``from_table``), unknown top-level keys included."""
     for item in overrides or ():
         if "=" not in item:
             raise ConfigError(f"--set {item}: expected section.key=value")
@@ -266,8 +264,6 @@ def apply_overrides(table: dict, overrides) -> dict:
                 node = node[int(key)]
             elif isinstance(node, dict):
                 if key not in node:
-                    if depth == 0 and key not in TOP_LEVEL:
-                        raise unknown_key(key, TOP_LEVEL, "")
                     node[key] = {}
                 node = node[key]
             else:
@@ -279,8 +275,6 @@ def apply_overrides(table: dict, overrides) -> dict:
                 raise ConfigError(f"--set {item}: no such list item")
             node[int(last)] = value
         elif isinstance(node, dict):
-            if len(keys) == 1 and last not in TOP_LEVEL:
-                raise unknown_key(last, TOP_LEVEL, "")
             node[last] = value
         else:
             raise ConfigError(f"--set {item}: {'.'.join(keys[:-1])} is not a table")

@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
 from ..config import require
 from ..plants.twolink import ACTUAL, NOMINAL, TwoLinkParameters
 from .components import Component, PerJoint
+
+
+def require_positive(value: PerJoint, name: str) -> None:
+    """A per-joint value (a number or a list): every entry > 0."""
+    values = value if isinstance(value, tuple) else (value,)
+    require(all(v > 0 for v in values), name, "must be > 0", value)
 
 
 @dataclass(frozen=True)
@@ -50,20 +57,29 @@ class UrdfConfig:
 @dataclass(frozen=True)
 class PlantConfig:
     """[plant]: which arm. Two-link (printed, lagrange): the actual and nominal parameters
-    (Table I). ``urdf``: a serial arm from a URDF, described by [plant.urdf]."""
+    (Table I), Table I's when omitted. ``urdf``: a serial arm from a URDF, described by
+    [plant.urdf]; ``actual`` and ``nominal`` stay None."""
 
     model: Literal["printed", "lagrange", "urdf"] = "printed"
     gravity: float = 9.81
-    actual: TwoLinkParameters = ACTUAL
-    nominal: TwoLinkParameters = NOMINAL
+    actual: TwoLinkParameters | None = None
+    nominal: TwoLinkParameters | None = None
     urdf: UrdfConfig | None = None
 
     def __post_init__(self):
         require(self.gravity >= 0, "gravity", "must be >= 0", self.gravity)
         if self.model == "urdf":
             require(self.urdf is not None, "urdf", "model = 'urdf' needs a [plant.urdf] table")
+            for name in ("actual", "nominal"):
+                require(getattr(self, name) is None, name,
+                        "two-link parameters are only for model = 'printed' or 'lagrange' "
+                        "(a URDF arm's are in [plant.urdf])")
         else:
             require(self.urdf is None, "urdf", "only for model = 'urdf'")
+            if self.actual is None:
+                object.__setattr__(self, "actual", ACTUAL)
+            if self.nominal is None:
+                object.__setattr__(self, "nominal", NOMINAL)
 
 
 @dataclass(frozen=True)
@@ -95,9 +111,7 @@ class PPFConfig:
 
     def __post_init__(self):
         for name in ("rho0", "rho_T", "kappa", "T_s"):
-            value = getattr(self, name)
-            values = value if isinstance(value, tuple) else (value,)
-            require(all(v > 0 for v in values), name, "must be > 0", value)
+            require_positive(getattr(self, name), name)
 
 
 @dataclass(frozen=True)
@@ -129,9 +143,7 @@ class ControlConfig:
         require(self.delay_samples in (0, 1), "delay_samples", "must be 0 or 1",
                 self.delay_samples)
         if self.torque_limit is not None:
-            values = self.torque_limit if isinstance(self.torque_limit, tuple) else (
-                self.torque_limit,)
-            require(all(v > 0 for v in values), "torque_limit", "must be > 0", self.torque_limit)
+            require_positive(self.torque_limit, "torque_limit")
         require(self.seed >= 0, "seed", "must be >= 0", self.seed)
         sampled_only = (self.noise_q_std, self.noise_dq_std, self.quantization_q,
                         self.quantization_dq, self.delay_samples)
@@ -148,6 +160,7 @@ class SimConfig:
     record_every: int = 1
 
     def __post_init__(self):
+        require(math.isfinite(self.horizon), "horizon", "must be finite", self.horizon)
         require(self.horizon > 0, "horizon", "must be > 0", self.horizon)
         require(self.dt > 0, "dt", "must be > 0", self.dt)
         require(self.dt <= self.horizon, "dt", "must not exceed the horizon", self.dt)

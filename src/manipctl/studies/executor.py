@@ -4,7 +4,8 @@ Every finished run is stored the moment its chunk comes back (``Store.add``: one
 transaction per run, unique (study, run)), so an interrupted study resumes with only the
 runs the store lacks. A worker process that dies is replaced and its chunk retried (up to
 ``retries`` times; then its runs are stored with status 'failed'). Dask retries tasks
-itself (``Client.submit(..., retries=)``) and reschedules the tasks of a lost worker.
+itself (``Client.submit(..., retries=)``) and reschedules the tasks of a lost worker. A
+'failed' run is not done: a resumed study runs it again.
 """
 
 from __future__ import annotations
@@ -43,8 +44,11 @@ def auto_chunk(n_todo: int, workers: int) -> int:
 
 
 def failed_row(spec: StudySpec, run: int, error: str) -> dict:
+    """The row of a run that could not be computed (its worker died, the cluster lost it):
+    stored, but not done (``Store.done``), so ``--resume`` runs it again."""
     point, draw, controller = spec.locate(run)
-    return {"run": run, "point": point, "draw": draw, "controller": controller, "seed": None,
+    return {"run": run, "point": point, "draw": draw, "controller": controller,
+            "seed": spec.run_seed(draw),
             "params": {}, "status": "failed", "funnel_kept": None, "time_to_failure": None,
             "metrics": None, "error": error, "trajectory": None, "wall_s": None}
 

@@ -3,7 +3,6 @@ the funnel, time to failure against the sampling rate, and sweep heat maps."""
 
 from __future__ import annotations
 
-import copy
 import warnings
 from pathlib import Path
 
@@ -14,26 +13,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .. import io  # noqa: E402
+from ..metrics import worst_joint  # noqa: E402
 from ..scenario.scenario import from_table  # noqa: E402
 
 HIST_METRICS = (("max_abs_error_after_Ts", r"max $|x_1|$ after $T_s$ (rad)"),
                 ("rms_error_after_Ts", r"RMS $x_1$ after $T_s$ (rad)"),
                 ("max_abs_torque", r"peak $|\tau_n|$ (N m)"),
                 ("rms_torque", r"RMS $\tau_n$ (N m)"))
-
-
-def _save(fig, path: Path) -> None:
-    import io as _io
-
-    buf = _io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    io.write_bytes(path, buf.getvalue())
-
-
-def _worst(v):
-    vals = [x for x in (v if isinstance(v, list) else [v]) if x is not None]
-    return max(vals) if vals else np.nan
+#: how the study figures are saved (io.write_png)
+PNG = {"dpi": 110, "bbox_inches": "tight"}
 
 
 def histograms(rows, controllers, title=""):
@@ -43,7 +31,7 @@ def histograms(rows, controllers, title=""):
     for ax, (key, label) in zip(axes.flat, HIST_METRICS, strict=True):
         data = {}
         for c in controllers:
-            vals = np.array([_worst(r["metrics"][key]) for r in rows
+            vals = np.array([worst_joint(r["metrics"][key], missing="skip") for r in rows
                              if r["controller"] == c and r["metrics"]], float)
             data[c] = vals[np.isfinite(vals) & (vals > 0)]
         every = np.concatenate(list(data.values())) if data else np.zeros(0)
@@ -72,7 +60,7 @@ def envelope(spec, point, rows, trajectories, controller):
     if not runs:
         return None
     stack = np.stack([trajectories[k] for k in runs])           # runs x T x n
-    scenario = from_table(copy.deepcopy(spec.point_table(point)))
+    scenario = from_table(spec.point_table(point))          # a fresh copy
     rho = np.array([scenario.rho(t) for t in times])
     n = stack.shape[2]
     t_s = scenario.settle_time()
@@ -163,31 +151,30 @@ def line(summary_rows, spec, controller, key):
     return fig
 
 
-def study_figures(spec, rows, trajectories, directory: Path) -> None:
-    from .study import summarize
-
+def study_figures(spec, rows, summary, trajectories, directory: Path) -> None:
+    """Every figure of a finished study (``summary``: ``study.summarize(spec, rows)``)."""
     directory = Path(directory)
-    summary = summarize(spec, rows)
     multi = len(spec.points) > 1
     if spec.draws:
         for point in range(len(spec.points)):
             mine = [r for r in rows if r["point"] == point]
             sub = directory / (f"point-{point:03d}" if multi else "")
-            _save(histograms(mine, spec.controllers), sub / "histograms.png")
+            io.write_png(sub / "histograms.png", histograms(mine, spec.controllers), **PNG)
             for c in spec.controllers:
                 fig = envelope(spec, point, mine, trajectories, c)
                 if fig is not None:
-                    _save(fig, sub / f"envelope-{c}.png")
+                    io.write_png(sub / f"envelope-{c}.png", fig, **PNG)
     elif spec.kind != "sampling":
         for c in spec.controllers:
             fig = envelope(spec, 0, [r for r in rows if r["point"] == 0], trajectories, c)
             if fig is not None:
-                _save(fig, directory / f"envelope-{c}.png")
+                io.write_png(directory / f"envelope-{c}.png", fig, **PNG)
     if spec.kind == "sampling":
-        _save(failure_vs_rate(summary, spec), directory / "time_to_failure_vs_rate.png")
+        io.write_png(directory / "time_to_failure_vs_rate.png", failure_vs_rate(summary, spec),
+                     **PNG)
     elif spec.kind == "sweep":
         for c in spec.controllers:
             for key in ("funnel_kept_rate", "max_abs_error_after_Ts_p50"):
                 fig = (heatmap(summary, spec, c, key) if len(spec.grid) >= 2
                        else line(summary, spec, c, key))
-                _save(fig, directory / f"sweep-{key}-{c}.png")
+                io.write_png(directory / f"sweep-{key}-{c}.png", fig, **PNG)

@@ -5,22 +5,22 @@ from __future__ import annotations
 import json
 
 from ..errors import ConfigError
-from ..simulation import simulate
-from .spec import run_one
+from .spec import simulate_run
 from .store import Store, path_of
 from .study import load_spec
 
 
 def replay(study_dir, run: int) -> dict:
+    """Simulate run ``run`` of the study in ``study_dir`` again and compare its row with the
+    stored one. ``scenario`` and ``result`` are None where the run could not be built or
+    raised (``row["error"]`` says why)."""
     if not path_of(study_dir).is_file():
         raise ConfigError(f"{study_dir}: no study here (results.sqlite missing)")
     spec = load_spec(study_dir)
     spec.locate(run)
-    row = run_one(spec, run)
+    row, scenario, result = simulate_run(spec, run)
     with Store(study_dir) as store:
-        stored = next((r for r in store.rows() if r["run"] == run), None)
-    scenario, _, _ = spec.build(run)
-    result = simulate(scenario, row["controller"], record_every=spec.record_every)
+        stored = store.row(run)
     differences = []
     if stored is not None:
         for key in ("status", "seed", "params", "metrics", "time_to_failure", "funnel_kept"):

@@ -76,6 +76,10 @@ class StudySpec:
         self.point_table(point)
         return self.__dict__["_points"][point][1]
 
+    def run_seed(self, draw: int) -> int | None:
+        """The seed of draw ``draw`` (stored with its runs); None in an undrawn study."""
+        return seeds.run_seed(self.seed, draw) if self.draws else None
+
     def build(self, run: int):
         """(scenario, drawn values, seed) of run ``run``; the scenario is validated. Only the
         gains of the run's controller and of the letter's (whose w1, w2, gamma define the
@@ -87,9 +91,8 @@ class StudySpec:
             table["controllers"] = {k: v for k, v in gains.items()
                                     if k in (controller, "ftnhc-ppc")}
         params: dict = {}
-        seed = None
+        seed = self.run_seed(draw)
         if self.draws:
-            seed = seeds.run_seed(self.seed, draw)
             rng = seeds.generator(self.seed, draw)
             for dist in self.point_distributions(point):
                 value = dist.draw(rng, distributions.get_path(table, dist.key))
@@ -142,6 +145,12 @@ def set_path(table: dict, key: str, value) -> None:
 
 def run_one(spec: StudySpec, run: int) -> dict:
     """Simulate run ``run`` and return its store row (never raises for a run's failure)."""
+    return simulate_run(spec, run)[0]
+
+
+def simulate_run(spec: StudySpec, run: int) -> tuple[dict, object | None, object | None]:
+    """(store row, scenario, result) of run ``run``: the scenario is None when it could not
+    be built, the result None when the run raised (the row says why)."""
     from ..simulation import simulate
 
     point, draw, controller = spec.locate(run)
@@ -149,6 +158,7 @@ def run_one(spec: StudySpec, run: int) -> dict:
     row = {"run": run, "point": point, "draw": draw, "controller": controller,
            "seed": None, "params": {}, "status": "error", "funnel_kept": None,
            "time_to_failure": None, "metrics": None, "error": None, "trajectory": None}
+    scenario = result = None
     try:
         scenario, params, seed = spec.build(run)
         row.update(seed=seed, params=params)
@@ -162,10 +172,12 @@ def run_one(spec: StudySpec, run: int) -> dict:
         row["trajectory"] = envelope_samples(spec.envelope_times(), result)
     except ManipctlError as err:
         row.update(status="invalid", error=str(err))
+        result = None
     except Exception as err:  # noqa: BLE001 - a run's crash is a stored result
         row.update(status="error", error=f"{type(err).__name__}: {err}")
+        result = None
     row["wall_s"] = time.perf_counter() - start
-    return row
+    return row, scenario, result
 
 
 def time_to_failure(result) -> float | None:

@@ -2,7 +2,10 @@
 
 Each run is committed in its own transaction the moment it is stored (WAL journal), under
 the unique key (study, run): an interrupted study keeps every finished run, and storing a
-run twice is a no-op, so a resumed study neither recomputes nor duplicates anything.
+run twice is a no-op, so a resumed study neither recomputes nor duplicates anything. The
+exception is a run stored with status 'failed' (its worker died, or the cluster lost it:
+nothing was computed): it does not count as done, so a resumed study runs it again, and
+the new row replaces it.
 
 Tables
     meta(key, value)                      study id, kind, spec (JSON), envelope instants
@@ -44,6 +47,10 @@ CREATE TABLE IF NOT EXISTS trajectories (
     PRIMARY KEY (study, run));
 """
 
+#: the columns of ``runs``, in order
+_RUN_COLUMNS = ("study", "run", "point", "draw", "controller", "seed", "params", "status",
+                "funnel_kept", "time_to_failure", "metrics", "error", "attempts", "wall_s",
+                "kernel_s", "worker", "finished_at")
 #: columns that depend on where and when a run executed, not on what it computed
 VOLATILE = ("wall_s", "kernel_s", "worker", "finished_at", "attempts")
 
@@ -92,16 +99,23 @@ class Store:
 
     # ------------------------------------------------------------------ runs
     def done(self) -> set[int]:
-        return {r for (r,) in self.db.execute("SELECT run FROM runs WHERE study = ?",
-                                               (self.study,))}
+        """The runs stored with a result (every status but 'failed')."""
+        return {r for (r,) in self.db.execute(
+            "SELECT run FROM runs WHERE study = ? AND status != 'failed'", (self.study,))}
 
     def add(self, row: dict, attempts: int = 1, worker: str | None = None) -> bool:
-        """Store one finished run atomically; False if it was already stored."""
+        """Store one finished run atomically; False if it was already stored. A stored
+        'failed' row is replaced (its attempts are added to the new row's)."""
         study = self.study
         traj = row.get("trajectory")
         with self.db:
             cur = self.db.execute(
-                "INSERT OR IGNORE INTO runs VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                "INSERT INTO runs VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?) "
+                "ON CONFLICT (study, run) DO UPDATE SET "
+                + ", ".join(f"{c} = excluded.{c}" for c in _RUN_COLUMNS[2:]
+                            if c != "attempts")
+                + ", attempts = runs.attempts + excluded.attempts "
+                "WHERE runs.status = 'failed'",
                 (study, row["run"], row["point"], row["draw"], row["controller"], row["seed"],
                  json.dumps(row["params"], sort_keys=True), row["status"],
                  None if row["funnel_kept"] is None else int(row["funnel_kept"]),
@@ -112,12 +126,21 @@ class Store:
                  _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")))
             if cur.rowcount and traj is not None:
                 arr = np.ascontiguousarray(traj, dtype=np.float64)
-                self.db.execute("INSERT OR IGNORE INTO trajectories VALUES (?,?,?,?)",
+                self.db.execute("INSERT OR REPLACE INTO trajectories VALUES (?,?,?,?)",
                                 (study, row["run"], arr.tobytes(), arr.shape[1]))
         return bool(cur.rowcount)
 
+    def row(self, run: int) -> dict | None:
+        """The stored row of run ``run`` (None if it is not stored)."""
+        found = self._select("AND run = ?", (run,))
+        return found[0] if found else None
+
     def rows(self) -> list[dict]:
-        cur = self.db.execute("SELECT * FROM runs WHERE study = ? ORDER BY run", (self.study,))
+        return self._select()
+
+    def _select(self, where: str = "", args: tuple = ()) -> list[dict]:
+        cur = self.db.execute(f"SELECT * FROM runs WHERE study = ? {where} ORDER BY run",
+                              (self.study, *args))
         names = [d[0] for d in cur.description]
         out = []
         for values in cur:

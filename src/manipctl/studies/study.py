@@ -11,6 +11,7 @@ import numpy as np
 
 from .. import io
 from ..errors import ConfigError, ManipctlError
+from ..metrics import worst_joint
 from . import executor
 from .spec import StudySpec, percentiles
 from .store import FILENAME, Store
@@ -28,9 +29,9 @@ def default_directory(spec: StudySpec, root: str | Path = "studies") -> Path:
 def study_toml(spec: StudySpec) -> str:
     import tomli_w
 
-    from ..scenario.scenario import _toml_safe
+    from ..config import as_table
 
-    doc = _toml_safe(dict(spec.scenario))
+    doc = as_table(dict(spec.scenario))
     doc["study"] = {"kind": spec.kind, "seed": spec.seed, "draws": spec.draws,
                     "controllers": list(spec.controllers), "record_every": spec.record_every,
                     "points": [list(p) for p in spec.points],
@@ -40,9 +41,12 @@ def study_toml(spec: StudySpec) -> str:
 
 
 def open_study(spec: StudySpec, out: str | Path | None, resume: bool) -> tuple[Path, Store]:
-    """Create (or, with ``resume``, reopen) the study folder; nothing is written on error."""
+    """Create (or, with ``resume``, reopen) the study folder; nothing is written on error.
+    A new study's study.toml and store (with its metadata) are made in a staging folder and
+    moved into place complete, so an interrupted creation leaves no half-made study."""
     directory = Path(out) if out else default_directory(spec)
     db = directory / FILENAME
+    toml = directory / "study.toml"
     if resume:
         if not db.is_file():
             raise ConfigError(f"--resume: {directory} holds no study ({FILENAME} missing)")
@@ -52,14 +56,17 @@ def open_study(spec: StudySpec, out: str | Path | None, resume: bool) -> tuple[P
             store.close()
             raise ConfigError(f"--resume: {directory} was started with a different study "
                               f"(repeat the original command with --resume)")
+        if not toml.is_file():          # moved in after the store: completes the folder
+            io.write_text(toml, study_toml(spec))
         return directory, store
-    if db.exists() or (directory / "study.toml").exists():
+    if db.exists() or toml.exists():
         raise ConfigError(f"{directory}: a study exists there (add --resume to continue it)")
-    io.write_text(directory / "study.toml", study_toml(spec))
-    store = Store(db, create=True)
-    store.set_meta(study=study_id(spec), kind=spec.kind, spec=spec.to_json(),
-                   envelope_times=spec.envelope_times().tolist(), n_runs=spec.n_runs)
-    return directory, store
+    with io.staged_directory(directory) as stage:
+        with Store(stage / FILENAME, create=True) as store:
+            store.set_meta(study=study_id(spec), kind=spec.kind, spec=spec.to_json(),
+                           envelope_times=spec.envelope_times().tolist(), n_runs=spec.n_runs)
+        io.write_text(stage / "study.toml", study_toml(spec))
+    return directory, Store(db)
 
 
 def study_id(spec: StudySpec) -> str:
@@ -88,13 +95,6 @@ def run(spec: StudySpec, out=None, *, resume=False, jobs=None, client=None, chun
 
 
 # ---------------------------------------------------------------------- summary
-def _worst(value):
-    if value is None:
-        return None
-    vals = [v for v in (value if isinstance(value, list) else [value]) if v is not None]
-    return max(vals) if vals else None
-
-
 def point_labels(spec: StudySpec, point: int) -> dict:
     labels = {}
     for item in spec.points[point]:
@@ -123,7 +123,7 @@ def summarize(spec: StudySpec, rows: list[dict]) -> list[dict]:
                      "time_to_failure_min": min(ttf) if ttf else None,
                      "time_to_failure_median": float(np.median(ttf)) if ttf else None}
             for key in SUMMARY_METRICS:
-                for q, v in percentiles([_worst(r["metrics"].get(key))
+                for q, v in percentiles([worst_joint(r["metrics"].get(key), missing="skip")
                                          for r in simulated]).items():
                     entry[f"{key}_{q}"] = v
             out.append(entry)
@@ -143,5 +143,5 @@ def finish(spec: StudySpec, directory: Path, store: Store, figures=True) -> list
     if figures:
         from . import plots
 
-        plots.study_figures(spec, rows, store.trajectories(), directory / "figures")
+        plots.study_figures(spec, rows, summary, store.trajectories(), directory / "figures")
     return summary

@@ -10,7 +10,6 @@ from ..jit import kernel
 from .common import apply_inertia, errors
 
 KP, KD = range(2)
-N_PARAMS = 2
 
 
 @kernel

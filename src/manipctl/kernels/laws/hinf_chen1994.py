@@ -21,7 +21,6 @@ from ..jit import kernel
 from .common import errors
 
 R, Q1, Q2, GAMMA = range(4)
-N_PARAMS = 4
 
 
 @kernel

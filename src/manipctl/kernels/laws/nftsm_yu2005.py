@@ -16,10 +16,9 @@ Gain vector: k1, k2, g1, g2, K1, K2, r.
 """
 
 from ..jit import kernel
-from .common import apply_inertia, errors, sig
+from .common import apply_inertia, errors, power, sig
 
 KK1, KK2, G1, G2, KR1, KR2, RR = range(7)
-N_PARAMS = 7
 
 
 @kernel
@@ -30,7 +29,7 @@ def law(p, t, q, v, qr, vr, ar, rho, s, H0, b0, nom_i, nom_f, ws, sv, sm, tau, d
     k1, k2, g1, g2 = p[KK1], p[KK2], p[G1], p[G2]
     for i in range(n):
         sl = x1[i] + k1 * sig(x1[i], g1) + k2 * sig(x2[i], g2)
-        eq = sig(x2[i], 2.0 - g2) * (1.0 + k1 * g1 * abs(x1[i]) ** (g1 - 1.0)) / (k2 * g2)
+        eq = sig(x2[i], 2.0 - g2) * (1.0 + k1 * g1 * power(abs(x1[i]), g1 - 1.0)) / (k2 * g2)
         r_acc[i] = ar[i] - eq - p[KR1] * sl - p[KR2] * sig(sl, p[RR])
         aux[i] = x2[i]
     apply_inertia(H0, b0, r_acc, tau)

@@ -22,7 +22,6 @@ from ..jit import kernel
 from .common import apply_inertia, errors, sig, switch
 
 P, Q, B, K, B0, B1, B2, PHI, MODE = range(9)
-N_PARAMS = 9
 
 
 @kernel

@@ -22,7 +22,6 @@ from ..jit import kernel
 from .common import errors
 
 KK1, KK2, RHO2_0, RHO2_INF, L2 = range(5)
-N_PARAMS = 5
 
 
 @kernel

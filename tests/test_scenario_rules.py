@@ -1,0 +1,86 @@
+"""Scenario rules at the level of the section dataclasses and the loader (the CLI's
+one-line errors for the same rules are in test_cli.py)."""
+
+import math
+
+import pytest
+
+from manipctl import controllers
+from manipctl.config import Invalid, coerce, parse
+from manipctl.errors import ConfigError
+from manipctl.plants.twolink import ACTUAL, NOMINAL, TwoLinkParameters
+from manipctl.scenario import load
+from manipctl.scenario.sections import PlantConfig, PPFConfig, SimConfig, UrdfConfig
+
+
+def test_horizon_must_be_finite_before_the_step_count():
+    with pytest.raises(Invalid, match="horizon: must be finite"):
+        SimConfig(horizon=math.inf)
+    with pytest.raises(ConfigError, match=r"^sim\.horizon: must be a finite number"):
+        parse(SimConfig, {"horizon": math.inf}, "sim")
+
+
+@pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan])
+def test_coerce_rejects_non_finite_numbers(value):
+    with pytest.raises(ConfigError, match=r"^a\.b: must be a finite number"):
+        coerce(value, float, "a.b")
+    with pytest.raises(ConfigError, match=r"^a\.b: must be a finite number"):
+        coerce(value, float | tuple[float, ...], "a.b")
+    with pytest.raises(ConfigError, match=r"^a\.b\[1\]: must be a finite number"):
+        coerce([1.0, value], float | tuple[float, ...], "a.b")
+    with pytest.raises(ConfigError, match=r"^ppf\.kappa: must be a finite number"):
+        parse(PPFConfig, {"kappa": value}, "ppf")
+
+
+def test_unions_still_pick_the_matching_option():
+    assert coerce(2, float | tuple[float, ...], "x") == 2.0
+    assert coerce([1, 2], float | tuple[float, ...], "x") == (1.0, 2.0)
+    assert coerce(None, float | tuple[float, ...] | None, "x") is None
+    with pytest.raises(ConfigError, match="expected float or a list of float"):
+        coerce("fast", float | tuple[float, ...], "x")
+
+
+def test_the_defaults_never_pass_through_coerce():
+    """Omitted keys keep their defaults (stop = inf among them) and a resolved scenario
+    reloads: no default is a non-finite number that coerce would now reject."""
+    for name in ("paper", "ur5"):
+        table = load(name).to_table()
+        assert load(name).with_overrides([]).to_table() == table
+
+
+def test_unknown_controller_names_the_key():
+    with pytest.raises(ConfigError, match=r"^control\.controller: unknown controller 'x'"):
+        load("paper", ["control.controller='x'"])
+    with pytest.raises(ConfigError, match=r"^unknown controller 'x'"):
+        controllers.get("x")
+
+
+def test_two_link_parameters_only_for_two_link_plants():
+    urdf = UrdfConfig(robot="ur5")
+    with pytest.raises(Invalid, match="actual: two-link parameters are only for"):
+        PlantConfig(model="urdf", urdf=urdf, actual=ACTUAL)
+    with pytest.raises(Invalid, match="nominal: two-link parameters are only for"):
+        PlantConfig(model="urdf", urdf=urdf, nominal=TwoLinkParameters(m1=1.0))
+    plant = PlantConfig(model="urdf", urdf=urdf)
+    assert plant.actual is None and plant.nominal is None
+    assert PlantConfig().actual == ACTUAL and PlantConfig().nominal == NOMINAL
+    assert PlantConfig(model="lagrange", actual=NOMINAL).actual == NOMINAL
+    with pytest.raises(ConfigError, match=r"^plant\.actual: two-link parameters"):
+        load("ur5", ["plant.actual.m1=5"])
+    with pytest.raises(ConfigError, match=r"^plant\.actual: two-link parameters"):
+        load("paper", ["plant.model='urdf'", "plant.urdf.robot='ur5'"])
+    assert set(load("ur5").to_table()["plant"]) == {"model", "gravity", "urdf"}
+
+
+def test_saturation_needs_effort_limits_at_validation():
+    with pytest.raises(ConfigError, match=r"^control\.saturate: this plant has no effort"):
+        load("paper", ["control.saturate=true"])
+    assert load("paper", ["control.saturate=true", "control.torque_limit=100"])
+    assert load("ur5", ["control.saturate=true"]).control.saturate    # URDF effort limits
+
+
+def test_unknown_top_level_keys_from_overrides():
+    with pytest.raises(ConfigError, match=r"^nosuch: unknown key"):
+        load("paper", ["nosuch=1"])
+    with pytest.raises(ConfigError, match=r"^sim2: unknown key \(did you mean 'sim'\?\)"):
+        load("paper", ["sim2.dt=1"])
