@@ -13,7 +13,7 @@ from .controllers import Controller, register
 from .controllers.plugins import load_laws
 from .errors import ConfigError, ManipctlError, ModelError
 from .output import load_run
-from .policy import policy
+from .simulation.policy import policy
 from .result import SimulationResult
 from .scenario import Scenario
 from .scenario import load as load_scenario

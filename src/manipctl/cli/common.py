@@ -541,5 +541,3 @@ def progress(total: int | None, description: str, *, unit: str = "runs",
     p.close()
 
 
-# the command line shows the first compilation of an engine with its progress
-simulation.on_compile = compile_status

@@ -62,7 +62,7 @@ def with_batch(spec, batch, jobs):
     what fits, before anything is written)."""
     import dataclasses
 
-    from .. import batch as _batch
+    from ..simulation import batch as _batch
     from ..studies import executor
 
     if batch is None:

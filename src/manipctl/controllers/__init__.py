@@ -1,119 +1,25 @@
-"""The controllers: the built-in list, and the registry of every law manipctl knows.
+"""The controllers: one module per law (gains dataclass + kernel + ``Controller`` record),
+the comparison laws' design rules, the registry and the law files.
 
-``BUILTIN`` is the one list of the laws that ship with manipctl: their order is their kind
-number in the built-in engine (``manipctl.engine``), and a new built-in law is one module
-plus one entry here. Laws from elsewhere join the registry by
+This facade re-exports the registry (``controllers.registry``) and the records
+(``controllers.base``); the submodules import each other directly, never this facade.
 
-- ``register(controller)`` in Python;
-- ``--law FILE.py[:Name]`` on the command line (``plugins.load_laws``);
-- an installed package's entry point in the group ``manipctl.controllers`` (loaded on the
-  first look-up), whose value is a ``Controller`` or a list of them.
-
-A name is unique: a law that would shadow another is refused.
+Layer: controllers, above ``plants`` (imports ``kernels``, the foundation modules and
+``plants``). Used by ``scenario`` and every layer above it.
 """
 
-from __future__ import annotations
-
-import difflib
-
-from ..errors import ConfigError
-from . import (
-    atntsm,
-    ctc,
-    fast_tsm_yu2005,
-    ftnhc,
-    ftnhc_ppc,
-    ftnhc_ppc_guarded,
-    hinf_chen1994,
-    nftsm_yang2011,
-    ntsm_feng2002,
-    ppc_br2014,
-)
 from .base import Configured, Controller, Gains
-
-BUILTIN: tuple[Controller, ...] = (
-    ftnhc_ppc.CONTROLLER,
-    ftnhc.CONTROLLER,
-    hinf_chen1994.CONTROLLER,
-    ntsm_feng2002.CONTROLLER,
-    atntsm.CONTROLLER,
-    fast_tsm_yu2005.CONTROLLER,
-    nftsm_yang2011.CONTROLLER,
-    ppc_br2014.CONTROLLER,
-    ctc.CONTROLLER,
-    ftnhc_ppc_guarded.CONTROLLER,
+from .registry import (
+    BUILTIN,
+    DEFAULT,
+    get,
+    load_laws,
+    names,
+    register,
+    register_module,
+    registry,
+    resolve,
 )
 
-#: the scenario default (``control.controller``) when a scenario names none
-DEFAULT = BUILTIN[0].name
-
-_REGISTRY: dict[str, Controller] = {c.name: c for c in BUILTIN}
-_entry_points_loaded = False
-
-
-def register(controller: Controller, origin: str = "") -> Controller:
-    """Add ``controller`` to the registry; registering the same object again is a no-op."""
-    if not isinstance(controller, Controller):
-        raise ConfigError(f"{origin or 'register'}: expected a manipctl Controller "
-                          f"(got {type(controller).__name__})")
-    known = _REGISTRY.get(controller.name)
-    if known is controller:
-        return controller
-    if known is not None:
-        what = "a built-in controller" if known in BUILTIN else "a controller already loaded"
-        raise ConfigError(f"{origin + ': ' if origin else ''}the name '{controller.name}' "
-                          f"clashes with {what}; give the law another name")
-    _REGISTRY[controller.name] = controller
-    return controller
-
-
-def _load_entry_points() -> None:
-    global _entry_points_loaded
-    if _entry_points_loaded:
-        return
-    _entry_points_loaded = True
-    from . import plugins
-
-    for controller, origin in plugins.entry_point_laws():
-        register(controller, origin)
-
-
-def registry() -> dict[str, Controller]:
-    """Every known controller by name (built-ins first)."""
-    _load_entry_points()
-    return dict(_REGISTRY)
-
-
-def get(name: str, where: str = "") -> Controller:
-    """The controller ``name``; an unknown name fails naming ``where`` (the key it came
-    from, e.g. ``control.controller``) when given."""
-    found = registry().get(name)
-    if found is not None:
-        return found
-    close = difflib.get_close_matches(str(name), list(_REGISTRY), n=1)
-    hint = f" (did you mean '{close[0]}'?)" if close else ""
-    prefix = f"{where}: " if where else ""
-    raise ConfigError(f"{prefix}unknown controller '{name}'{hint}; known: "
-                      f"{', '.join(_REGISTRY)} (a law in a file: --law FILE.py)")
-
-
-def names() -> list[str]:
-    return list(registry())
-
-
-def resolve(controller, scenario=None) -> Configured:
-    """A name, a ``Controller`` or a ``Configured`` as a ``Configured`` law: gains from the
-    object, else from ``scenario`` (its ``[controllers.NAME]`` table), else the defaults."""
-    if isinstance(controller, Configured):
-        return controller
-    if isinstance(controller, str):
-        controller = get(controller)
-    if not isinstance(controller, Controller):
-        raise ConfigError(f"controller: expected a name, a Controller or a configured "
-                          f"controller (got {type(controller).__name__})")
-    gains = scenario.controllers.get(controller.name) if scenario is not None else None
-    return Configured(controller, gains if gains is not None else controller.gains())
-
-
-__all__ = ["BUILTIN", "DEFAULT", "Configured", "Controller", "Gains", "get", "names",
-           "register", "registry", "resolve"]
+__all__ = ["BUILTIN", "DEFAULT", "Configured", "Controller", "Gains", "get", "load_laws",
+           "names", "register", "register_module", "registry", "resolve"]

@@ -7,6 +7,13 @@ file imports once per process, an edited file is a new module (and a new engine,
 once: ``manipctl.engine``), and a study's workers import exactly what the study started
 with. A law file must stand alone: it may import installed packages, not its neighbours.
 
+The registry (``controllers.registry``) registers what this module loads; this module
+registers nothing itself.
+
+Layer: controllers (imports ``cache``, ``errors``, ``io`` and ``controllers.base``). Used by
+``controllers.registry``, ``engine`` (the laws of a file share an engine) and the studies
+(a law file's source shipped to the workers).
+
 Every failure is one ``ConfigError`` line naming the file and the rule: no such file, not a
 Python file, does not import (with the file's line), defines no law, defines gains that fail
 their own validation, or a name that clashes with a built-in law.
@@ -16,20 +23,20 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import os
 import sys
 import traceback
 from pathlib import Path
 
+from ..cache import cache_dir
 from ..errors import ConfigError, ManipctlError
+from ..io import write_bytes
+from .base import Controller
 
 #: the file each imported law module was read from (its content-addressed copy aside)
 ORIGINS: dict[str, Path] = {}
 
 
 def _copy_directory() -> Path:
-    from ..engine import cache_dir
-
     return cache_dir() / "laws"
 
 
@@ -62,10 +69,7 @@ def module_from_source(data: bytes, origin: Path | str):
     copy = _copy_directory() / f"{name}.py"
     try:
         if not copy.is_file() or copy.read_bytes() != data:
-            copy.parent.mkdir(parents=True, exist_ok=True)
-            tmp = copy.with_name(f".{copy.name}.{os.getpid()}.tmp")
-            tmp.write_bytes(data)
-            os.replace(tmp, copy)
+            write_bytes(copy, data)
     except OSError as err:
         raise ConfigError(f"--law {origin}: cannot copy it into the cache {copy.parent} "
                           f"({err.strerror}); set MANIPCTL_CACHE_DIR") from None
@@ -131,8 +135,6 @@ def _where(err: BaseException, path: Path) -> str:
 def laws_in(module) -> dict:
     """The ``Controller`` records a module defines at its top level (whose law is one of its
     own functions: a built-in imported for comparison is not the file's), by attribute."""
-    from .base import Controller
-
     def own(c):
         return getattr(getattr(c.law, "py_func", c.law), "__module__", None) == module.__name__
 
@@ -148,37 +150,6 @@ def split_spec(spec: str) -> tuple[str, str | None]:
     return str(spec), None
 
 
-def load_laws(spec: str) -> list:
-    """The laws of a ``--law`` argument (every law of the file, or the one named), checked
-    and registered."""
-    file, wanted = split_spec(spec)
-    module = module_from_file(file)
-    return register_module(module, ORIGINS[module.__name__], wanted)
-
-
-def register_module(module, path, wanted: str | None = None) -> list:
-    """Check and register the laws of an imported law module (all, or the one named)."""
-    from . import register
-
-    found = laws_in(module)
-    if not found:
-        raise ConfigError(f"--law {path}: defines no law (a module-level "
-                          "manipctl.lawkit.Controller)")
-    if wanted is not None:
-        picked = [c for attr, c in found.items() if wanted in (attr, c.name)]
-        if not picked:
-            names = ", ".join(sorted({c.name for c in found.values()}))
-            raise ConfigError(f"--law {path}:{wanted}: no such law in the file (it defines: "
-                              f"{names})")
-        found = {wanted: picked[0]}
-    out = []
-    for controller in dict.fromkeys(found.values()):
-        check(controller, f"--law {path}")
-        register(controller, f"--law {path}")
-        out.append(controller)
-    return out
-
-
 def check(controller, origin: str) -> None:
     """The law's own default gains validate (a one-line error naming the file)."""
     try:
@@ -192,8 +163,6 @@ def entry_point_laws() -> list:
     """(controller, origin) of every law that installed packages declare in the entry-point
     group ``manipctl.controllers`` (a Controller, or a list or tuple of them)."""
     from importlib.metadata import entry_points
-
-    from .base import Controller
 
     out = []
     for ep in entry_points(group="manipctl.controllers"):

@@ -53,8 +53,8 @@ from ..extras import require
 gymnasium = require("gym", "gymnasium")
 
 from ..kernels import loop as kloop  # noqa: E402
-from ..policy import Policy  # noqa: E402
-from ..sampled import CompiledPlant, sample  # noqa: E402
+from ..simulation.policy import Policy  # noqa: E402
+from ..simulation.sampled import CompiledPlant, sample  # noqa: E402
 from ..scenario import Scenario, load  # noqa: E402
 from ..simulation import STATUS  # noqa: E402
 
@@ -79,7 +79,7 @@ class TrackingEnv(gymnasium.Env):
         self.scenario = sc
         law = base_law or sc.control.controller
         if sc.plant.engine == "mujoco":
-            from ..mujoco_loop import MujocoPlant
+            from ..simulation.mujoco import MujocoPlant
 
             self.plant = MujocoPlant(sc, law, stops=True)
         else:

@@ -17,7 +17,7 @@ import numpy as np
 
 from . import funnel, signals
 from .bundles import Law, Plant, Plants, Schedule
-from .jit import kernel
+from .jit import kernel, rebind
 from .loop import _AR, _DRHO, _QR, _RHO, _VR, Work
 
 #: ``flags`` (int64): the law's kind in its engine, whether it stops at the funnel
@@ -55,3 +55,34 @@ def load(t, q, dq, y, reference, funnel_table, slots):
     signals.value_and_derivatives(reference, t, t, sl[_QR], sl[_VR], sl[_AR])
     funnel.rho_and_rate(funnel_table, t, sl[_RHO], sl[_DRHO])
     return -1
+
+
+# ---------------------------------------------------------------------- the sample
+#: the operation ``step`` calls by name, bound by ``bind``: ``sample``, the loop's
+#: sampled-data step of an engine's law (``loop.bind(...).sample``) or of a Python law
+OPS = ("sample",)
+
+
+def _unbound(*args):
+    raise RuntimeError("kernels.policy: the template is unbound; use bind(...).step")
+
+
+sample = _unbound
+
+
+def bind(jit=None, **ops):
+    """``step`` with ``ops`` (``sample``) as its global, passed through ``jit`` (a numba
+    decorator; None: plain Python)."""
+    return rebind(globals(), ("step",), OPS, ops, jit)
+
+
+def step(t, q, dq, y, held, gains, flags, header, params, ws, reference, funnel_table, vec,
+         mat, scratch, slots, ds, law_signals, zeros, period):
+    """One policy sample from flat arrays: returns -1, the joint found outside the funnel
+    (a law that stops there), or -2 - i for a non-finite entry i of [q, q']."""
+    bad = load(t, q, dq, y, reference, funnel_table, slots)
+    if bad != -1:
+        return bad
+    plants, ctrl, sched, work = bundles(gains, flags, header, params, ws, vec, mat, scratch,
+                                        slots, ds, law_signals, zeros, period)
+    return sample(plants, ctrl, t, y, slots, sched, 0, held, work, y[2 * q.size:])

@@ -24,6 +24,7 @@ from ..config import as_table, parse, unknown_key
 from ..errors import ConfigError
 from . import components as comp
 from . import montecarlo
+from .budget import check_budget
 from .keypath import apply as apply_overrides
 from .sections import (
     ControlConfig,
@@ -255,8 +256,6 @@ def validate(s: Scenario) -> None:
         raise ConfigError(f"control.rate_hz: {rate:g} Hz samples faster than the step "
                           f"sim.dt = {s.sim.dt:g} s can follow (at most {1 / s.sim.dt:g} Hz); "
                           "lower the rate or shorten sim.dt")
-    from ..simulation import check_budget
-
     check_budget(s, record=False, memory=False)         # the steps, on any machine
 
 

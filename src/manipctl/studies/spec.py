@@ -52,9 +52,10 @@ class StudySpec:
             module = plugins.module_from_source(text.encode(), "the study's law")
             plugins.register_module(module, "the study's law")
 
-    def compile_engines(self) -> None:
-        """Load (or compile, announced) the engine of every controller of the study in this
-        process, so that its worker processes find them compiled on disk."""
+    def compile_engines(self, on_compile=None) -> None:
+        """Load (or compile, announced through ``on_compile``: see ``engine.first_call``)
+        the engine of every controller of the study in this process, so that its worker
+        processes find them compiled on disk."""
         from .. import engine
         from ..simulation import simulate
 
@@ -70,11 +71,12 @@ class StudySpec:
             eng = engine.for_controller(law) if law.compiled else None
             if eng is not None and eng.family not in seen:
                 seen.add(eng.family)
-                simulate(scenario, name)
+                simulate(scenario, name, on_compile=on_compile)
             if self.batch and law.compiled:
-                from ..batch import simulate_many
+                from ..simulation import simulate_many
 
-                simulate_many([scenario], name, lanes=1)     # the law's batch engine
+                simulate_many([scenario], name, lanes=1,     # the law's batch engine
+                              on_compile=on_compile)
 
     # ------------------------------------------------------------------ enumeration
     @property
@@ -177,7 +179,7 @@ class StudySpec:
     def _validate_point(self, point: int) -> int:
         """Check grid point ``point`` (every key, all controllers' gains; its [montecarlo]
         keys and their typical draw) and return the steps of its runs."""
-        from ..simulation import check_budget
+        from ..scenario.budget import check_budget
 
         table = self.point_table(point)
         scenario = from_table(table)
@@ -219,7 +221,7 @@ def check_work(steps: int, runs: int) -> None:
 def check_memory(need: int, runs: int, n: int) -> None:
     """The error trajectories of every run (read together for the study's figures) must
     fit this machine's memory."""
-    from ..simulation import MEMORY_SHARE, available_memory
+    from ..scenario.budget import MEMORY_SHARE, available_memory
 
     free = available_memory()
     if free is not None and need > MEMORY_SHARE * free:
@@ -277,7 +279,7 @@ def simulate_runs(spec: StudySpec, runs) -> list[tuple[dict, object | None, obje
     built = [(row, scenario) for row, scenario, _ in out if scenario is not None]
     results: dict[int, object] = {}
     if spec.batch and built:
-        from ..batch import simulate_many
+        from ..simulation import simulate_many
 
         start = time.perf_counter()
         try:
@@ -299,7 +301,7 @@ def simulate_runs(spec: StudySpec, runs) -> list[tuple[dict, object | None, obje
                     result, share = results[row["run"]]
                     start -= share
                 elif spec.batch:               # alone: a batch of one (the same bits)
-                    from ..batch import simulate_many
+                    from ..simulation import simulate_many
 
                     result = simulate_many([scenario], row["controller"],
                                            record_every=spec.record_every, lanes=1)[0]

@@ -6,7 +6,7 @@ A ``SampledPlant`` does what the compiled loop does around its samples
 
 - ``measure(j)``: the state at sample j as the controller sees it: plus the seeded
   measurement noise row j of the scenario, rounded to the encoder steps (the noise and
-  quantization of ``simulation.prepare``);
+  quantization of ``simulation.inputs.prepare``);
 - ``hold(command, signals, state)``: the command applied until the next sample, one
   sample late with ``control.delay_samples = 1``; the law's signals and state go into
   the record;
@@ -18,8 +18,11 @@ A ``SampledPlant`` does what the compiled loop does around its samples
 sampled-data path with its samples taken out of the step schedule, so that between two
 chunks the command comes from Python (``Carry.held``). With the policy of the scenario's
 law it is the compiled sampled loop itself (``drive``; tests/test_policy.py checks it),
-with an agent's torques it is the gymnasium environment's plant. ``mujoco_loop``
+with an agent's torques it is the gymnasium environment's plant. ``simulation.mujoco``
 has the other plant, MuJoCo in its own integrator.
+
+Layer: simulation (imports ``engine``, ``kernels`` and the drivers ``inputs``, ``loop`` and
+``policy`` beside it). Used by ``simulation.mujoco`` and ``envs``.
 """
 
 from __future__ import annotations
@@ -29,21 +32,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from . import engine
-from .kernels import bundles
-from .kernels import loop as kloop
+from .. import engine
+from ..kernels import bundles
+from ..kernels import loop as kloop
+from .inputs import prepare
+from .loop import new_carry, new_workspace, result_of
 from .policy import LeftFunnel, funnel_at, reference_at
-from .simulation import _result, prepare
-
-
-def carry(y0: np.ndarray, n: int, k: int) -> bundles.Carry:
-    """A fresh ``Carry`` for a run starting at y0 (k law signals): what the kernel keeps."""
-    c = bundles.Carry(y=y0.copy(), held=np.zeros((kloop.H_SIGNALS + k, n)),
-                      counters=np.zeros(kloop.N_COUNTERS, dtype=np.int64),
-                      fcarry=np.full(kloop.N_FCARRY, np.nan))
-    c.counters[kloop.C_FIRST_STEP] = -1
-    c.counters[kloop.C_EVENT_STEP] = -1
-    return c
 
 
 class SampledPlant:
@@ -55,7 +49,7 @@ class SampledPlant:
 
     def __init__(self, scenario, inputs, sample_steps: np.ndarray, every: int, stops: bool):
         self.scenario = scenario
-        self.inputs = inputs
+        self.inputs = inputs = replace(inputs, every=every)
         self.stops = bool(stops)
         law = inputs.controller
         self.n = n = inputs.actual.dof
@@ -71,7 +65,7 @@ class SampledPlant:
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
-        self.carry = carry(self.inputs.y0, self.n, self.k)
+        self.carry = new_carry(self.inputs.y0, self.n, self.k)
         self.samples_done = 0
         self.wall = 0.0
 
@@ -137,8 +131,8 @@ class SampledPlant:
         stops there, as the compiled loop's ``_sample`` stops it."""
         c = self.carry
         step, joint = int(self.sample_steps[j]), err.joint - 1
-        kloop._first_violation.py_func(c.counters, c.fcarry, step, joint, err.x1, err.rho)
-        kloop._event.py_func(c.counters, c.fcarry, kloop.LEFT_FUNNEL, step, joint, err.x1,
+        kloop.first_violation.py_func(c.counters, c.fcarry, step, joint, err.x1, err.rho)
+        kloop.event.py_func(c.counters, c.fcarry, kloop.LEFT_FUNNEL, step, joint, err.x1,
                              err.rho)
 
     def advance(self, j: int) -> None:
@@ -153,9 +147,7 @@ class SampledPlant:
 
     def result(self, loop: str):
         """The run so far as a ``SimulationResult`` (``loop`` names the engine)."""
-        r = _result(self.scenario, self.inputs, self.carry, self.rows, self.every,
-                    self.signals_at, self.state_at, self.wall)
-        return replace(r, loop=loop)
+        return result_of(self.scenario, self.inputs, self.carry, self.rows, self.wall, loop)
 
 
 class CompiledPlant(SampledPlant):
@@ -164,7 +156,7 @@ class CompiledPlant(SampledPlant):
 
     def __init__(self, scenario, controller=None, *, stops: bool | None = None,
                  record_every: int | None = None):
-        inputs = prepare(scenario, controller)
+        inputs = prepare(scenario, controller, record_every=record_every, record=True)
         if inputs.sample_period <= 0:
             raise ValueError("control.rate_hz: a plant stepped between samples needs a "
                              "sample rate")
@@ -173,8 +165,7 @@ class CompiledPlant(SampledPlant):
         inputs = replace(inputs, step_flags=flags & ~np.int64(kloop.SAMPLE))
         law = inputs.controller
         stops = law.uses_funnel if stops is None else stops
-        every = record_every or scenario.sim.record_every
-        super().__init__(scenario, inputs, sample_steps, every, stops)
+        super().__init__(scenario, inputs, sample_steps, inputs.every, stops)
         # the law is never evaluated in the kernel (no sample steps): the built-in engine
         # steps any law's arm; its signals and state come from ``hold``
         self._engine = engine.builtin()
@@ -184,10 +175,7 @@ class CompiledPlant(SampledPlant):
 
     def reset(self) -> None:
         super().reset()
-        sig = self.inputs.signals
-        self._work = kloop.workspace(
-            self.n, self.inputs.state_size, self.k, self.inputs.controller.scratch,
-            (sig["reference"], sig["disturbance"], sig["effectiveness"], sig["additive"]))
+        self._work = new_workspace(self.inputs)
         self._record = bundles.Record(self.rows, np.int64(self.every))
 
     def _integrate(self, k0, k1):

@@ -23,6 +23,10 @@ start-of-step acceleration for Euler), rho, the law's signals and state. A run s
 the compiled loop stops it: a barrier law with its measured error outside the funnel at
 a sample, or the arm outside it at a step start ("left_funnel"); a state beyond 1e8 or
 MuJoCo's own bad-acceleration reset ("diverged"). ``result.loop`` is "mujoco".
+
+Layer: simulation (imports ``plants``, ``extras``, ``errors``, ``kernels`` and the drivers
+``inputs``, ``policy`` and ``sampled`` beside it). Used by ``simulation.runs`` (when a
+scenario asks for MuJoCo), ``envs`` and the MuJoCo examples.
 """
 
 from __future__ import annotations
@@ -32,16 +36,17 @@ from dataclasses import replace
 
 import numpy as np
 
-from . import engine
-from .errors import ConfigError
-from .extras import require
-from .kernels import funnel as kfunnel
-from .kernels import loop as kloop
-from .kernels import signals as ksignals
-from .plants import mujoco_plant
+from .. import plants
+from ..errors import ConfigError
+from ..extras import require
+from ..kernels import funnel as kfunnel
+from ..kernels import loop as kloop
+from ..kernels import signals as ksignals
+from ..plants import mujoco_plant
+from .inputs import prepare
+from .loop import PLANT_OPS
 from .policy import Policy
 from .sampled import SampledPlant, drive
-from .simulation import prepare
 
 ENGINE = "mujoco"
 # rows of the per-step signal buffer
@@ -50,7 +55,7 @@ _D, _L, _TBAR, _QD, _VD, _AD, _RHO, _DRHO = range(8)
 
 def model(scenario):
     """The scenario's actual arm as a native MuJoCo model (``mujoco_plant.MujocoArm``)."""
-    return mujoco_plant.build(prepare(scenario).actual, native=True)
+    return mujoco_plant.build(plants.build(scenario.plant)[0], native=True)
 
 
 class MujocoPlant(SampledPlant):
@@ -58,10 +63,12 @@ class MujocoPlant(SampledPlant):
     timesteps) at a time; see the module docstring."""
 
     def __init__(self, scenario, controller=None, *, stops: bool | None = None,
-                 record_every: int | None = None):
+                 record_every: int | None = None, inputs=None):
+        """``inputs``: the scenario's ``simulation.prepare(scenario, controller)``, when the
+        caller has it already."""
         mujoco = require("mujoco", "mujoco")
         self._mj = mujoco
-        inputs = prepare(scenario, controller)
+        inputs = prepare(scenario, controller) if inputs is None else inputs
         self.arm = arm = mujoco_plant.build(inputs.actual, native=True)
         h = float(arm.model.opt.timestep)
         period = inputs.sample_period
@@ -89,7 +96,7 @@ class MujocoPlant(SampledPlant):
         sig = inputs.signals
         self._tables = (sig["disturbance"], sig["effectiveness"], sig["additive"])
         self._nominal = inputs.nominal.bundle()
-        self._dynamics = engine.builtin().module.dynamics
+        self._dynamics = PLANT_OPS["dynamics"]
         n = self.n
         self._buf = np.zeros((8, n))
         self._h0 = np.zeros((n, n))
@@ -134,10 +141,10 @@ class MujocoPlant(SampledPlant):
             outside = np.nonzero(np.abs(q - qr) >= rho)[0]
             if outside.size:
                 i = int(outside[0])
-                kloop._first_violation.py_func(c.counters, c.fcarry, k, i, q[i] - qr[i],
+                kloop.first_violation.py_func(c.counters, c.fcarry, k, i, q[i] - qr[i],
                                                rho[i])
                 if self.stops:
-                    kloop._event.py_func(c.counters, c.fcarry, kloop.LEFT_FUNNEL, k, i,
+                    kloop.event.py_func(c.counters, c.fcarry, kloop.LEFT_FUNNEL, k, i,
                                          q[i] - qr[i], rho[i])
                     return
             for rows, out in zip(self._tables, (dist, loe, add), strict=True):
@@ -152,7 +159,7 @@ class MujocoPlant(SampledPlant):
                              and np.abs(d.qvel).max() < kloop.DIVERGENCE_LIMIT):
                 bad = np.nonzero(~np.isfinite(command))[0]
                 joint = int(bad[0]) if bad.size else int(np.argmax(np.abs(v)))
-                kloop._event.py_func(c.counters, c.fcarry, kloop.DIVERGED, k, joint,
+                kloop.event.py_func(c.counters, c.fcarry, kloop.DIVERGED, k, joint,
                                      np.nan, np.nan)
                 return
         y[:n], y[n:2 * n] = d.qpos[qpos], d.qvel[dof]
@@ -187,15 +194,17 @@ def _slice(addresses: np.ndarray):
 
 
 def simulate(scenario, controller=None, *, refine: int = 1, dt: float | None = None,
-             record_every: int | None = None, progress=None, chunks: int = 40):
+             record_every: int | None = None, progress=None, on_compile=None):
     """``manipctl.simulate`` for ``plant.engine = "mujoco"``: the law as a ``Policy`` on
     ``MujocoPlant``; returns a ``SimulationResult`` with ``loop = "mujoco"``. ``refine``
-    and ``dt`` do not apply (MuJoCo steps its model's own timestep); ``chunks`` neither
-    (``progress`` is told after every hundredth of the samples)."""
+    and ``dt`` do not apply (MuJoCo steps its model's own timestep; ``progress`` is told
+    after every hundredth of the samples). The run is prepared once, its budget checked
+    with the compiled loop's record instants unless ``record_every`` says otherwise."""
     if refine != 1 or dt is not None:
         raise ConfigError("plant.engine: the MuJoCo engine steps its model's own timestep "
                           "(no refined or other dt; a convergence check does not apply)")
-    plant = MujocoPlant(scenario, controller, record_every=record_every)
-    policy = Policy(scenario, plant.inputs.law, inputs=plant.inputs)
+    inputs = prepare(scenario, controller, record=record_every is None)
+    plant = MujocoPlant(scenario, controller, record_every=record_every, inputs=inputs)
+    policy = Policy(scenario, plant.inputs.law, inputs=plant.inputs, on_compile=on_compile)
     drive(plant, policy, progress)
     return plant.result(ENGINE)

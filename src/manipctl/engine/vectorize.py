@@ -1,0 +1,149 @@
+"""The batch engines' compile-time tools: the law's and plant's kernels rebuilt with
+``kernels.vmath`` (``vector_math``), and LLVM's loop vectorizer forced to the widest vector
+while a batch engine compiles (``vector_width``).
+
+Layer: engine (imports ``kernels.vmath``). Used by the generated batch engine modules and
+``engine.compiling``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+import types
+from types import ModuleType
+
+import numba
+from numba.core.registry import CPUDispatcher
+
+from ..kernels import vmath
+
+#: the vector width a batch engine is compiled for: 8 doubles (zmm) where the CPU has
+#: AVX-512 (1.45x LLVM's own choice of 4 on the development machine), 0 leaves it to LLVM
+VECTOR_WIDTH = 8
+
+_REBUILT: dict[int, tuple] = {}
+_OPTIONS = ("inline", "error_model", "fastmath", "boundscheck")
+
+
+def _inlined(fn) -> bool:
+    return isinstance(fn, CPUDispatcher) and fn.targetoptions.get("inline") == "always"
+
+
+def _names(code: types.CodeType) -> set[str]:
+    """The global and attribute names a function's code (and its nested code) uses."""
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _names(const)
+    return names
+
+
+def vector_math(fn):
+    """``fn``, an inlined numba kernel, with its exp, log, sin, cos and arctan (``np.*``,
+    ``math.*`` or imported by name) and those of every inlined kernel it calls (directly or
+    through a module attribute) computed by ``kernels.vmath``: the same code, rebuilt with
+    globals where those names are vmath's. A kernel without such calls is returned as it
+    is; so is anything that is not an inlined kernel (a compiled routine, a closure's
+    variables, ``x ** p``, other functions of libm): it keeps glibc's scalar math, correct
+    but not vectorized."""
+    if not _inlined(fn):
+        return fn
+    key = id(fn)
+    if key not in _REBUILT:
+        _REBUILT[key] = (fn, fn)                     # while it is being rebuilt
+        py = fn.py_func
+        names = _names(py.__code__)
+        changed = {name: new for name in names if name in py.__globals__
+                   for old in (py.__globals__[name],)
+                   if (new := _substitute(old, names)) is not old}
+        if changed:
+            namespace = {**py.__globals__, **changed}
+            rebuilt = types.FunctionType(py.__code__, namespace, py.__name__, py.__defaults__,
+                                         py.__closure__)
+            rebuilt.__qualname__, rebuilt.__doc__ = py.__qualname__, py.__doc__
+            options = {k: v for k, v in fn.targetoptions.items() if k in _OPTIONS}
+            _REBUILT[key] = (fn, numba.njit(**options)(rebuilt))
+    return _REBUILT[key][1]
+
+
+def _substitute(value, names):
+    if isinstance(value, ModuleType):
+        if id(value) in vmath.MODULES:
+            return vmath.MODULES[id(value)]
+        replaced = {name: vector_math(getattr(value, name)) for name in names
+                    if _inlined(getattr(value, name, None))}
+        replaced = {k: v for k, v in replaced.items() if v is not getattr(value, k)}
+        if not replaced:
+            return value
+        stand_in = ModuleType(value.__name__)
+        stand_in.__dict__.update({**vars(value), **replaced})
+        return stand_in
+    try:
+        if value in vmath.SUBSTITUTES:
+            return vmath.SUBSTITUTES[value]
+    except TypeError:                                # unhashable
+        return value
+    return vector_math(value)
+
+
+@contextlib.contextmanager
+def vector_width(doubles: int):
+    """Compile inside this block with LLVM's loop vectorizer forced to ``doubles`` lanes
+    (process-wide while it lasts; numba compiles under a lock). LLVM's own choice on a CPU
+    with AVX-512 is 4 (prefer-vector-width=256); 8 runs 1.45x faster there. On a CPU
+    without 512-bit vectors LLVM splits the wider vectors in two: still correct."""
+    import llvmlite.binding as llvm
+
+    if not doubles:
+        yield
+        return
+    llvm.set_option("", f"-force-vector-width={doubles}")
+    try:
+        with _without_llvm_remarks():
+            yield
+    finally:
+        llvm.set_option("", "-force-vector-width=0")
+
+
+@contextlib.contextmanager
+def _without_llvm_remarks():
+    """With a forced width LLVM prints a line 'remark: ... loop not vectorized' on the
+    process's stderr (file descriptor 2) for every loop that stays scalar (the scans of the
+    rare events, the remainder loops): noise to a user. File descriptor 2 goes to a file
+    meanwhile, Python's ``sys.stderr`` (the announcement, a progress display) keeps the
+    terminal, and whatever else was written there is passed on afterwards."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    python_stderr = sys.stderr
+    on_fd2 = _fileno(python_stderr) == 2
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        if on_fd2:
+            sys.stderr = open(os.dup(saved), "w", encoding=python_stderr.encoding,  # noqa: SIM115
+                              errors="backslashreplace", buffering=1)
+        try:
+            yield
+        finally:
+            if on_fd2:
+                sys.stderr.close()
+                sys.stderr = python_stderr
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            rest = [line for line in sink.read().decode(errors="replace").splitlines(True)
+                    if not line.startswith("remark: ")]
+            if rest:
+                sys.stderr.write("".join(rest))
+                sys.stderr.flush()
+
+
+def _fileno(stream) -> int:
+    try:
+        return stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        return -1
+
+

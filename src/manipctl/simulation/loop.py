@@ -1,0 +1,232 @@
+"""One closed loop: a scenario's prepared inputs through the engine's compiled loop (or,
+for a plain Python law, the same loop's source interpreted), wrapped in a
+``SimulationResult``.
+
+``run(scenario, inputs)`` runs inputs prepared once (``inputs.inputs_for``: the law
+resolved, the plants built, the budget checked); ``simulation.runs.simulate`` prepares and
+calls it. A first compilation is announced through the caller's ``on_compile``
+(``engine.first_call``).
+
+Layer: simulation (imports ``engine``, ``controllers``, ``plants``, ``result``, ``scenario``,
+``errors`` and ``kernels``). Used by ``simulation``'s other drivers and the layers above.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from .. import engine
+from ..errors import ConfigError
+from ..kernels import bundles, funnel, signals
+from ..kernels import loop as kloop
+from ..plants.kinds import KINDS
+from ..result import SimulationResult
+from ..scenario import Scenario
+from .inputs import KernelInputs
+
+STATUS = {kloop.OK: "ok", kloop.LEFT_FUNNEL: "left_funnel", kloop.DIVERGED: "diverged"}
+
+
+def new_carry(y0: np.ndarray, n: int, k: int) -> bundles.Carry:
+    """A fresh ``Carry`` for a run starting at y0 (k law signals): what the kernel keeps
+    from one call to the next."""
+    carry = bundles.Carry(y=y0.copy(), held=np.zeros((kloop.H_SIGNALS + k, n)),
+                          counters=np.zeros(kloop.N_COUNTERS, dtype=np.int64),
+                          fcarry=np.full(kloop.N_FCARRY, np.nan))
+    carry.counters[kloop.C_FIRST_STEP] = -1
+    carry.counters[kloop.C_EVENT_STEP] = -1
+    return carry
+
+
+def new_workspace(inputs: KernelInputs) -> kloop.Work:
+    """The loop's work buffers for ``inputs`` (``kernels.loop.workspace``)."""
+    ctrl, sig = inputs.controller, inputs.signals
+    return kloop.workspace(inputs.actual.dof, inputs.state_size, len(ctrl.signals),
+                           ctrl.scratch, (sig["reference"], sig["disturbance"],
+                                          sig["effectiveness"], sig["additive"]))
+
+
+# ---------------------------------------------------------------------- plant routines
+def _kind(plant):
+    return KINDS[int(plant.header[0])]
+
+
+def _dynamics(plant, q, v, h, b):
+    _kind(plant).mass_matrix_and_bias(plant, q, v, h, b)
+
+
+def _coriolis(plant, q, v, out):
+    _kind(plant).coriolis_matrix(plant, q, v, out)
+
+
+def _gravity(plant, q, out):
+    _kind(plant).gravity(plant, q, out)
+
+
+def _pair(a, b, q, v, ha, ba, hb, bb):
+    _dynamics(a, q, v, ha, ba)
+    _dynamics(b, q, v, hb, bb)
+
+
+#: the plant routines from Python (a bundle's own kind's compiled functions), for the
+#: interpreted loop and a law's trial call: no engine involved
+PLANT_OPS = {"dynamics": _dynamics, "dynamics_pair": _pair, "coriolis": _coriolis,
+             "gravity": _gravity}
+
+
+def law_arguments(inputs: KernelInputs, work: kloop.Work) -> tuple:
+    """The arguments the loop passes the law (``loop.law_bundles``), at the initial state:
+    the reference, funnel and nominal terms of t = 0 filled in (for typing the law on its
+    own, and a trial call). Copies: the run's own buffers are left as they were."""
+    n = inputs.actual.dof
+    y = inputs.y0.copy()
+    work = kloop.Work(*(a.copy() if isinstance(a, np.ndarray) else a for a in work))
+    vec, mat = work.vec, work.mat
+    signals.value_and_derivatives(inputs.signals["reference"], 0.0, 0.0, vec[kloop.V_QR],
+                                  vec[kloop.V_VR], vec[kloop.V_AR])
+    funnel.rho_and_rate(inputs.funnel, 0.0, vec[kloop.V_RHO], vec[kloop.V_DRHO])
+    nominal = inputs.nominal.bundle()
+    q, v = y[:n], y[n:2 * n]
+    _dynamics(nominal, q, v, mat[kloop.M_H0], vec[kloop.V_B0])
+    _coriolis(nominal, q, v, mat[kloop.M_C0])
+    _gravity(nominal, q, vec[kloop.V_G0])
+    inp, out, scratch = kloop.law_bundles.py_func(0.0, q, v, vec[kloop.V_TAU], work)
+    return inputs.gains, inp, y[2 * n:], out, scratch
+
+
+def python_loop(law):
+    """``kernels.loop.advance`` run by the interpreter for the Python law ``law``: the
+    template bound to plain Python functions (the law; the plant kinds' compiled routines,
+    callable from Python). The same source as the compiled loop, hence the same closed
+    loop. An exception in the law is one line naming its file, line and time."""
+    return bind_python(law).advance
+
+
+def bind_python(law):
+    """The loop template bound to the Python law ``law`` (``python_loop``)."""
+    def call_law(kind, g, inp, s, out, work):
+        try:
+            law.law(g, inp, s, out, work)
+        except Exception as err:  # noqa: BLE001 - the user's code: any failure is one line
+            raise ConfigError(f"{engine.where(err, law)}: the law '{law.name}' raised at "
+                              f"t = {inp.t:.6g} s: {type(err).__name__}: {err}") from err
+
+    return kloop.bind(None, law=call_law, law_routine=call_law, **PLANT_OPS)
+
+
+# ---------------------------------------------------------------------- running
+def run(scenario: Scenario, inputs: KernelInputs, *,
+        progress: Callable[[float], None] | None = None, chunks: int = 40,
+        on_compile: engine.OnCompile | None = None) -> SimulationResult:
+    """Run the prepared ``inputs`` of ``scenario`` (``inputs_for``) through the compiled
+    loop of their law's engine, or the interpreted loop of a Python law."""
+    ctrl = inputs.controller
+    every = inputs.every
+    n, k = inputs.actual.dof, len(ctrl.signals)
+    n_steps = inputs.grid.size - 1
+    n_rec = (n_steps + every - 1) // every
+    width = kloop.record_layout(n, k, inputs.state_size)[2]
+    rows = np.empty((max(n_rec, 1), width))      # the kernel writes every row kept
+    carry = new_carry(inputs.y0, n, k)
+    work = new_workspace(inputs)
+    record = bundles.Record(rows, np.int64(every))
+
+    if ctrl.compiled:
+        eng = engine.for_controller(ctrl)
+        plants_b, ctrl_b, sig_b, sched_b = inputs.bundles(eng.kind_of(ctrl))
+
+        def advance(k0, k1):
+            eng.run(plants_b, ctrl_b, sig_b, sched_b, carry, record, work, k0, k1)
+
+        engine.first_call(eng, lambda: advance(0, 0),    # loads (or compiles) the kernel
+                          law_args=law_arguments(inputs, work), on_compile=on_compile)
+    else:
+        plants_b, ctrl_b, sig_b, sched_b = inputs.bundles(0)
+        loop = python_loop(ctrl)
+        warmup = engine.InterpretedLoop()
+        fresh = warmup.needs_compiling()
+        started = time.perf_counter()
+        shown = (on_compile or engine.announce)(warmup) if fresh else contextlib.nullcontext()
+        with shown:
+            engine.check_law(ctrl, law_arguments(inputs, work))   # compiles what it calls
+        if fresh:
+            warmup.record_compile_time(time.perf_counter() - started)
+
+        def advance(k0, k1):
+            loop(plants_b, ctrl_b, sig_b, sched_b, carry, record, work, k0, k1)
+
+    bounds = np.linspace(0, n_steps, (chunks if progress else 1) + 1).astype(np.int64)
+    start = time.perf_counter()
+    for k0, k1 in zip(bounds[:-1], bounds[1:], strict=True):
+        advance(np.int64(k0), np.int64(k1))
+        if progress:
+            progress(float(k1) / n_steps)
+        if carry.counters[kloop.C_STATUS] != kloop.OK:
+            break
+    wall = time.perf_counter() - start
+    return result_of(scenario, inputs, carry, rows, wall)
+
+
+def result_of(scenario, inputs: KernelInputs, carry, rows, wall: float,
+              loop: str | None = None) -> SimulationResult:
+    """The ``SimulationResult`` of a run from what its loop left: the ``Carry`` (status,
+    events, final state) and the record rows; ``loop`` names the loop (default: compiled
+    or python, by the law)."""
+    counters, fcarry = carry.counters, carry.fcarry
+    ctrl = inputs.controller
+    n = inputs.actual.dof
+    n_steps = inputs.grid.size - 1
+    every = inputs.every
+    signals_at, state_at, _ = kloop.record_layout(n, len(ctrl.signals), inputs.state_size)
+    code = int(counters[kloop.C_STATUS])
+    done = n_steps if code == kloop.OK else int(counters[kloop.C_EVENT_STEP])
+    kept = (done + every - 1) // every
+    rec = rows[:kept]
+    t = inputs.grid[:-1][::every][:kept]
+
+    def block(i):
+        return rec[:, i * n:(i + 1) * n]
+
+    def event(step_key, joint_key, x1_key, rho_key):
+        step = int(counters[step_key])
+        if step < 0:
+            return None
+        joint = int(counters[joint_key])
+        return {"time": float(inputs.grid[step]),
+                "step": step, "joint": joint + 1 if joint >= 0 else None,
+                "x1": _num(fcarry[x1_key]), "rho": _num(fcarry[rho_key])}
+
+    first = event(kloop.C_FIRST_STEP, kloop.C_FIRST_JOINT, kloop.F_FIRST_X1,
+                  kloop.F_FIRST_RHO)
+    if code != kloop.OK:
+        status = STATUS[code]
+        stop = event(kloop.C_EVENT_STEP, kloop.C_EVENT_JOINT, kloop.F_EVENT_X1,
+                     kloop.F_EVENT_RHO)
+    elif first is not None:             # a law defined outside the funnel ran on
+        status, stop = "left_funnel", None
+    else:
+        status, stop = "ok", None
+    law_signals = {name: rec[:, signals_at + i * n:signals_at + (i + 1) * n]
+                   for i, name in enumerate(ctrl.signals)}
+    return SimulationResult(
+        scenario=scenario, law=ctrl, gains=inputs.law.gains, status=status,
+        t=t, q=block(kloop.R_Q), dq=block(kloop.R_DQ), q_ref=block(kloop.R_QD),
+        dq_ref=block(kloop.R_DQD), tau=block(kloop.R_TAU), w=block(kloop.R_W),
+        rho=block(kloop.R_RHO), law_signals=law_signals, state=rec[:, state_at:],
+        # a diverged run's state is that after the step that blew up; one stopped at the
+        # funnel, that of the step's start (the step was not taken)
+        final_state=carry.y.copy(),
+        final_time=float(inputs.grid[done + 1 if code == kloop.DIVERGED else done]),
+        event=(first if status == "left_funnel" and stop is None else stop),
+        stopped_at=stop, first_violation=first,
+        steps=n_steps, steps_done=done, dt=float(np.max(np.diff(inputs.grid))),
+        wall_time=wall, loop=loop or ("compiled" if ctrl.compiled else "python"),
+        models=(inputs.actual, inputs.nominal))
+
+
+def _num(x: float):
+    return None if not np.isfinite(x) else float(x)
