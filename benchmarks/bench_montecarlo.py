@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 import manipctl
-from manipctl import batch
+from manipctl.simulation import batch
 from manipctl.studies import builders, study
 
 

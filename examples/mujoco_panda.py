@@ -5,13 +5,13 @@ import mujoco
 import numpy as np
 
 import manipctl
-from manipctl import mujoco_loop
+from manipctl.simulation.mujoco import model
 
 scenario = manipctl.load_scenario("panda", ["control.rate_hz=500", "ppf.rho_T=0.02",
                                             "disturbance=[]", "faults.effectiveness=[]",
                                             "faults.additive=[]"])
 policy = manipctl.policy(scenario)
-arm = mujoco_loop.model(scenario)          # the actual arm: its own integrator, damping
+arm = model(scenario)          # the actual arm: its own integrator, damping
 model, data = arm.model, arm.data
 data.qpos[arm.qpos], data.qvel[arm.dof] = scenario.initial.q, scenario.initial.dq
 every = round(policy.period / model.opt.timestep)

@@ -12,9 +12,9 @@ import pytest
 from click.testing import CliRunner
 
 import manipctl
-from manipctl import batch
 from manipctl.cli import main
 from manipctl.errors import ConfigError
+from manipctl.simulation import batch
 from manipctl.studies import builders, replay, study
 
 SHORT = ["sim.horizon=1.5"]
@@ -121,9 +121,9 @@ def test_runs_it_cannot_batch_go_through_simulate(monkeypatch):
     spec.loader.exec_module(module)
     python = module.PD_GRAVITY_PYTHON
     calls = []
-    real = simulation.simulate
-    monkeypatch.setattr(simulation, "simulate",
-                        lambda *a, **k: calls.append(a[1]) or real(*a, **k))
+    real = batch.run
+    monkeypatch.setattr(batch, "run",
+                        lambda *a, **k: calls.append(a[1].controller) or real(*a, **k))
     sc = drawn(1, overrides=["sim.horizon=0.01"])[0]
     out = batch.simulate_many([sc], python)
     assert calls == [python] and out[0].loop == "python"

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from manipctl import simulate, simulation
+from manipctl import plants, simulate, simulation
 from manipctl.cli import main
 from manipctl.errors import ConfigError
+from manipctl.scenario import budget as budget_module
 from manipctl.scenario import load
 from manipctl.studies import builders, spec
 
@@ -84,10 +85,10 @@ def test_the_step_cap_names_the_horizon_and_the_step_and_counts_the_samples():
 @pytest.fixture
 def small_machine(monkeypatch):
     """A machine with 40 MB available; a simulation that starts fails the test."""
-    monkeypatch.setattr(simulation, "available_memory", lambda: 40_000_000)
+    monkeypatch.setattr(budget_module, "available_memory", lambda: 40_000_000)
 
     def refuse(*args, **kwargs):
-        raise AssertionError("the run was prepared before its budget was checked")
+        raise AssertionError("the plants were built before the budget was checked")
 
     return refuse
 
@@ -97,7 +98,7 @@ def test_a_record_that_does_not_fit_is_refused_before_anything_is_allocated(
     sc = load("paper")                     # 1e5 steps of 18 recorded values: about 60 MB
     budget = simulation.check_budget(sc, memory=False)
     assert budget.steps == 100_000 and budget.records == 100_000 and budget.values == 18
-    monkeypatch.setattr(simulation, "prepare", small_machine)
+    monkeypatch.setattr(plants, "build", small_machine)
     with pytest.raises(ConfigError) as err:
         simulate(sc)
     message = str(err.value)
@@ -116,7 +117,7 @@ def test_a_record_that_does_not_fit_is_refused_before_anything_is_allocated(
 
 
 def test_a_grid_that_alone_does_not_fit_says_so(monkeypatch):
-    monkeypatch.setattr(simulation, "available_memory", lambda: 1_000_000)
+    monkeypatch.setattr(budget_module, "available_memory", lambda: 1_000_000)
     with pytest.raises(ConfigError, match=r"the grid alone takes 4.8 MB: shorten "
                                           r"sim.horizon or lengthen sim.dt"):
         simulation.check_budget(load("paper"))
@@ -135,7 +136,7 @@ def test_the_estimate_bounds_what_a_run_holds():
 
 def test_the_command_line_refuses_a_run_too_big_for_the_machine(small_machine, tmp_path,
                                                                 monkeypatch):
-    monkeypatch.setattr(simulation, "prepare", small_machine)
+    monkeypatch.setattr(plants, "build", small_machine)
     one_line_error(["run", "paper"], "set sim.record_every = ", tmp_path)
 
 
@@ -163,7 +164,7 @@ def test_a_study_whose_total_work_is_absurd_is_refused(tmp_path):
 
 
 def test_a_study_whose_trajectories_do_not_fit_is_refused(tmp_path, monkeypatch):
-    monkeypatch.setattr(simulation, "available_memory", lambda: 400_000_000)
+    monkeypatch.setattr(budget_module, "available_memory", lambda: 400_000_000)
     with pytest.raises(ConfigError, match=r"study: the error trajectories of 50000 runs "
                                           r"\(2 joints, 501 instants each\) need 0.401 GB, "
                                           r"more than this machine can spare \(0.2 GB\); use "
@@ -173,7 +174,7 @@ def test_a_study_whose_trajectories_do_not_fit_is_refused(tmp_path, monkeypatch)
 
 
 def test_a_study_checks_the_budget_of_every_point_with_its_record(monkeypatch):
-    monkeypatch.setattr(simulation, "available_memory", lambda: 40_000_000)
+    monkeypatch.setattr(budget_module, "available_memory", lambda: 40_000_000)
     builders.sweep("paper", [], grid_items=["ppf.rho0=1.5,2"])     # records every 20th step
     with pytest.raises(ConfigError, match=r"^grid point ppf.rho0=1.5: --record-every: .*"
                                           r"set --record-every = \d"):

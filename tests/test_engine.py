@@ -17,7 +17,7 @@ import pytest
 
 from manipctl import controllers, engine
 from manipctl.controllers.base import Controller, Gains
-from manipctl.errors import ConfigError
+from manipctl.errors import ConfigError, ManipctlError
 from manipctl.kernels import loop
 from manipctl.plants import kinds
 from manipctl.plants.model import PlantModel
@@ -91,14 +91,14 @@ def test_the_fingerprint_follows_helpers_and_frozen_globals(tmp_path, monkeypatc
     import importlib
 
     law_mod = importlib.import_module("law_mod")
-    first = engine._fingerprint(law_mod.law)
-    assert engine._fingerprint(law_mod.law) == first
+    first = engine.fingerprint(law_mod.law)
+    assert engine.fingerprint(law_mod.law) == first
     (tmp_path / "helper_mod.py").write_text((tmp_path / "helper_mod.py").read_text()
                                             .replace("1.0", "3.0"))
-    assert engine._fingerprint(law_mod.law) != first
-    second = engine._fingerprint(law_mod.law)
+    assert engine.fingerprint(law_mod.law) != first
+    second = engine.fingerprint(law_mod.law)
     monkeypatch.setattr(law_mod, "K", (2, 1))
-    assert engine._fingerprint(law_mod.law) != second
+    assert engine.fingerprint(law_mod.law) != second
     for name in ("law_mod", "helper_mod"):
         sys.modules.pop(name)
 
@@ -120,11 +120,11 @@ def test_pruning_removes_modules_unused_for_a_month_and_keeps_the_rest(tmp_path,
     class Loaded:
         run = None
 
-    engine._prune(tmp_path, Loaded)
+    engine.prune(tmp_path, Loaded)
     assert not old.exists() and not compiled.exists() and fresh.exists()
     fresh.with_suffix(".used").unlink()
     os.utime(fresh, (month, month))
-    engine._prune(tmp_path, Loaded)                  # at most once a day
+    engine.prune(tmp_path, Loaded)                  # at most once a day
     assert fresh.exists()
 
 
@@ -167,7 +167,7 @@ def test_a_nested_law_is_refused_when_its_engine_is_built():
         pass
 
     with pytest.raises(Exception, match="must be a module-level function"):
-        engine._import_line("_law0", nested)
+        engine.import_line("_law0", nested)
 
 
 def test_an_unwritable_cache_is_one_line(tmp_path, monkeypatch):
@@ -178,9 +178,10 @@ def test_an_unwritable_cache_is_one_line(tmp_path, monkeypatch):
 
     with pytest.raises(ConfigError, match="cannot copy it into the cache"):
         plugins.module_from_source(b"X = 1\n", "my_law.py")
-    monkeypatch.setattr(engine, "_ENGINES", {})
-    with pytest.raises(engine.ManipctlError, match="cannot write the compiled-code cache"):
-        engine._load("law-never", [controllers.BUILTIN[-1].law], kinds.KINDS, "t")
+    with pytest.raises(ManipctlError, match="cannot write the compiled-code cache"):
+        engine.load_module("manipctl_engine", "law-never",
+                           engine.generate.single([controllers.BUILTIN[-1].law], kinds.KINDS,
+                                                  "t"))
 
 
 def test_two_threads_first_calling_one_engine_announce_its_compilation_once(monkeypatch):
@@ -190,16 +191,12 @@ def test_two_threads_first_calling_one_engine_announce_its_compilation_once(monk
     import threading
     import time
 
-    from manipctl import simulation
-
     announced, recorded = [], []
 
     @contextlib.contextmanager
     def hook(eng):
         announced.append(eng)
         yield
-
-    monkeypatch.setattr(simulation, "on_compile", hook)
 
     class Fake:
         family, controllers, compiled = "builtin", (), False
@@ -216,8 +213,8 @@ def test_two_threads_first_calling_one_engine_announce_its_compilation_once(monk
         time.sleep(0.2)                      # long enough for the other thread to arrive
         eng.compiled = True
 
-    threads = [threading.Thread(target=simulation.first_call, args=(eng, None, call, None))
-               for _ in range(2)]
+    threads = [threading.Thread(target=engine.first_call, args=(eng, call),
+                                kwargs={"on_compile": hook}) for _ in range(2)]
     for t in threads:
         t.start()
     for t in threads:

@@ -21,6 +21,7 @@ from manipctl.cli import main
 from manipctl.errors import ConfigError, ModelError
 from manipctl.plants import urdf
 from manipctl.scenario import load, read_table
+from manipctl.simulation import runs
 from manipctl.studies import builders
 
 PAPER = Path(manipctl.__file__).parent / "scenarios" / "paper.toml"
@@ -263,7 +264,7 @@ def paper():
     ({"progress": 3}, TypeError, "progress must be a function"),
 ])
 def test_simulate_checks_its_arguments(paper, kwargs, error, match, monkeypatch):
-    monkeypatch.setattr(simulation, "prepare", lambda *a, **k: pytest.fail("prepared"))
+    monkeypatch.setattr(runs, "inputs_for", lambda *a, **k: pytest.fail("prepared"))
     with pytest.raises(error, match=match):
         manipctl.simulate(paper, **kwargs)
 

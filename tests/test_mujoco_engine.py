@@ -25,8 +25,8 @@ from manipctl.simulation import prepare
 mujoco = pytest.importorskip("mujoco")
 pytest.importorskip("pinocchio")
 
-from manipctl import mujoco_loop  # noqa: E402
 from manipctl.plants import mujoco_plant  # noqa: E402
+from manipctl.simulation import mujoco as mujoco_engine  # noqa: E402
 
 ENGINE = ['plant.engine="mujoco"', "control.rate_hz=500"]
 # 500 Hz (MuJoCo's 2 ms step) needs a wider final funnel than panda.toml's 0.005 rad: with
@@ -73,7 +73,7 @@ def test_a_urdfs_own_mujoco_options_are_kept(tmp_path):
     table["control"]["rate_hz"] = 1000.0
     table["sim"]["horizon"] = 0.05
     s = from_table(table)
-    arm = mujoco_loop.model(s)
+    arm = mujoco_engine.model(s)
     assert arm.model.opt.timestep == 0.001
     assert arm.model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
     r = manipctl.simulate(s)
@@ -105,7 +105,7 @@ def test_the_signals_are_applied_as_manipctl_applies_them():
     """At every MuJoCo step: qfrc_applied = L(t) o sat(tau_n) + tau_bar(t) + d(t), the
     signals at the step start with its midpoint as activity time."""
     s = load("panda", [*ENGINE, "sim.horizon=1.2", "control.torque_limit=5"])
-    plant = mujoco_loop.MujocoPlant(s, stops=False)
+    plant = mujoco_engine.MujocoPlant(s, stops=False)
     command = np.array([9.0, -7.0, 3.0, 2.0, -1.0, 0.5, 20.0])
     sig = plant.inputs.signals
     h = 0.002

@@ -12,10 +12,10 @@ import manipctl
 from manipctl import engine
 from manipctl.kernels import loop as kloop
 from manipctl.kernels import signals as ks
-from manipctl.policy import LeftFunnel, Policy
-from manipctl.sampled import CompiledPlant, drive
 from manipctl.scenario import load
 from manipctl.simulation import prepare
+from manipctl.simulation.policy import LeftFunnel, Policy
+from manipctl.simulation.sampled import CompiledPlant, drive
 
 LAWS = Path(__file__).parents[1] / "examples" / "laws"
 
@@ -196,10 +196,10 @@ def test_a_law_with_state_needs_a_rate():
 
 
 def test_user_laws_compiled_and_pure_python_give_the_same_commands():
-    from manipctl.controllers import plugins
+    from manipctl import controllers
 
-    compiled = plugins.load_laws(str(LAWS / "pd_gravity.py"))[0]
-    python = plugins.load_laws(str(LAWS / "pd_gravity_python.py"))[0]
+    compiled = controllers.load_laws(str(LAWS / "pd_gravity.py"))[0]
+    python = controllers.load_laws(str(LAWS / "pd_gravity_python.py"))[0]
     assert compiled.compiled and not python.compiled
     s = load("paper")
     a, b = Policy(s, compiled), Policy(s, python)

@@ -89,7 +89,7 @@ def one_line(result, *needles):
 
 def test_ctc_written_as_a_user_law_reproduces_the_builtin(paper):
     """examples/laws/ctc_user.py on the paper scenario (10 s) against the built-in ctc."""
-    (law,) = plugins.load_laws(CTC_USER)
+    (law,) = controllers.load_laws(CTC_USER)
     mine = manipctl.simulate(paper, law)
     builtin = manipctl.simulate(paper, "ctc")
     assert mine.steps_done == builtin.steps_done == builtin.steps
@@ -100,8 +100,8 @@ def test_ctc_written_as_a_user_law_reproduces_the_builtin(paper):
 
 def test_the_pure_python_twin_agrees_with_the_compiled_law(paper):
     """The interpreted loop (a law without @kernel) is the compiled loop's own source."""
-    (compiled,) = plugins.load_laws(PD)
-    (python,) = plugins.load_laws(PD_PYTHON)
+    (compiled,) = controllers.load_laws(PD)
+    (python,) = controllers.load_laws(PD_PYTHON)
     sc = paper.with_overrides(["sim.horizon=0.1"])
     a, b = manipctl.simulate(sc, compiled), manipctl.simulate(sc, python)
     assert (a.loop, b.loop) == ("compiled", "python")
@@ -120,7 +120,7 @@ def test_the_pure_python_twin_agrees_with_the_compiled_law(paper):
 def test_a_configured_law_and_its_own_state_and_signals(paper, law_file):
     """simulate(scenario, Law(kp=...)) with a state block and a recorded signal: the state
     is integrated (s = int e dt), recorded, and the signal is the law's own."""
-    laws = {c.name: c for c in plugins.load_laws(str(law_file))}
+    laws = {c.name: c for c in controllers.load_laws(str(law_file))}
     law = laws["ctc-integral"]
     sc = paper.with_overrides(["sim.horizon=0.5"])
     r = manipctl.simulate(sc, law(kp=25.0))
@@ -138,7 +138,7 @@ def test_a_configured_law_and_its_own_state_and_signals(paper, law_file):
 
 
 def test_a_law_that_produces_nan_is_reported_as_diverged(paper, law_file):
-    (nan,) = [c for c in plugins.load_laws(str(law_file)) if c.name == "blows-up"]
+    (nan,) = [c for c in controllers.load_laws(str(law_file)) if c.name == "blows-up"]
     r = manipctl.simulate(paper.with_overrides(["sim.horizon=1.0"]), nan)
     assert r.status == "diverged"
     assert 0.25 <= r.event["time"] < 0.26 and r.event["joint"] == 2
@@ -148,7 +148,7 @@ def test_a_law_that_produces_nan_is_reported_as_diverged(paper, law_file):
 def test_the_laws_of_a_file_share_an_engine_by_content(law_file):
     """The laws of one file compile into one engine of their own; a copy of the file
     elsewhere is the same module (content-addressed), an edited one another."""
-    laws = plugins.load_laws(str(law_file))
+    laws = controllers.load_laws(str(law_file))
     engines = {engine.for_controller(c).module.__name__ for c in laws}
     assert len(engines) == 1 and engine.builtin().module.__name__ not in engines
     copy = law_file.parent / "copy" / "same.py"
@@ -167,7 +167,7 @@ def test_a_picked_law_compiles_without_its_broken_neighbour(tmp_path, paper):
                     .replace('"clock"', '"clock-2"')
                     .replace("out.tau[i] = np.nan if inp.t > 0.25 and i == 1 else 0.0",
                              "out.tau[i] = inp.typo[i]"))
-    (law,) = plugins.load_laws(f"{path}:INTEGRAL")
+    (law,) = controllers.load_laws(f"{path}:INTEGRAL")
     r = manipctl.simulate(paper.with_overrides(["sim.horizon=0.05"]), law)
     assert r.horizon_reached
 
@@ -177,7 +177,7 @@ def test_a_state_starts_from_its_initial_value_and_is_held_between_samples(paper
     """initial_state sets s(0); under sampled-data control the state advances by forward
     Euler at each sample and is held in between, like the command: the record shows
     s(t) = s(t_k) on [t_k, t_k+1)."""
-    (law,) = [c for c in plugins.load_laws(str(law_file)) if c.name == "clock"]
+    (law,) = [c for c in controllers.load_laws(str(law_file)) if c.name == "clock"]
     sc = paper.with_overrides(["sim.horizon=0.01", "disturbance=[]"])
     cont = manipctl.simulate(sc, law)
     assert np.allclose(cont.state_blocks["c"][:, 0], 2.0 + cont.t, atol=1e-12)
@@ -218,7 +218,7 @@ def test_a_study_runs_a_law_file_on_worker_processes(tmp_path):
     saw --law), and the store keeps it: the runs equal a serial study's."""
     from manipctl.studies import builders, study
 
-    (law,) = plugins.load_laws(CTC_USER)
+    (law,) = controllers.load_laws(CTC_USER)
     spec = builders.montecarlo("paper", ["sim.horizon=1.2"], runs=4, seed=3,
                                controllers=["ctc-user"])
     assert spec.laws and "def ctc_user" in spec.laws[0]
@@ -350,12 +350,12 @@ def test_a_python_law_that_raises_is_one_line_with_its_time(tmp_path):
 
 
 def test_a_law_clashing_with_one_already_loaded_is_one_line(tmp_path):
-    plugins.load_laws(CTC_USER)
+    controllers.load_laws(CTC_USER)
     other = tmp_path / "other.py"
     other.write_text(Path(CTC_USER).read_text().replace("kp: PerJoint = 16.0",
                                                         "kp: PerJoint = 17.0"))
     with pytest.raises(ConfigError, match="'ctc-user' clashes with a controller already loaded"):
-        plugins.load_laws(str(other))
+        controllers.load_laws(str(other))
 
 
 def test_a_broken_entry_point_is_one_line(tmp_path, monkeypatch):
@@ -382,7 +382,7 @@ def test_run_takes_one_controller(tmp_path):
 
 
 def test_a_diverged_run_ends_at_the_state_after_the_step_that_blew_up(paper, law_file):
-    (nan,) = [c for c in plugins.load_laws(str(law_file)) if c.name == "blows-up"]
+    (nan,) = [c for c in controllers.load_laws(str(law_file)) if c.name == "blows-up"]
     r = manipctl.simulate(paper.with_overrides(["sim.horizon=1.0"]), nan)
     assert r.status == "diverged" and not np.all(np.isfinite(r.final_state))
     assert r.final_time == pytest.approx(r.event["time"] + r.dt, abs=1e-12)

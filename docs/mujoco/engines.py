@@ -24,9 +24,9 @@ import numpy as np
 
 import manipctl
 from manipctl import io, style
-from manipctl.mujoco_loop import MujocoPlant
-from manipctl.policy import Policy
-from manipctl.sampled import drive
+from manipctl.simulation.mujoco import MujocoPlant
+from manipctl.simulation.policy import Policy
+from manipctl.simulation.sampled import drive
 
 HERE = Path(__file__).parent
 RK4 = int(mujoco.mjtIntegrator.mjINT_RK4)

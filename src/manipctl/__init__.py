@@ -9,15 +9,14 @@
     >>> tau = manipctl.policy(scenario, rate_hz=1000)(0.0, q, dq)   # the law in any loop
 """
 
-from .controllers import Controller, register
-from .controllers.plugins import load_laws
+from .controllers import Controller, load_laws, register
 from .errors import ConfigError, ManipctlError, ModelError
 from .output import load_run
-from .simulation.policy import policy
 from .result import SimulationResult
 from .scenario import Scenario
 from .scenario import load as load_scenario
 from .simulation import convergence_check, simulate
+from .simulation.policy import policy
 from .studies.store import load_study
 
 __version__ = "0.1.0"

@@ -35,6 +35,7 @@ class SimulationResult:
     dt: float
     wall_time: float
     loop: str = "compiled"           # "compiled" | "python"
+    models: tuple = ()               # the (actual, nominal) PlantModels that ran
 
     @property
     def controller(self) -> str:

@@ -21,7 +21,7 @@ from rich.progress import Progress as Bar
 from rich.table import Table
 from rich.text import Text
 
-from .. import controllers, io, simulation
+from .. import controllers, io
 from ..errors import ConfigError
 
 console = Console(stderr=False, highlight=False)
@@ -87,11 +87,9 @@ def figure_settings(formats, dpi, embed: bool = False) -> tuple[tuple[str, ...],
 def load_laws(specs) -> list:
     """Import and register the laws of every ``--law`` argument (before the scenario is
     loaded, so that its [controllers.NAME] tables and --set overrides reach them)."""
-    from ..controllers import plugins
-
     out = []
     for spec in specs:
-        for law in plugins.load_laws(spec):
+        for law in controllers.load_laws(spec):
             if law not in out:
                 out.append(law)
     return out

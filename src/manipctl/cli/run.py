@@ -8,9 +8,10 @@ from .. import controllers
 from ..errors import ConfigError
 from ..output import default_directory, prepare_output, write_run
 from ..scenario import load, shipped
-from ..simulation import check_budget, convergence_check, simulate
+from ..simulation import convergence_check, inputs_for, simulate
 from .common import (
     Column,
+    compile_status,
     controller_names,
     controller_option,
     fmt,
@@ -77,9 +78,10 @@ def metrics_summary(results) -> tuple[list[dict], list[Column]]:
     return records, columns
 
 
-def run_with_progress(scenario, controller=None):
-    """Simulate, with a bar on a terminal for a long run; in a log, a line when done (and
-    every 5 % of a long run)."""
+def run_with_progress(scenario, controller=None, inputs=None):
+    """Simulate (``inputs``: prepared already), with a bar on a terminal for a long run; in
+    a log, a line when done (and every 5 % of a long run); a first compilation shown by
+    ``compile_status``."""
     name = controller or scenario.control.controller
     steps = max(1, round(scenario.sim.horizon / scenario.sim.dt))
     long = steps * len(scenario.initial.q) >= PROGRESS_WORK
@@ -87,7 +89,8 @@ def run_with_progress(scenario, controller=None):
                   lines=20 if long else None, bar=long) as shown:
         shown.update(0)
         result = simulate(scenario, controller, progress=(
-            (lambda f: shown.update(round(f * steps))) if long else None))
+            (lambda f: shown.update(round(f * steps))) if long else None),
+            on_compile=compile_status, inputs=inputs)
         shown.update(result.steps_done, result.steps)
     return result
 
@@ -138,13 +141,13 @@ def run_command(scenario, names, laws, out, overrides, record_every, csv, check_
     if check_convergence and sc.plant.engine != "manipctl":
         raise ConfigError(f"--check-convergence: halves manipctl's own step; the "
                           f"{sc.plant.engine} engine steps at its model's own timestep")
-    check_budget(sc)                    # a run too big for this machine: before the bar
+    inputs = inputs_for(sc)             # once; a run too big for this machine: before the bar
     directory = prepare_output(out, default_directory(sc.name), overwrite=overwrite,
                                inputs=input_paths(scenario, sc, loaded))
-    result = run_with_progress(sc)
+    result = run_with_progress(sc, inputs=inputs)
     extra = {}
     if check_convergence:
-        report = convergence_check(sc, base=result)
+        report = convergence_check(sc, base=result, on_compile=compile_status)
         extra["convergence"] = report.as_dict()
     write_run(directory, sc, [result], csv=csv, figures=not no_figures, extra=extra,
               overwrite=overwrite, formats=formats, dpi=dpi)

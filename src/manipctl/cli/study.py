@@ -11,6 +11,7 @@ import click
 from ..errors import ConfigError
 from .common import (
     Column,
+    compile_status,
     fmt,
     law_option,
     load_laws,
@@ -129,7 +130,8 @@ def _execute(spec, out, resume, overwrite, jobs, scheduler, chunk, no_figures):
 
             directory, outcome = study.run(
                 spec, out, resume=resume, overwrite=overwrite, jobs=jobs, client=client,
-                chunk=chunk, figures=not no_figures, progress=update)
+                chunk=chunk, figures=not no_figures, progress=update,
+                on_compile=compile_status)
     except KeyboardInterrupt as stop:
         say(f"interrupted: the finished runs are stored; continue with the same command "
             f"and --resume --out {out}")

@@ -53,10 +53,10 @@ from ..extras import require
 gymnasium = require("gym", "gymnasium")
 
 from ..kernels import loop as kloop  # noqa: E402
-from ..simulation.policy import Policy  # noqa: E402
-from ..simulation.sampled import CompiledPlant, sample  # noqa: E402
 from ..scenario import Scenario, load  # noqa: E402
 from ..simulation import STATUS  # noqa: E402
+from ..simulation.policy import Policy  # noqa: E402
+from ..simulation.sampled import CompiledPlant, sample  # noqa: E402
 
 ID = "manipctl/Tracking-v0"
 OBSERVATION = ("q", "dq", "q_ref", "dq_ref", "ddq_ref", "rho", "drho")

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import controllers
+from .. import controllers, plants
 from ..config import as_table, parse, unknown_key
 from ..errors import ConfigError
 from . import components as comp
@@ -63,19 +63,38 @@ class Scenario:
     sim: SimConfig = field(default_factory=SimConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     montecarlo: tuple = ()           # montecarlo.Distribution, in declared order
+    #: what is derived from the (immutable) scenario, made once: its plant models and
+    #: kernel tables (``models``, ``signal_tables``, ``funnel_table``); shared by every
+    #: caller, read-only by contract
+    _derived: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __getstate__(self):
+        """Pickled without what was derived (a worker derives its own)."""
+        return {**self.__dict__, "_derived": {}}
 
     # ------------------------------------------------------------------ derived data
+    def _once(self, key, make):
+        if key not in self._derived:
+            self._derived[key] = make()
+        return self._derived[key]
+
+    def models(self):
+        """(actual, nominal) ``PlantModel``s of the scenario's plant, built once."""
+        return self._once("models", lambda: plants.build(self.plant))
+
     @property
     def dof(self) -> int:
-        from .. import plants
-
-        return plants.build(self.plant)[0].dof
+        return self.models()[0].dof
 
     def gains(self, name: str):
         """The validated gains of controller ``name`` (the scenario's, else its defaults)."""
         return controllers.resolve(name, self).gains
 
     def funnel_table(self, n: int) -> np.ndarray:
+        """The kernel table of the funnel, n joints (made once)."""
+        return self._once(("funnel", n), lambda: self._funnel_table(n))
+
+    def _funnel_table(self, n: int) -> np.ndarray:
         from ..kernels import funnel as kf
 
         out = np.zeros((n, 5))
@@ -98,7 +117,10 @@ class Scenario:
         return float(np.max(comp.per_joint(self.ppf.T_s, len(self.initial.q), "ppf.T_s")))
 
     def signal_tables(self, n: int) -> dict[str, np.ndarray]:
-        """Kernel tables of the reference, disturbance, L(t) and tau_bar(t)."""
+        """Kernel tables of the reference, disturbance, L(t) and tau_bar(t) (made once)."""
+        return dict(self._once(("signals", n), lambda: self._signal_tables(n)))
+
+    def _signal_tables(self, n: int) -> dict[str, np.ndarray]:
         one = comp.Constant(value=1.0).rows(n, "faults.effectiveness")     # L = 1 + ...
         faults = comp.table(self.faults.effectiveness, n, "faults.effectiveness")
         return {
@@ -205,10 +227,8 @@ def from_table(table: dict, base: Path | None = None) -> Scenario:
 
 def validate(s: Scenario) -> None:
     """The rules that span sections."""
-    from .. import plants
-
     controllers.get(s.control.controller, "control.controller")
-    actual = plants.build(s.plant)[0]
+    actual = s.models()[0]
     n = actual.dof
     for key in ("q", "dq"):
         value = getattr(s.initial, key)

@@ -51,16 +51,19 @@ class ConvergenceReport:
 
 
 def convergence_check(scenario: Scenario, controller=None,
-                      base: SimulationResult | None = None) -> ConvergenceReport:
-    """Halve the step and report how much the headline metric and the trajectory move."""
+                      base: SimulationResult | None = None, *,
+                      on_compile=None) -> ConvergenceReport:
+    """Halve the step and report how much the headline metric and the trajectory move
+    (``on_compile``: see ``engine.first_call``)."""
     check_arguments("convergence_check", scenario)
     if base is not None and not isinstance(base, SimulationResult):
         raise TypeError(f"convergence_check: base must be a SimulationResult of the scenario, "
                         f"not {type(base).__name__}")
     if base is not None and controller is None:
         controller = controllers.Configured(base.law, base.gains)
-    coarse = base or simulate(scenario, controller)
-    fine = simulate(scenario, controller, refine=2)      # records the same instants
+    coarse = base or simulate(scenario, controller, on_compile=on_compile)
+    fine = simulate(scenario, controller, refine=2,      # records the same instants
+                    on_compile=on_compile)
     rows = min(coarse.t.size, fine.t.size)
     a = coarse.metrics["max_abs_error_after_Ts"]
     b = fine.metrics["max_abs_error_after_Ts"]

@@ -143,7 +143,7 @@ def inputs_for(scenario: Scenario, controller=None, *, refine: int = 1,
     every = record_every or scenario.sim.record_every * refine
     budget = check_budget(scenario, law, refine=refine, dt=dt, record_every=every,
                           record=record, every_key=every_key)
-    actual, nominal = plants.build(scenario.plant)
+    actual, nominal = scenario.models()
     n = actual.dof
     cfg = scenario.control
     step = dt or scenario.sim.dt

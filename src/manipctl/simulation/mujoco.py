@@ -194,16 +194,19 @@ def _slice(addresses: np.ndarray):
 
 
 def simulate(scenario, controller=None, *, refine: int = 1, dt: float | None = None,
-             record_every: int | None = None, progress=None, on_compile=None):
+             record_every: int | None = None, progress=None, on_compile=None,
+             inputs=None):
     """``manipctl.simulate`` for ``plant.engine = "mujoco"``: the law as a ``Policy`` on
     ``MujocoPlant``; returns a ``SimulationResult`` with ``loop = "mujoco"``. ``refine``
     and ``dt`` do not apply (MuJoCo steps its model's own timestep; ``progress`` is told
     after every hundredth of the samples). The run is prepared once, its budget checked
-    with the compiled loop's record instants unless ``record_every`` says otherwise."""
+    with the compiled loop's record instants unless ``record_every`` says otherwise
+    (``inputs``: prepared by the caller)."""
     if refine != 1 or dt is not None:
         raise ConfigError("plant.engine: the MuJoCo engine steps its model's own timestep "
                           "(no refined or other dt; a convergence check does not apply)")
-    inputs = prepare(scenario, controller, record=record_every is None)
+    if inputs is None:
+        inputs = prepare(scenario, controller, record=record_every is None)
     plant = MujocoPlant(scenario, controller, record_every=record_every, inputs=inputs)
     policy = Policy(scenario, plant.inputs.law, inputs=plant.inputs, on_compile=on_compile)
     drive(plant, policy, progress)

@@ -13,14 +13,15 @@ from collections.abc import Callable
 from .. import engine
 from ..result import SimulationResult
 from ..scenario import Scenario
-from .inputs import check_arguments, inputs_for
+from .inputs import KernelInputs, check_arguments, inputs_for
 from .loop import run
 
 
 def simulate(scenario: Scenario, controller=None, *, refine: int = 1,
              dt: float | None = None, record_every: int | None = None,
              progress: Callable[[float], None] | None = None, chunks: int = 40,
-             on_compile: engine.OnCompile | None = None) -> SimulationResult:
+             on_compile: engine.OnCompile | None = None,
+             inputs: KernelInputs | None = None) -> SimulationResult:
     """Simulate ``scenario`` with ``controller`` (default: the scenario's): a name, a
     ``Controller`` or a configured controller.
 
@@ -28,10 +29,11 @@ def simulate(scenario: Scenario, controller=None, *, refine: int = 1,
     defaults to the scenario's times ``refine`` so that refined runs record the same
     instants. ``progress`` receives the fraction done after each chunk of steps;
     ``on_compile`` is called with the engine around a first compilation (default: one line
-    on stderr). ``plant.engine = "mujoco"`` runs MuJoCo's own integrator instead
-    (``simulation.mujoco``). A run too long or too big for this machine is refused before
-    anything is allocated (``scenario.budget``); an argument of the wrong type is a
-    TypeError, out of its range a ValueError.
+    on stderr); ``inputs`` are the run's, when the caller prepared them already
+    (``inputs_for`` of the same arguments). ``plant.engine = "mujoco"`` runs MuJoCo's own
+    integrator instead (``simulation.mujoco``). A run too long or too big for this machine
+    is refused before anything is allocated (``scenario.budget``); an argument of the wrong
+    type is a TypeError, out of its range a ValueError.
     """
     check_arguments("simulate", scenario, refine=refine, dt=dt, record_every=record_every,
                     chunks=chunks, progress=progress)
@@ -40,8 +42,10 @@ def simulate(scenario: Scenario, controller=None, *, refine: int = 1,
 
         return mujoco.simulate(scenario, controller, refine=refine, dt=dt,
                                record_every=record_every, progress=progress,
-                               on_compile=on_compile)
-    inputs = inputs_for(scenario, controller, refine=refine, dt=dt, record_every=record_every,
-                        every_key="sim.record_every" if record_every is None
-                        else "record_every")
+                               on_compile=on_compile, inputs=inputs)
+    if inputs is None:
+        inputs = inputs_for(scenario, controller, refine=refine, dt=dt,
+                            record_every=record_every,
+                            every_key="sim.record_every" if record_every is None
+                            else "record_every")
     return run(scenario, inputs, progress=progress, chunks=chunks, on_compile=on_compile)

@@ -50,7 +50,7 @@ class StudySpec:
 
         for text in self.laws:
             module = plugins.module_from_source(text.encode(), "the study's law")
-            plugins.register_module(module, "the study's law")
+            _controllers.register_module(module, "the study's law")
 
     def compile_engines(self, on_compile=None) -> None:
         """Load (or compile, announced through ``on_compile``: see ``engine.first_call``)

@@ -111,14 +111,16 @@ def load_spec(directory: str | Path) -> StudySpec:
 
 
 def run(spec: StudySpec, out=None, *, resume=False, overwrite=False, jobs=None, client=None,
-        chunk=None, progress=None, figures=True) -> tuple[Path, dict]:
+        chunk=None, progress=None, figures=True, on_compile=None) -> tuple[Path, dict]:
     """Run the study into ``out`` (``resume``: continue it; ``overwrite``: replace what
     ``out`` holds). A study that this call created and that fails or is interrupted before
-    a run is stored is removed again."""
+    a run is stored is removed again. Its engines are compiled first, in this process
+    (announced through ``on_compile``: see ``engine.first_call``)."""
     directory, store, created = open_study(spec, out, resume, overwrite)
     finished = False
     try:
-        spec.compile_engines()   # here, announced, before any worker would compile them
+        # here, announced, before any worker would compile them
+        spec.compile_engines(on_compile)
         counts = executor.execute(spec, store, jobs=jobs, client=client, chunk=chunk,
                                   progress=progress)
         summary = finish(spec, directory, store, figures=figures)
