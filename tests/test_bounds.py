@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from manipctl import plants, simulate, simulation
+from manipctl import simulate, simulation
 from manipctl.cli import main
 from manipctl.errors import ConfigError
 from manipctl.scenario import budget as budget_module
 from manipctl.scenario import load
+from manipctl.simulation import inputs as inputs_module
 from manipctl.studies import builders, spec
 
 
@@ -88,7 +89,7 @@ def small_machine(monkeypatch):
     monkeypatch.setattr(budget_module, "available_memory", lambda: 40_000_000)
 
     def refuse(*args, **kwargs):
-        raise AssertionError("the plants were built before the budget was checked")
+        raise AssertionError("the grid was built before the budget was checked")
 
     return refuse
 
@@ -98,7 +99,7 @@ def test_a_record_that_does_not_fit_is_refused_before_anything_is_allocated(
     sc = load("paper")                     # 1e5 steps of 18 recorded values: about 60 MB
     budget = simulation.check_budget(sc, memory=False)
     assert budget.steps == 100_000 and budget.records == 100_000 and budget.values == 18
-    monkeypatch.setattr(plants, "build", small_machine)
+    monkeypatch.setattr(inputs_module, "time_grid", small_machine)
     with pytest.raises(ConfigError) as err:
         simulate(sc)
     message = str(err.value)
@@ -136,7 +137,7 @@ def test_the_estimate_bounds_what_a_run_holds():
 
 def test_the_command_line_refuses_a_run_too_big_for_the_machine(small_machine, tmp_path,
                                                                 monkeypatch):
-    monkeypatch.setattr(plants, "build", small_machine)
+    monkeypatch.setattr(inputs_module, "time_grid", small_machine)
     one_line_error(["run", "paper"], "set sim.record_every = ", tmp_path)
 
 

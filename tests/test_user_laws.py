@@ -244,8 +244,8 @@ def test_an_installed_package_adds_laws_through_an_entry_point(tmp_path, monkeyp
     (info / "entry_points.txt").write_text(
         "[manipctl.controllers]\nfancy = fancy_laws:PD_GRAVITY_PYTHON\n")
     monkeypatch.syspath_prepend(str(pkg))
-    monkeypatch.setattr(controllers.registry, "_entry_points_loaded", False)
-    monkeypatch.setattr(controllers.registry, "_REGISTRY", dict(controllers.registry._REGISTRY))
+    monkeypatch.setattr(controllers.catalog, "_entry_points_loaded", False)
+    monkeypatch.setattr(controllers.catalog, "_REGISTRY", dict(controllers.catalog._REGISTRY))
     fancy = controllers.get("pd-fancy")
     assert fancy.law.__module__ == "fancy_laws" and plugins.is_installed(fancy)
     r = manipctl.simulate(manipctl.load_scenario("paper", ["sim.horizon=0.02"]), "pd-fancy")
@@ -370,8 +370,8 @@ def test_a_broken_entry_point_is_one_line(tmp_path, monkeypatch):
     for value, needle in (("broken_laws:LAW", "does not import: ImportError: no such robot"),
                           ("notalaw:X", "expected a manipctl Controller (got int)")):
         (info / "entry_points.txt").write_text(f"[manipctl.controllers]\nb = {value}\n")
-        monkeypatch.setattr(controllers.registry, "_entry_points_loaded", False)
-        monkeypatch.setattr(controllers.registry, "_REGISTRY", dict(controllers.registry._REGISTRY))
+        monkeypatch.setattr(controllers.catalog, "_entry_points_loaded", False)
+        monkeypatch.setattr(controllers.catalog, "_REGISTRY", dict(controllers.catalog._REGISTRY))
         with pytest.raises(ConfigError, match=re.escape(needle)):
             controllers.get("anything")
 

@@ -1,7 +1,7 @@
 """The controllers: one module per law (gains dataclass + kernel + ``Controller`` record),
 the comparison laws' design rules, the registry and the law files.
 
-This facade re-exports the registry (``controllers.registry``) and the records
+This facade re-exports the catalog of laws (``controllers.catalog``) and the records
 (``controllers.base``); the submodules import each other directly, never this facade.
 
 Layer: controllers, above ``plants`` (imports ``kernels``, the foundation modules and
@@ -9,7 +9,7 @@ Layer: controllers, above ``plants`` (imports ``kernels``, the foundation module
 """
 
 from .base import Configured, Controller, Gains
-from .registry import (
+from .catalog import (
     BUILTIN,
     DEFAULT,
     get,

@@ -7,11 +7,11 @@ file imports once per process, an edited file is a new module (and a new engine,
 once: ``manipctl.engine``), and a study's workers import exactly what the study started
 with. A law file must stand alone: it may import installed packages, not its neighbours.
 
-The registry (``controllers.registry``) registers what this module loads; this module
+The catalog (``controllers.catalog``) registers what this module loads; this module
 registers nothing itself.
 
 Layer: controllers (imports ``cache``, ``errors``, ``io`` and ``controllers.base``). Used by
-``controllers.registry``, ``engine`` (the laws of a file share an engine) and the studies
+``controllers.catalog``, ``engine`` (the laws of a file share an engine) and the studies
 (a law file's source shipped to the workers).
 
 Every failure is one ``ConfigError`` line naming the file and the rule: no such file, not a
