@@ -86,9 +86,14 @@ class Scenario:
     def dof(self) -> int:
         return self.models()[0].dof
 
+    def configured(self, name: str):
+        """Controller ``name`` with its validated gains (the scenario's, else its defaults,
+        else its design rule's), resolved once."""
+        return self._once(("configured", name), lambda: controllers.resolve(name, self))
+
     def gains(self, name: str):
-        """The validated gains of controller ``name`` (the scenario's, else its defaults)."""
-        return controllers.resolve(name, self).gains
+        """The validated gains of controller ``name`` (``configured``)."""
+        return self.configured(name).gains
 
     def funnel_table(self, n: int) -> np.ndarray:
         """The kernel table of the funnel, n joints (made once)."""

@@ -138,8 +138,10 @@ def inputs_for(scenario: Scenario, controller=None, *, refine: int = 1,
     """``prepare`` for arguments already checked: the law resolved and the plants built
     once, the budget checked once (with the record when ``record``; ``every_key`` is what
     a message calls the record interval)."""
-    law = controllers.resolve(controller if controller is not None
-                              else scenario.control.controller, scenario)
+    if controller is None or isinstance(controller, str):
+        law = scenario.configured(controller or scenario.control.controller)
+    else:
+        law = controllers.resolve(controller, scenario)
     every = record_every or scenario.sim.record_every * refine
     budget = check_budget(scenario, law, refine=refine, dt=dt, record_every=every,
                           record=record, every_key=every_key)

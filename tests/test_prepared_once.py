@@ -1,0 +1,71 @@
+"""A run is prepared once: its law resolved, its plants built, its kernel tables made and its
+budget checked once, and what that made travels down to the loop and up to the result (the
+issue "Layers without circles" counted 4 budget checks, 3 resolutions and 2 plant builds per
+``manipctl run``)."""
+
+from __future__ import annotations
+
+import collections
+
+import pytest
+
+from manipctl import controllers, plants
+from manipctl.cli import main
+from manipctl.scenario import budget, scenario
+from manipctl.simulation import inputs
+
+
+@pytest.fixture
+def counted(monkeypatch):
+    """Count the calls of the preparation steps, wherever they are called from."""
+    calls = collections.Counter()
+
+    def count(module, name, key=None):
+        real = getattr(module, name)
+
+        def wrapper(*args, **kwargs):
+            calls[key or name] += 1
+            return real(*args, **kwargs)
+
+        monkeypatch.setattr(module, name, wrapper)
+
+    count(plants, "build")
+    count(inputs, "check_budget", "run budget")       # the run's: steps, record, memory
+    count(scenario, "check_budget", "load budget")    # the scenario's: steps only, at load
+    count(scenario.Scenario, "_signal_tables", "signal tables")
+    count(scenario.Scenario, "_funnel_table", "funnel table")
+    real = controllers.resolve
+
+    def resolve(controller, sc=None):
+        if not isinstance(controller, controllers.Configured):  # (passed through as it is)
+            calls[("resolve", getattr(controller, "name", controller))] += 1
+        return real(controller, sc)
+
+    monkeypatch.setattr(controllers, "resolve", resolve)
+    return calls
+
+
+def test_manipctl_run_prepares_its_run_once(counted, tmp_path):
+    with pytest.raises(SystemExit) as done:
+        main(["run", "paper", "--set", "sim.horizon=0.01", "--no-figures", "--out",
+              str(tmp_path / "run")], standalone_mode=True)
+    assert done.value.code == 0
+    # every law's gains are resolved once: the run's, and the others' for the scenario.toml
+    # written beside it (each controller's table)
+    resolved = {("resolve", name): 1 for name in controllers.names()}
+    assert counted == {"build": 1, "load budget": 1, "run budget": 1, "signal tables": 1,
+                       "funnel table": 1, **resolved}, counted
+
+
+def test_the_count_sees_a_second_preparation(counted):
+    """The check can fail: a second run of the same scenario is a second run budget (its
+    plants and tables, made once per scenario, are not made again)."""
+    sc = scenario.load("paper", ["sim.horizon=0.01"])
+    from manipctl import simulate
+
+    simulate(sc)
+    simulate(sc)
+    assert counted["run budget"] == 2 and counted["build"] == 1
+    assert counted["signal tables"] == 1 and counted[("resolve", "ftnhc-ppc")] == 1
+    simulate(sc, "ctc")
+    assert counted["run budget"] == 3 and counted[("resolve", "ctc")] == 1
