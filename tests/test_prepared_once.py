@@ -11,7 +11,7 @@ import pytest
 
 from manipctl import controllers, plants
 from manipctl.cli import main
-from manipctl.scenario import budget, scenario
+from manipctl.scenario import scenario
 from manipctl.simulation import inputs
 
 

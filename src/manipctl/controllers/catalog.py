@@ -1,4 +1,4 @@
-"""The catalog (registry) of every law manipctl knows: the built-in list, and the laws from elsewhere.
+"""The catalog of every law manipctl knows: the built-in list, and the laws from elsewhere.
 
 ``BUILTIN`` is the one list of the laws that ship with manipctl: their order is their kind
 number in the built-in engine (``manipctl.engine``), and a new built-in law is one module
