@@ -11,7 +11,8 @@ from click.testing import CliRunner
 from manipctl import controllers
 from manipctl.cli import main
 from manipctl.paper import tuning
-from manipctl.paper.compare import OUTCOMES, compare, dominates, pareto, ranked, status_text
+from manipctl.paper.compare import compare
+from manipctl.paper.ranking import OUTCOMES, dominates, pareto, ranked, status_text
 from manipctl.scenario import load
 from manipctl.simulation import simulate
 

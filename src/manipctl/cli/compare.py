@@ -15,7 +15,8 @@ from .. import controllers, io
 from ..errors import ConfigError
 from ..metrics import worst_joint
 from ..output import default_directory, prepare_output, write_timeseries
-from ..paper.compare import GAMMAS, check_conditions, layer_of, ranked, status_text
+from ..paper.compare import GAMMAS, check_conditions
+from ..paper.ranking import layer_of, ranked, status_text
 from ..scenario import load
 from .common import (
     console,

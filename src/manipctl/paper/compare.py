@@ -10,8 +10,13 @@ Beyond the core's metrics, each entry carries what the comparison needs to be fa
 (``comparison_metrics``): the control energy over [0, T_s) and over [T_s, end], whether the
 run meets the letter's specification (kept the funnel to the horizon and ends within rho_T
 after T_s), and the local bandwidth of its closed loop (``bandwidth``). The ranking is the
-Pareto front over ``OBJECTIVES`` (``pareto``), not one order; the robustness columns
-(sampling, Monte Carlo) come from ``robustness``.
+Pareto front over ``ranking.OBJECTIVES`` (``ranking.pareto``), not one order; the robustness
+columns (sampling, Monte Carlo) come from ``robustness``; ``write_study`` writes metrics.json
+and the figures (``plots``, ``figures.letter_figures``).
+
+Layer: ``manipctl.paper``, above ``ranking``, ``plots``, ``bandwidth`` and ``robustness``;
+imports the core (controllers, scenario, simulation, metrics, figures, io), never the report
+or the claims. Used by ``tuning``, the report and the ``compare`` command.
 """
 
 from __future__ import annotations
@@ -23,27 +28,15 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
-import numpy as np
-
 from .. import controllers
 from ..config import as_table
-from ..metrics import after, weights, worst_joint
+from ..metrics import after, weights
 from ..scenario import Scenario
 from ..simulation import simulate
+from .ranking import OBJECTIVES, layer_of, pareto
 
 #: The gammas of the Figs. 9-10 study (the gain condition on k0 does not involve gamma).
 GAMMAS = (0.2, 0.4, 0.8, 1.6)
-#: Outcomes: the run's status, or "error" when it raised.
-OUTCOMES = ("ok", "left_funnel", "diverged", "error")
-#: The Pareto front's objectives, all minimized: (label, metrics key of the entry document)
-OBJECTIVES = (
-    ("max|x1| after T_s (rad)", "max_abs_error_after_Ts"),
-    ("peak |tau_n| (N m)", "max_abs_torque"),
-    ("torque TV rate (N m/s)", "torque_tv_rate"),
-    ("bandwidth omega_max (rad/s)", "omega_max"),
-)
-
-
 @dataclass(frozen=True)
 class Entry:
     """One run of the study: a label, the controller (its name) and its scenario; the
@@ -102,25 +95,6 @@ def check_conditions(scenario: Scenario, names) -> None:
         check = conditions_of(law.controller)
         if check is not None:
             check(scenario, law.gains)
-
-
-def status_text(m: dict, short: bool = False) -> str:
-    """The one status of a run in words: kept the funnel, left it (time, joint; stopped
-    there for a law undefined outside it), diverged (time, joint), or raised."""
-    status = m.get("outcome", m.get("status"))
-    if status == "error":
-        return "error" if short else f"error: {m.get('message') or m.get('error') or ''}"
-    if status == "ok":
-        return "ok" if short else "kept the funnel"
-    ev = m.get("event") or {}
-    at = f"{ev.get('time'):.4g} s" if ev.get("time") is not None else "?"
-    joint = f" (joint {ev['joint']})" if ev.get("joint") else ""
-    if status == "diverged":
-        return f"diverged {at}" if short else f"diverged at t = {at}{joint}"
-    stopped = not m.get("horizon_reached")
-    if short:
-        return f"{'stopped' if stopped else 'left'} {at}"
-    return f"left the funnel at t = {at}{joint}" + ("; stopped there" if stopped else "")
 
 
 def comparison_metrics(result) -> dict:
@@ -208,62 +182,6 @@ def variants(scenario: Scenario) -> list[Entry]:
     if "ntsm-feng2002" in controllers.registry():
         out.append(run_one(with_gains(scenario, "ntsm-feng2002", phi=0.0), "ntsm-feng2002",
                            "ntsm-feng2002 (sgn, phi=0)"))
-    return out
-
-
-# ---------------------------------------------------------------------- the ranking
-def objectives(doc: dict) -> tuple[float, ...] | None:
-    """The Pareto objectives of an entry document (worst joint), or None when the run is
-    not ranked: it did not reach the horizon, diverged, raised, or lacks a value."""
-    if doc.get("outcome") in ("diverged", "error") or not doc.get("horizon_reached"):
-        return None
-    values = tuple(worst_joint(doc.get(key), missing="none") for _, key in OBJECTIVES)
-    if any(v is None or not np.isfinite(v) for v in values):
-        return None
-    return values
-
-
-def dominates(a, b) -> bool:
-    """a is no worse than b in every objective and better in one."""
-    return all(x <= y for x, y in zip(a, b, strict=True)) and any(
-        x < y for x, y in zip(a, b, strict=True))
-
-
-def pareto(docs: dict) -> tuple[list[list[str]], list[str]]:
-    """(the Pareto layers of the ranked documents, label -> document: layer 1 is the front,
-    layer 2 the front of the rest, and so on; labels alphabetical within a layer; the labels
-    not ranked, by outcome then label)."""
-    points = {k: objectives(d) for k, d in docs.items()}
-    left = {k: v for k, v in points.items() if v is not None}
-    layers = []
-    while left:
-        front = sorted(k for k, v in left.items()
-                       if not any(dominates(w, v) for j, w in left.items() if j != k))
-        layers.append(front)
-        for k in front:
-            del left[k]
-    rest = [k for k, v in points.items() if v is None]
-    return layers, sorted(rest, key=lambda k: (_outcome_rank(docs[k]), k))
-
-
-def _outcome_rank(doc: dict) -> int:
-    outcome = doc.get("outcome", doc.get("status"))
-    return OUTCOMES.index(outcome) if outcome in OUTCOMES else len(OUTCOMES)
-
-
-def ranked(entries: list[Entry]) -> list[Entry]:
-    """The entries layer by layer of the Pareto front (alphabetical within a layer), then
-    those not ranked."""
-    by_label = {e.label: e for e in entries}
-    layers, rest = pareto({e.label: e.document() for e in entries})
-    return [by_label[k] for layer in layers for k in layer] + [by_label[k] for k in rest]
-
-
-def layer_of(entries: list[Entry]) -> dict[str, int | None]:
-    """label -> Pareto layer (1 = the front; None: not ranked)."""
-    layers, rest = pareto({e.label: e.document() for e in entries})
-    out: dict[str, int | None] = {k: i for i, layer in enumerate(layers, 1) for k in layer}
-    out.update({k: None for k in rest})
     return out
 
 

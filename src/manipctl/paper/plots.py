@@ -1,5 +1,9 @@
 """Figures of the comparison: the Pareto trade-offs of the laws, and the gamma study (Figs.
-9-10 of the letter, and effort against gamma)."""
+9-10 of the letter, and effort against gamma).
+
+Layer: ``manipctl.paper``, above ``ranking`` (the Pareto objectives it draws); imports the
+results layer (``figures``) and the foundation (``style``, ``io``), never ``compare``: the
+entries it draws are handed to it. Used by ``compare.write_study``."""
 
 from __future__ import annotations
 
@@ -13,6 +17,7 @@ import numpy as np  # noqa: E402
 
 from .. import figures, style  # noqa: E402
 from ..io import write_figure  # noqa: E402
+from .ranking import objectives  # noqa: E402
 
 
 def _gamma_axis(ax, gs):
@@ -94,8 +99,6 @@ def pareto_figure(entries, layers: dict):
     """The Pareto trade-offs: tracking after T_s against peak torque and against the local
     bandwidth, one marker per law in its colour, filled on the front (layer 1), log axes.
     Runs without the four objectives (stopped, diverged) are not drawn."""
-    from .compare import objectives
-
     fig, axes = plt.subplots(1, 2, figsize=(7.0, 3.6), layout="constrained", sharey=True)
     for e in entries:
         point = objectives(e.document())

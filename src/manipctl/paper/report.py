@@ -2,45 +2,33 @@
 
 ``build(studies, figure_paths)`` returns the blocks; ``write(directory, ...)`` renders
 report.md and report.html. One study per plant model; with several, the report says where
-the verdicts (and the headline numbers) differ.
+the verdicts (and the headline numbers) differ. Its tables are in ``report_tables``, the
+claims it checks in ``claims``.
+
+Layer: the top of ``manipctl.paper`` (above ``report_tables``, ``claims``, ``tuning``,
+``robustness``, ``bandwidth``, ``ranking``, ``document``); imports the core's ``figures``,
+``controllers`` and ``io``. Used by the ``compare`` command.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
-import inspect
-import math
-import sys
 from pathlib import Path
 
-from .. import controllers, figures
-from ..config import as_table
+from .. import figures
 from ..io import write_text
 from . import claims as C
-from .compare import OBJECTIVES, layer_of, ranked, status_text
 from .document import Bullets, Heading, Image, Para, Table, to_html, to_markdown
-
-#: the laws with a page in docs/laws/
-LAW_PAGES = ("ftnhc", "ftnhc-ppc-guarded", "hinf-chen1994", "ntsm-feng2002", "atntsm",
-             "fast-tsm-yu2005", "nftsm-yang2011", "ppc-br2014", "ctc")
-
-
-def cell(m: dict, key: str, how=None) -> str:
-    v = m.get(key)
-    if v is None:
-        return "-"
-    if how == "worst":
-        w = C.worst(v)
-        return C.g(w) if math.isfinite(w) else "-"
-    if how == "sum":
-        return C.g(sum(x for x in v if x is not None))
-    if how == "list":
-        return ", ".join(C.g(x, 3) for x in v)
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return C.g(v)
-    return str(v)
+from .ranking import OBJECTIVES, layer_of, status_text
+from .report_tables import (
+    cell,
+    departures_table,
+    detail_table,
+    gains_table,
+    gamma_table,
+    main_table,
+)
+from .verdicts import g, worst
 
 
 def evidence(study) -> C.Evidence:
@@ -57,96 +45,6 @@ def evidence(study) -> C.Evidence:
         long_run_fine=rob.long_run_fine if rob else None,
         montecarlo=rob.montecarlo if rob else {}, ladder=rob.ladder if rob else {},
         apriori=rob.apriori if rob else [], sampled=rob.sampled if rob else {})
-
-
-def _peak(m: dict) -> str:
-    peaks, times = m.get("max_abs_torque") or [], m.get("peak_torque_time") or []
-    if not peaks or None in peaks:
-        return "-"
-    return ", ".join(f"{C.g(p, 3)} ({C.g(t, 3)} s)" for p, t in zip(peaks, times, strict=True))
-
-
-def _montecarlo(rob, label) -> str:
-    mc = (rob.montecarlo if rob else {}).get(label)
-    if not mc or not mc.get("simulated"):
-        return "-"
-    return f"{100.0 * mc['kept'] / mc['simulated']:.0f}% of {mc['simulated']}"
-
-
-def main_table(study) -> Table:
-    """The comparison: every law, layer by layer of the Pareto front."""
-    from .robustness import SAMPLING_RATE
-
-    rob = study.robustness
-    layers = layer_of(study.entries)
-    rows = []
-    for e in ranked(study.entries):
-        m = e.document()
-        sampled = (rob.sampled if rob else {}).get(e.label)
-        rows.append((str(layers[e.label]) if layers[e.label] else "not ranked", e.label,
-                     status_text(m, short=True), cell(m, "meets_specification"),
-                     cell(m, "max_abs_error_after_Ts", "worst"), _peak(m),
-                     cell(m, "torque_tv_rate", "worst"), cell(m, "omega_max"),
-                     status_text(sampled, short=True) if sampled else "-",
-                     _montecarlo(rob, e.label), cell(m, "chattering"),
-                     cell(m, "l2_gain_ratio")))
-    return Table(("Pareto layer", "controller", "status", "meets the letter's spec",
-                  "max|x1| after T_s (rad)", "peak |tau_n| (N m) (at s)", "TV rate (N m/s)",
-                  "bandwidth omega_max (rad/s)", f"{SAMPLING_RATE / 1000:g} kHz ZOH",
-                  "Monte Carlo: funnel kept", "chattering", "L2 ratio, z = [w1 x1; w2 x2]"),
-                 tuple(rows))
-
-
-def detail_table(study) -> Table:
-    rows = []
-    for e in ranked(study.entries):
-        m = e.document()
-        settle = (cell(m, "settling_time", "worst") if m.get("horizon_reached")
-                  else f"n/a ({status_text(m, short=True)})")
-        rows.append((e.label, cell(m, "rms_error_after_Ts", "worst"), settle,
-                     cell(m, "first_violation_time"), cell(m, "control_energy_transient", "sum"),
-                     cell(m, "control_energy_steady", "sum"),
-                     cell(m, "max_abs_error_fault_window", "worst"),
-                     cell(m, "position_gain_max"), cell(m, "omega_max_after_Ts")))
-    return Table(("controller", "RMS x1 after T_s (rad)", "settling (s)",
-                  "first funnel exit (s)", "energy on [0, T_s)", "energy on [T_s, end]",
-                  "fault window max|x1| (rad)", "position gain max (N m/rad)",
-                  "omega_max after T_s (rad/s)"), tuple(rows))
-
-
-def gains_table(study) -> Table:
-    from .compare import origin
-
-    rows = []
-    for e in study.entries:
-        ctrl = controllers.get(e.controller)
-        values = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
-                           for k, v in as_table(e.scenario.gains(e.controller)).items())
-        law = ctrl.title + (f" -- {ctrl.stand_in_note}" if ctrl.stand_in_note else "")
-        rows.append((e.label, law, ctrl.source, values, origin(e.law, e.scenario)))
-    return Table(("controller", "law", "source", "gains", "gains from"), tuple(rows))
-
-
-def departures(controller) -> str:
-    """The departures from its source that a law states: the paragraph of its module's
-    docstring that starts with "Departures:" (the one place they are written), or ""."""
-    module = sys.modules.get(getattr(controller.law, "py_func", controller.law).__module__)
-    for para in inspect.cleandoc(getattr(module, "__doc__", None) or "").split("\n\n"):
-        if para.startswith(("Departures", "Departure")) and ":" in para:
-            return " ".join(para.split()).split(":", 1)[1].strip()
-    return ""
-
-
-def departures_table(study) -> Table:
-    rows = []
-    for e in study.entries:
-        ctrl = controllers.get(e.controller)
-        text = departures(ctrl) or ("none: the letter's law" if ctrl.source.startswith(
-            "the letter") else ctrl.source)
-        rows.append((e.label, text, f"docs/laws/{e.controller}.md"
-                     if e.controller in LAW_PAGES else "-"))
-    return Table(("controller", "departures from the source (the law's docstring)", "page"),
-                 tuple(rows))
 
 
 def claim_section(verdicts, level: int = 4) -> list:
@@ -172,23 +70,6 @@ def _verdict_blocks(items, kind: str, level: int, stated, verdict_prefix: str) -
     return blocks
 
 
-def gamma_table(study) -> Table:
-    rows = []
-    for e in study.gammas:
-        m = e.document()
-        own = m.get("law") or {}
-        rows.append((e.label, status_text(m, short=True),
-                     cell(m, "max_abs_error_after_Ts", "worst"),
-                     cell(own, "z_rms"), cell(own, "z_rms_after_Ts"),
-                     cell(own, "l2_gain_ratio"), cell(own, "l2_lemma1_bound"),
-                     cell(own, "l2_ratio_above_gamma_until"),
-                     cell(m, "max_abs_torque", "list"), cell(m, "control_energy", "sum"),
-                     cell(m, "torque_tv_rate", "worst"), cell(m, "omega_max")))
-    return Table(("run", "status", "max|x1| after T_s", "RMS |z|", "RMS |z| after T_s",
-                  "L2 ratio", "Lemma-1 bound", "ratio > gamma until (s)", "peak |tau|",
-                  "energy", "TV rate", "omega_max (rad/s)"), tuple(rows))
-
-
 def _notes(study) -> list[str]:
     notes = []
     for e in study.entries:
@@ -202,8 +83,8 @@ def _notes(study) -> list[str]:
                 from ..controllers.ppc_br2014 import inner_loop_margin
 
                 ratio, at = inner_loop_margin(e.scenario, e.scenario.gains(e.controller))
-                why = (f" Its gains give the inner loop {C.g(ratio)}x the funnel's "
-                       f"contraction rate at t = {C.g(at, 3)} s (design rule R3 asks for "
+                why = (f" Its gains give the inner loop {g(ratio)}x the funnel's "
+                       f"contraction rate at t = {g(at, 3)} s (design rule R3 asks for "
                        f"4x): the velocity funnel is lost where rho1 contracts fastest, at "
                        f"an instant that does not move with the step (docs/laws/"
                        f"ppc-br2014.md).")
@@ -220,7 +101,7 @@ def _notes(study) -> list[str]:
         m = e.document()
         conv = study.convergence.get(e.label, {})
         moved = (f"; halving dt moves its max|x1| after T_s by "
-                 f"{C.g(100 * conv['relative_change'])}%" if "relative_change" in conv else "")
+                 f"{g(100 * conv['relative_change'])}%" if "relative_change" in conv else "")
         notes.append(f"Variant `{e.label}` (the source's discontinuous sgn): "
                      f"{status_text(m)}, max|x1| after T_s "
                      f"{cell(m, 'max_abs_error_after_Ts', 'worst')} rad, torque TV rate "
@@ -238,7 +119,7 @@ def _caveats(study) -> list[str]:
            "evaluations for every law); the letter's law keeps the letter's gains, untuned. "
            "A tuned letter's law could do better: see the gamma study."]
     if study.gammas:
-        best = min(study.gammas, key=lambda e: C.worst(e.metrics.get("max_abs_error_after_Ts")))
+        best = min(study.gammas, key=lambda e: worst(e.metrics.get("max_abs_error_after_Ts")))
         out.append(f"In the gamma study the letter's law reaches max|x1| after T_s = "
                    f"{cell(best.document(), 'max_abs_error_after_Ts', 'worst')} rad at "
                    f"{best.label} (peak |tau| {cell(best.document(), 'max_abs_torque', 'list')} "
@@ -246,7 +127,7 @@ def _caveats(study) -> list[str]:
     ref = docs.get("ftnhc-ppc", {})
     if ref.get("final_adaptive_gain"):
         out.append(f"eta, the integral of 1/(rho - |x1|), ends at "
-                   f"{', '.join(C.g(x) for x in ref['final_adaptive_gain'])} after "
+                   f"{', '.join(g(x) for x in ref['final_adaptive_gain'])} after "
                    f"{study.scenario.sim.horizon:g} s (it grows about 1/rho_T per second once "
                    f"rho = rho_T): the loop's bandwidth keeps rising for as long as the run "
                    f"lasts (omega_max {cell(ref, 'omega_max')} rad/s at "
@@ -315,7 +196,7 @@ def model_section(study, paths: dict, prefix: str) -> tuple[list, list]:
             if "error" in rep:
                 rows.append((label, "-", "-", rep["error"]))
                 continue
-            rows.append((label, C.g(rep["relative_change"]), C.g(rep["max_position_difference"]),
+            rows.append((label, g(rep["relative_change"]), g(rep["max_position_difference"]),
                          " / ".join(rep["status"])))
         blocks += [Heading("Integrator convergence (dt against dt/2)", 3),
                    Para(f"dt = {sc.sim.dt:g} s against dt/2 on nested grids: relative change of "
