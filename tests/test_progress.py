@@ -1,4 +1,4 @@
-"""Progress (cli.common.progress): n of m with an ETA that leaves out the start-up; in a
+"""Progress (cli.progress.progress): n of m with an ETA that leaves out the start-up; in a
 log, plain lines at each twentieth of the count and at the end; on a terminal, a bar drawn
 from the first update on; and what the commands show with it."""
 
@@ -7,7 +7,8 @@ import re
 import pytest
 from click.testing import CliRunner
 
-from manipctl.cli import common, main, run
+from manipctl.cli import main, run
+from manipctl.cli import progress as cli_progress
 
 
 class Clock:
@@ -21,7 +22,7 @@ class Clock:
 @pytest.fixture
 def clock(monkeypatch):
     c = Clock()
-    monkeypatch.setattr(common.time, "perf_counter", c)
+    monkeypatch.setattr(cli_progress.time, "perf_counter", c)
     return c
 
 
@@ -41,7 +42,7 @@ def lines(capsys) -> list[str]:
 @pytest.mark.parametrize("total, expected", [(1000, 20), (7, 7), (20, 20), (21, 11),
                                              (1, 1)])
 def test_a_log_gets_a_line_each_twentieth_and_at_the_end(capsys, log, clock, total, expected):
-    with common.progress(total, "montecarlo") as p:
+    with cli_progress.progress(total, "montecarlo") as p:
         for done in range(total + 1):
             clock.now = done
             p.update(done, total)
@@ -56,7 +57,7 @@ def test_a_log_gets_a_line_each_twentieth_and_at_the_end(capsys, log, clock, tot
 def test_the_eta_leaves_out_the_start_up(capsys, log, clock):
     """50 s before the first run comes back (workers loading compiled code), then a run a
     second: after 11 runs 89 remain, 89 s (not 89 x 60/11 s)."""
-    with common.progress(100, "sweep") as p:
+    with cli_progress.progress(100, "sweep") as p:
         p.update(0, 100)
         p.note("starting 2 worker processes")
         for done in range(1, 101):
@@ -72,7 +73,7 @@ def test_the_eta_leaves_out_the_start_up(capsys, log, clock):
 
 
 def test_a_resumed_count_starts_where_it_is(capsys, log, clock):
-    with common.progress(1000, "sweep") as p:
+    with cli_progress.progress(1000, "sweep") as p:
         p.update(500, 1000)
         p.update(549)
         p.update(550)
@@ -81,10 +82,10 @@ def test_a_resumed_count_starts_where_it_is(capsys, log, clock):
 
 
 def test_notes_and_the_last_line(capsys, log, clock):
-    with common.progress(100_000, "ftnhc-ppc on paper", unit="steps", lines=None) as p:
+    with cli_progress.progress(100_000, "ftnhc-ppc on paper", unit="steps", lines=None) as p:
         p.note("")
         p.update(77_000)                      # a run that stopped early: its last line
-    with common.progress(None, "arm.gif", unit="frames") as p:
+    with cli_progress.progress(None, "arm.gif", unit="frames") as p:
         p.note("drawing 10 s of the run")
         clock.now = 3.0
     assert lines(capsys) == ["manipctl: ftnhc-ppc on paper: 77000/100000 steps in 0.0 s",
@@ -93,7 +94,7 @@ def test_notes_and_the_last_line(capsys, log, clock):
 
 
 def test_nothing_more_after_an_error(capsys, log):
-    with pytest.raises(KeyboardInterrupt), common.progress(10, "sweep") as p:
+    with pytest.raises(KeyboardInterrupt), cli_progress.progress(10, "sweep") as p:
         p.update(3)
         raise KeyboardInterrupt
     assert lines(capsys) == ["manipctl: sweep: 3/10 runs (30%), 0:00:00 elapsed"]
@@ -102,7 +103,7 @@ def test_nothing_more_after_an_error(capsys, log):
 def test_a_terminal_gets_a_bar_from_the_first_update_on(capsys, monkeypatch):
     monkeypatch.setenv("FORCE_COLOR", "1")
     monkeypatch.delenv("TTY_COMPATIBLE", raising=False)
-    with common.progress(3, "montecarlo") as p:
+    with cli_progress.progress(3, "montecarlo") as p:
         assert capsys.readouterr().err == ""          # not drawn yet (a compile bar may be)
         p.note("starting 2 worker processes")
         for done in range(4):
@@ -114,7 +115,7 @@ def test_a_terminal_gets_a_bar_from_the_first_update_on(capsys, monkeypatch):
 
 def test_a_short_run_on_a_terminal_shows_nothing(capsys, monkeypatch):
     monkeypatch.setenv("FORCE_COLOR", "1")
-    with common.progress(10, "ftnhc-ppc on paper", lines=None, bar=False) as p:
+    with cli_progress.progress(10, "ftnhc-ppc on paper", lines=None, bar=False) as p:
         p.note("x")
         p.update(10)
     assert capsys.readouterr().err == ""

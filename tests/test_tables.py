@@ -1,4 +1,4 @@
-"""Printed summaries (cli.common.show): tables never cut a name or a number, at any width;
+"""Printed summaries (cli.tables.show): tables never cut a name or a number, at any width;
 --format markdown, csv and json print the records alone on stdout."""
 
 import contextlib
@@ -16,7 +16,7 @@ from rich.console import Console
 from rich.table import Table
 
 from manipctl.cli import main
-from manipctl.cli.common import Column, show
+from manipctl.cli.tables import Column, show
 
 #: a sweep summary as the issue printed it: long key names, two controllers whose names
 #: share their first characters, numbers of many digits

@@ -3,6 +3,12 @@
 Every command reports bad input as one line on stderr and exits with status 2: manipctl's
 own errors (``ManipctlError``) and click's usage errors (an unknown option, a value of the
 wrong type) alike.
+
+Layer: the top of manipctl: nothing imports ``manipctl.cli`` but ``manipctl.__main__`` (and
+the ``manipctl`` script); it may import every layer below. Its modules: one per group of
+commands (``run``, ``compare``, ``study``, ``arm``, ``crosscheck``) over the shared
+``options`` (click options and their checks), ``tables`` (what a command prints) and
+``progress`` (progress and compile status on stderr).
 """
 
 from __future__ import annotations
@@ -12,8 +18,10 @@ from typing import NoReturn
 
 import click
 
+from .. import simulation
 from ..errors import ManipctlError
-from .common import console
+from .progress import compile_status
+from .tables import console
 
 
 def one_line(text: str) -> str:
@@ -81,5 +89,8 @@ def _register():
 
 
 _register()
+
+# the command line shows the first compilation of an engine with its progress
+simulation.on_compile = compile_status
 
 __all__ = ["main", "console"]

@@ -8,7 +8,8 @@ import click
 import numpy as np
 
 from ..errors import ConfigError
-from .common import progress, say
+from .progress import progress
+from .tables import say
 
 
 def load_series(run: Path, n: int, controller: str | None):

@@ -18,22 +18,21 @@ from ..output import default_directory, prepare_output, write_timeseries
 from ..paper.compare import GAMMAS, check_conditions
 from ..paper.ranking import layer_of, ranked, status_text
 from ..scenario import load
-from .common import (
-    console,
+from .options import (
     controller_names,
     controller_option,
     figure_options,
     figure_settings,
-    fmt,
     input_paths,
     law_option,
     load_laws,
     out_option,
     overwrite_option,
-    progress,
     scenario_argument,
     set_option,
 )
+from .progress import progress
+from .tables import console, fmt
 
 #: what the commands say about their progress goes to stderr (tune's stdout is TOML)
 err_console = Console(stderr=True, highlight=False)

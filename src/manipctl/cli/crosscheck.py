@@ -7,7 +7,8 @@ from pathlib import Path
 import click
 
 from ..scenario import load
-from .common import Column, print_format, print_format_option, say, set_option, show
+from .options import print_format, print_format_option, set_option
+from .tables import Column, say, show
 
 
 def check_records(report) -> list[dict]:

@@ -9,11 +9,9 @@ from ..errors import ConfigError
 from ..output import default_directory, prepare_output, write_run
 from ..scenario import load, shipped
 from ..simulation import check_budget, convergence_check, simulate
-from .common import (
-    Column,
+from .options import (
     controller_names,
     controller_option,
-    fmt,
     input_paths,
     law_option,
     load_laws,
@@ -23,12 +21,11 @@ from .common import (
     overwrite_option,
     print_format,
     print_format_option,
-    progress,
-    say,
     scenario_argument,
     set_option,
-    show,
 )
+from .progress import progress
+from .tables import Column, fmt, say, show
 
 #: Runs estimated to take longer than this get a progress bar (steps x joints).
 PROGRESS_WORK = 500_000

@@ -9,21 +9,18 @@ from contextlib import contextmanager
 import click
 
 from ..errors import ConfigError
-from .common import (
-    Column,
-    fmt,
+from .options import (
     law_option,
     load_laws,
     out_option,
     overwrite_option,
     print_format,
     print_format_option,
-    progress,
-    say,
     scenario_argument,
     set_option,
-    show,
 )
+from .progress import progress
+from .tables import Column, fmt, say, show
 
 study_out_option = out_option("Study folder (default studies/<scenario>-<kind>-<timestamp>/).")
 controller_option = click.option("--controller", "-c", "controllers", multiple=True,

@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ManipctlError
+from ..records import flatten
 
 FILENAME = "results.sqlite"
 LOCKNAME = FILENAME + ".lock"
@@ -329,17 +330,6 @@ class Store:
                 (self.study,)):
             out[run] = np.frombuffer(blob, dtype=np.float64).reshape(-1, joints)
         return out
-
-
-def flatten(prefix: str, value, out: dict) -> None:
-    if isinstance(value, dict):
-        for k, v in value.items():
-            flatten(f"{prefix}.{k}" if prefix else k, v, out)
-    elif isinstance(value, list):
-        for i, v in enumerate(value):
-            flatten(f"{prefix}_{i + 1}", v, out)
-    else:
-        out[prefix] = value
 
 
 def load_study(path: str | Path):

@@ -1,0 +1,203 @@
+"""Progress on stderr: a count of items with an ETA (``progress``: a bar on a terminal,
+plain lines in a log) and the announcement of an engine's first compilation
+(``compile_status``: a bar that fills with the expected time, or a line before and after).
+
+Layer: ``manipctl.cli`` (the top); imports rich and nothing of manipctl: ``compile_status``
+is a plain function of the engine being compiled (its ``title`` and ``compile_estimate()``)
+returning a context manager, handed to the simulation layer by ``cli/__init__.py``. Used by
+the command modules.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import threading
+import time
+
+from rich.console import Console
+from rich.progress import BarColumn, ProgressColumn, TextColumn, TimeElapsedColumn
+from rich.progress import Progress as Bar
+from rich.text import Text
+
+
+@contextlib.contextmanager
+def compile_status(eng):
+    """Around a call that compiles an engine: on a terminal a bar that fills with the
+    expected time, elsewhere one line before and one after (for logs and CI)."""
+    estimate = eng.compile_estimate()
+    what = (f"compiling the closed loop for {eng.title} (once, about {estimate:.0f} s; "
+            "later runs load it from the cache)")
+    err = Console(stderr=True, highlight=False)
+    start = time.perf_counter()
+    if not err.is_terminal:
+        print(f"manipctl: {what}", file=sys.stderr, flush=True)
+        yield
+        print(f"manipctl: compiled in {time.perf_counter() - start:.0f} s", file=sys.stderr,
+              flush=True)
+        return
+    # the sentence on a line of its own (in a bar's text column a narrow terminal cut it)
+    err.print(what, markup=False, soft_wrap=True)
+    done = threading.Event()
+    with Bar(TextColumn("compiling"), BarColumn(), TimeElapsedColumn(),
+             TextColumn(f"of about {_clock(estimate)}"), console=err, transient=True) as bar:
+        task = bar.add_task("compile", total=estimate)
+
+        def tick():
+            while not done.wait(0.5):
+                bar.update(task, completed=min(time.perf_counter() - start, 0.99 * estimate))
+
+        ticker = threading.Thread(target=tick, daemon=True)
+        ticker.start()
+        try:
+            yield
+        finally:
+            done.set()
+            ticker.join()
+    err.print(f"compiled the closed loop for {eng.title} in "
+              f"{time.perf_counter() - start:.0f} s")
+
+
+# ---------------------------------------------------------------------- progress
+#: in a log (stderr not a terminal) a count prints a line each time another 1/PLAIN_LINES
+#: of its total is done (at most about PLAIN_LINES lines: 20 for a 1000-run study, not
+#: 1000; every item of a count below PLAIN_LINES) and one at the end
+PLAIN_LINES = 20
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 3600}:{seconds // 60 % 60:02d}:{seconds % 60:02d}"
+
+
+class Progress:
+    """n of m items done, with an ETA (made by ``progress``): ``update(done)`` with the
+    count done so far, the first call with what was done before (0, or the runs a resumed
+    study already has); ``update(done, total)`` is the shape of a study's progress
+    callback. ``note(text)``: what happens now ("starting workers", the item being
+    computed; "" clears it)."""
+
+    def __init__(self, total: int | None, description: str, unit: str, lines: int | None,
+                 bar=None, quiet: bool = False):
+        self.total, self.description, self.unit = total, description, unit
+        self.done: int | None = None      # None until the first update
+        self.text = ""
+        self._bar, self._task, self._quiet = bar, None, quiet
+        self._lines = lines
+        self._printed = 0                 # the count of the last plain line
+        self._first: tuple[float, int] | None = None  # (when, count) at the first item done
+        self._start = time.perf_counter()
+
+    @property
+    def elapsed(self) -> float:
+        return time.perf_counter() - self._start
+
+    def eta(self) -> float | None:
+        """Seconds left at the rate of the items finished after the first one, so that the
+        time before it (starting workers, loading compiled code) does not count."""
+        if self._first is None or not self.total or self.done <= self._first[1]:
+            return None
+        when, count = self._first
+        return (time.perf_counter() - when) / (self.done - count) * (self.total - self.done)
+
+    def update(self, done: int, total: int | None = None) -> None:
+        if total is not None:
+            self.total = total
+        if self._first is None and self.done is not None and done > self.done:
+            self._first = (time.perf_counter(), done)
+        resumed = self.done is None and done > 0
+        self.done = done
+        if self._bar is not None:
+            self._show()
+        elif not self._quiet and self._lines and self.total and done != self._printed and (
+                resumed or done == self.total or
+                done >= self._printed + -(-self.total // self._lines)):
+            self._line()
+
+    def note(self, text: str) -> None:
+        """What happens now: beside the bar; in a log a line of its own while nothing is
+        counted yet (so a slow start is never silent), later part of the count lines."""
+        self.text = text
+        if self._bar is not None:
+            self._show()
+        elif text and not self.done and not self._quiet:
+            print(f"manipctl: {self.description}: {text}", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        """In a log, the last line where the count lines did not end at it (a run that
+        stopped early; ``lines=None``)."""
+        if self._bar is None and not self._quiet and self._printed != self.done:
+            self._line()
+
+    def _counted(self) -> str:
+        done = self.done or 0
+        return f"{done}/{self.total} {self.unit}" if self.total else f"{done} {self.unit}"
+
+    def _line(self) -> None:
+        if self._lines and self.total and self.done != self.total:
+            eta = self.eta()
+            tail = (f" ({self.done / self.total:.0%}), {_clock(self.elapsed)} elapsed"
+                    + (f", ETA {_clock(eta)}" if eta is not None else ""))
+            note = f" [{self.text}]" if self.text else ""
+        else:                                # the last line: the note is over
+            tail, note = f" in {self.elapsed:.1f} s", ""
+        counted = "done" if self.done is None else self._counted()
+        print(f"manipctl: {self.description}: {counted}{tail}{note}",
+              file=sys.stderr, flush=True)
+        self._printed = self.done
+
+    def _show(self) -> None:
+        eta = self.eta()
+        waiting = self._first is None                 # nothing done yet in this call
+        if self._task is None:
+            self._bar.start()
+            self._task = self._bar.add_task(self.description, total=self.total, info="",
+                                            eta="", note="", phase="")
+        self._bar.update(self._task, completed=self.done or 0, total=self.total,
+                         info=self._counted(), eta="" if eta is None else f"ETA {_clock(eta)}",
+                         phase=self.text if waiting else "",
+                         note="" if waiting else self.text)
+
+
+class _BarOrPhase(ProgressColumn):
+    """The bar; while nothing is done yet, in its place the note of what happens meanwhile
+    (the bar is empty then, and a long note and the bar would not fit 80 columns)."""
+
+    def __init__(self):
+        super().__init__()
+        self.bar = BarColumn(bar_width=24)
+
+    def render(self, task):
+        phase = task.fields.get("phase")
+        return Text(phase) if phase else self.bar.render(task)
+
+
+@contextlib.contextmanager
+def progress(total: int | None, description: str, *, unit: str = "runs",
+             lines: int | None = PLAIN_LINES, bar: bool = True):
+    """Yield a ``Progress`` that shows a count of ``total`` items (None: unknown) on stderr.
+
+    On a terminal, a bar: description, bar, n/m, elapsed time, ETA and the note (until an
+    item is done, the note in the bar's place); drawn from the first update or note (not
+    before: a compilation announced before it has its own bar) and gone at the end. With
+    ``bar=False``, nothing on a terminal (a short run).
+    Elsewhere (a log, CI) plain lines: a note while nothing is counted yet, the count
+    (with percentage, elapsed time and ETA) each time another 1/``lines`` of the total is
+    done (every item where there are fewer than ``lines``), and a last line
+    "n/m unit in T s" when the count is complete or, if it stopped short, when the block
+    ends (``lines=None``: that line only). Nothing more after an exception."""
+    err = Console(stderr=True, highlight=False)
+    shown = None
+    if err.is_terminal and bar:
+        shown = Bar(TextColumn("{task.description}"), _BarOrPhase(),
+                    TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
+                    TextColumn("{task.fields[eta]}"), TextColumn("{task.fields[note]}"),
+                    console=err, transient=True)
+    p = Progress(total, description, unit, lines, bar=shown,
+                 quiet=err.is_terminal and not bar)
+    try:
+        yield p
+    finally:
+        if shown is not None and shown.live.is_started:  # (stop prints a line if never started)
+            shown.stop()
+    p.close()
