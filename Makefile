@@ -20,8 +20,10 @@ install: $(STAMP)
 run: $(STAMP)
 	$(VENV)/bin/manipctl compare paper --models printed,lagrange
 
+# ruff, then the import rule (pyproject.toml's [tool.importlinter] contracts)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks examples
+	$(VENV)/bin/lint-imports
 
 # The documentation site (build/site/): strict, so a broken link or reference fails it.
 docs: $(STAMP)
@@ -45,4 +47,4 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_cli.py
 
 clean:
-	rm -rf runs studies build/site .pytest_cache .ruff_cache
+	rm -rf runs studies build/site .pytest_cache .ruff_cache .import_linter_cache
