@@ -4,6 +4,10 @@
 rejected (with a suggestion), values are type-checked and converted, and the class's own
 ``__post_init__`` checks its rules by raising ``Invalid(field, rule)``. Every failure becomes
 one ``ConfigError`` line that names the full key, e.g. ``ppf.rho0: must be > 0 (got -1)``.
+
+Layer: foundation (with ``errors``, ``extras``, ``style``, ``metrics``, ``io``, ``records``);
+imports only ``errors``. Used by the gains of every law (``controllers``), the plant models
+(``plants``), the scenario's sections and components, the studies and the paper.
 """
 
 from __future__ import annotations

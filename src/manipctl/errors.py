@@ -1,4 +1,8 @@
-"""User-facing errors: each is one line, and the CLI exits with status 2 on any of them."""
+"""User-facing errors: each is one line, and the CLI exits with status 2 on any of them.
+
+Layer: foundation, its bottom (just above ``kernels``): imports nothing. Used everywhere above
+it.
+"""
 
 
 class ManipctlError(Exception):

@@ -3,6 +3,10 @@
 ``pip install manipctl`` brings what the letter's two-link study needs; a command that needs
 more imports it through ``require``, which turns a missing module into one line naming the
 ``pip install`` that brings it (the CLI prints it and exits with status 2).
+
+Layer: foundation; imports only ``errors``. Used by the modules that need an extra
+(``plants.urdf``, ``plants.mujoco_plant``, ``figures_arm``, ``mujoco_loop``, ``envs``,
+``studies.executor``, ``verification``).
 """
 
 from __future__ import annotations

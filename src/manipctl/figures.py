@@ -6,6 +6,10 @@ Lemma-1 bound). Arms with more than two joints get one figure per kind with a pa
 joint. Every function takes a list of results, optional labels and optional colours (by
 default each controller's own, ``style.colour``); a run that stopped early is drawn up to
 where it stopped, marked with a cross, and its legend entry says when.
+
+Layer: results, below ``result``, ``output`` and ``figures_arm``; imports ``metrics``,
+``style`` and ``io`` (foundation) and matplotlib. Used by ``result``, ``output``,
+``studies.plots`` and the paper.
 """
 
 from __future__ import annotations

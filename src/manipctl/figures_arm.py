@@ -4,6 +4,9 @@
 dashed) with the end-effector paths; ``animate`` writes a GIF (or MP4 when ffmpeg is
 installed) of the tracked trajectory. Both take plain arrays (t, q, q_d),
 so they serve a ``SimulationResult`` and a run directory's timeseries.npz alike.
+
+Layer: results (beside ``result`` and ``output``); imports ``plants.urdf``, ``io``, ``style``,
+``extras`` and ``errors``. Used by the ``arm`` command.
 """
 
 from __future__ import annotations

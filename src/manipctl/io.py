@@ -7,6 +7,10 @@ written (or, after a swap, the content it replaced, being deleted) and
 ``.NAME.tmp-HOST-PID-XXXXXXXX[.ext]`` for a file. A process killed while writing leaves them
 behind; ``remove_stale`` deletes those whose owner, on this host, is no longer alive
 (``staged_directory`` does so in the folder it writes in).
+
+Layer: foundation, above ``errors`` and ``style`` (the figure formats), below ``records``;
+imports numpy, and matplotlib only inside ``write_figure``. Used by every module that writes or
+reads a file.
 """
 
 from __future__ import annotations

@@ -16,6 +16,9 @@ step by default). Definitions:
 - the law's own state at the end (its adaptive gain, if it declares one), and its own
   metrics (``Controller.metrics``, under "law": for the letter's laws its L2 ratio of
   z = [w1 x1; w2 xi] against gamma and the Lemma-1 bound).
+
+Layer: foundation (pure numpy): imports nothing of manipctl. Used by ``result``, ``figures``,
+``output``, the laws' own metrics (``ftnhc_ppc``), the studies and the paper.
 """
 
 from __future__ import annotations

@@ -1,6 +1,11 @@
 """Where a command writes (``prepare_output``, checked before any computing; default folder
 names from ``slug``), writing a run directory (metrics.json, timeseries.npz and CSV,
-figures, scenario.toml) and reading it back (``load_run``)."""
+figures, scenario.toml) and reading it back (``load_run``).
+
+Layer: results (beside ``result`` and ``figures_arm``, above ``figures``); imports ``figures``,
+``metrics``, ``io``, ``plants`` and ``scenario``. Used by the commands, ``studies.study`` and
+the facade (``load_run``).
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,9 @@
-"""The result of one closed-loop run: recorded arrays, metrics, plots and tables."""
+"""The result of one closed-loop run: recorded arrays, metrics, plots and tables.
+
+Layer: results (beside ``output`` and ``figures_arm``, above ``figures``); imports ``metrics``
+and ``figures`` (its plots), and pandas for its tables. Used by the simulation layer, which
+builds it, and the facade (``SimulationResult``).
+"""
 
 from __future__ import annotations
 

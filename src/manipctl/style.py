@@ -4,6 +4,10 @@
 Figures are sized for print: at their own size (6.4 in wide for one panel column, the text
 width of a one-column page) the text is 8-9 pt, so they print readably without scaling and
 stay readable scaled to a two-column page's 7 in.
+
+Layer: foundation; imports only ``errors``, and matplotlib inside its functions. Used by
+``io``, ``figures``, ``figures_arm``, ``studies.plots``, the paper's plots and the options of
+the command line.
 """
 
 from __future__ import annotations

@@ -1,4 +1,9 @@
-"""``manipctl arm RUNDIR``: stick pictures (pose figure, animation) of a URDF arm's run."""
+"""``manipctl arm RUNDIR``: stick pictures (pose figure, animation) of a URDF arm's run.
+
+Layer: ``manipctl.cli`` (a command module, over ``options``, ``tables`` and ``progress``);
+imports ``figures_arm``, ``output``, ``plants`` and ``scenario`` below. Used by
+``cli/__init__.py`` only.
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,10 @@
 """``manipctl compare`` (the comparison study, its robustness studies, the gamma study and
-the report) and ``manipctl tune``."""
+the report) and ``manipctl tune``.
+
+Layer: ``manipctl.cli`` (a command module); the one importer of ``manipctl.paper``
+(``compare``, ``ranking``, ``report``, ``tuning``) besides the other command modules' core
+imports (``controllers``, ``output``, ``scenario``, ``io``). Used by ``cli/__init__.py`` only.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""``manipctl crosscheck SCENARIO``: the URDF arm in MuJoCo against the compiled plant."""
+"""``manipctl crosscheck SCENARIO``: the URDF arm in MuJoCo against the compiled plant.
+
+Layer: ``manipctl.cli`` (a command module); imports ``verification.crosscheck`` and
+``scenario`` below. Used by ``cli/__init__.py`` only.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""``manipctl run``, ``manipctl scenarios`` and ``manipctl controllers``."""
+"""``manipctl run``, ``manipctl scenarios`` and ``manipctl controllers``.
+
+Layer: ``manipctl.cli`` (a command module); imports ``simulation``, ``output``, ``scenario``
+and ``controllers`` below. Used by ``cli/__init__.py`` only.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,8 @@
-"""``manipctl study sampling|montecarlo|sweep`` and ``manipctl replay``."""
+"""``manipctl study sampling|montecarlo|sweep`` and ``manipctl replay``.
+
+Layer: ``manipctl.cli`` (a command module); imports ``studies``, ``batch`` and ``output``
+below. Used by ``cli/__init__.py`` only.
+"""
 
 from __future__ import annotations
 

@@ -15,6 +15,10 @@ Departures: the whole law is a construction of this project, named as a stand-in
 Design rule (``design_rule``): the NTSM's (``ntsm_feng2002.surface_rule``), with
 epsilon = (2/pi) rho_T / 2, the width whose slope at s = 0 is that of the NTSM's boundary
 layer sat(s/phi) with phi = rho_T / 2.
+
+Layer: ``manipctl.controllers`` (a law module); imports ``controllers.base``,
+``controllers.design``, ``ntsm_feng2002``, ``config`` and the kernels. Used by the registry
+(``controllers/__init__.py``).
 """
 
 from __future__ import annotations

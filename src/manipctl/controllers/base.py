@@ -26,6 +26,9 @@ written twice. Fields are numbers (float, int, bool: packed as 0/1), per-joint n
 
 Calling a controller with gains gives a configured one: ``CTC(kp=25.0)`` is what
 ``manipctl.simulate(scenario, CTC(kp=25.0))`` runs.
+
+Layer: ``manipctl.controllers``, its bottom; imports ``config``, ``errors`` and
+``kernels.bundles`` only. Used by every law module, the registry and plug-ins, and ``lawkit``.
 """
 
 from __future__ import annotations

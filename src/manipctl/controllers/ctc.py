@@ -14,6 +14,10 @@ with the bandwidth omega the smallest for which the nominal, undisturbed error
 e(t) = (e(0) + (e'(0) + omega e(0)) t) exp(-omega t) of every joint stays within rho_T from
 T_s on: the letter's specification met by the linear law on the nominal arm. The rule
 ignores the torque this needs; the comparison's tuning objective then caps the torque.
+
+Layer: ``manipctl.controllers`` (a law module); imports ``controllers.base``,
+``controllers.design``, ``config`` and the kernels. Used by the registry
+(``controllers/__init__.py``).
 """
 
 from __future__ import annotations

@@ -31,6 +31,10 @@ error, wide against the funnel's final width); C1 = C2 so that the sliding phase
 largest initial error takes T_s / 2; K2 so that the residual (W/K2)^(1/rho) of s keeps
 (|s|/C2)^(1/r) at rho_T / 2, with W the uncertainty bound along the reference
 (``design.reference_bound``); K1 = 4 / T_s (the linear part's time constant T_s / 4).
+
+Layer: ``manipctl.controllers`` (a law module); imports ``controllers.base``,
+``controllers.design``, ``config`` and the kernels. Used by the registry
+(``controllers/__init__.py``).
 """
 
 from __future__ import annotations

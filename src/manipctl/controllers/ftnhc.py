@@ -4,6 +4,9 @@ The ablation of docs/reading/laws.md: a finite-time nonlinear H-infinity
 backstepping law, the closest honest stand-in for the letter's 'FTHC [28]'. It isolates
 what the adaptive gain buys: the blocks of ``ftnhc_ppc`` with the adaptive gain removed, the
 letter's gains, no state of its own.
+
+Layer: ``manipctl.controllers`` (a law module); imports ``controllers.base``, the blocks of
+``ftnhc_ppc`` and the kernels. Used by the registry (``controllers/__init__.py``).
 """
 
 from __future__ import annotations

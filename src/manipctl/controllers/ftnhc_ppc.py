@@ -14,6 +14,10 @@ and the variant ``ftnhc-ppc-guarded``.
 Law-specific metrics (``letter_metrics``): the letter's performance vector
 z = [w1 x1; w2 xi] (eq. 21), its running L2 ratio against gamma, and the bound that Lemma 1
 integrates to, int |z|^2 <= gamma^2 int |w|^2 + 2 V(0) + 2 beta t.
+
+Layer: ``manipctl.controllers`` (a law module); imports ``controllers.base``, ``config``,
+``metrics`` (foundation) and the kernels. Used by the registry, ``ftnhc`` and
+``ftnhc_ppc_guarded``.
 """
 
 from __future__ import annotations

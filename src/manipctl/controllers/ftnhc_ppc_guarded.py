@@ -18,6 +18,10 @@ What it gives up: the letter's funnel argument rests on eta growing without boun
 |x1| -> rho; with eta capped, the funnel is kept only while the lumped disturbance is small
 enough for the gain k0 + eta_max: the guarantee becomes practical (a bounded error of order
 |w| / (c (k0 + eta_max))), not prescribed for every disturbance.
+
+Layer: ``manipctl.controllers`` (a law module); imports ``controllers.base``,
+``controllers.design``, the blocks of ``ftnhc_ppc``, ``config`` and the kernels. Used by the
+registry (``controllers/__init__.py``).
 """
 
 from __future__ import annotations

@@ -25,6 +25,10 @@ from the largest initial error takes T_s / 2; K2 so that the residual (W/K2)^(1/
 of e near the target, where s is about e) is rho_T / 2, with W the uncertainty bound along the
 reference (``design.reference_bound``); K1 = 4 / T_s (the linear part's time constant
 T_s / 4, ignoring the factor k2 g2 |e'|^(g2-1)).
+
+Layer: ``manipctl.controllers`` (a law module); imports ``controllers.base``,
+``controllers.design``, ``config`` and the kernels. Used by the registry
+(``controllers/__init__.py``).
 """
 
 from __future__ import annotations

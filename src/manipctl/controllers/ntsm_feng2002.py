@@ -32,6 +32,9 @@ b = (|e0|^(1 - q/p) / ((1 - q/p) 0.7 T_s))^(p/q); (b0, b1, b2) from the scenario
 (``design.uncertainty_bound``: Table I's mass errors, d(t), the faults, lambda_min(H0));
 k = 0.1 b0 (the reaching margin, 10 % above the bound); phi = rho_T / 2 (inside the layer
 |e| is about |s| <= phi: half the funnel's final width).
+
+Layer: ``manipctl.controllers`` (a law module); imports ``controllers.base``,
+``controllers.design``, ``config`` and the kernels. Used by the registry and ``atntsm``.
 """
 
 from __future__ import annotations

@@ -38,6 +38,10 @@ Design rules (``design_rule``; lambda(H0) over the configurations, T_c = 1/contr
 Gains that break R3 (for example k2 = 300, rho2_0 = 10, rho2_inf = 1, l2 = 1: margin 0.46 at
 t = 0.75 s on the paper scenario) lose the velocity funnel where rho1 contracts fastest, at an
 instant that does not move with the step (``inner_loop_margin``).
+
+Layer: ``manipctl.controllers`` (a law module); imports ``controllers.base``,
+``controllers.design``, ``config``, ``errors`` and the kernels. Used by the registry and the
+report (``inner_loop_margin``).
 """
 
 from __future__ import annotations

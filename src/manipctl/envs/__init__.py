@@ -42,6 +42,11 @@ term lies in [0, 1), so staying is worth up to 1 per step. A step that leaves th
 ``base_law`` that stops there) or diverges gets r = -1 and terminates the episode; the
 horizon truncates it. ``info``: t, status ("ok", "left_funnel", "diverged"), the applied
 torque ``tau``. ``result()`` is the episode so far as a ``SimulationResult``.
+
+Layer: ``manipctl.envs``, beside ``studies`` and ``verification`` (independent of both);
+imports the simulation layer (``simulation``, ``sampled``, ``policy``, ``mujoco_loop``),
+``scenario``, ``extras`` and ``kernels.loop``. Used by gymnasium's registry and users; nothing
+of manipctl imports it.
 """
 
 from __future__ import annotations

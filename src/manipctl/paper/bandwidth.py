@@ -27,6 +27,10 @@ power with exponent p < 1 (sig^p of the sliding laws, whose derivative is unboun
 a sign function has no derivative at zero, and its secant slope over +-h, of order h^(p-1),
 is the gain it shows at the scale of the specification (a tenth of the funnel's final
 width).
+
+Layer: ``manipctl.paper`` (beside ``robustness``, ``plots`` and ``verdicts``); imports the
+core's ``simulation``, ``engine``, ``controllers`` and kernels, nothing of the paper. Used by
+``compare`` (``comparison_metrics``) and the report.
 """
 
 from __future__ import annotations

@@ -5,6 +5,9 @@ heading gets an anchor (the same id in both: GitHub's way of naming one, made un
 table of contents links to them: where a ``Contents`` block stands, else before the first
 section heading of a document with at least ``TOC_MIN`` of them. Images are files next to
 the Markdown; the HTML embeds them as data URIs.
+
+Layer: ``manipctl.paper``, its bottom; imports only the standard library. Used by the report
+and its tables.
 """
 
 from __future__ import annotations

@@ -23,6 +23,10 @@ Each group is one study in a temporary folder (its store is read back and droppe
 are the studies' own (``studies.spec.run_one``), each seeded and replayable from the
 resolved scenario. Records are decimated (``RECORD_EVERY``, ``MONTECARLO_RECORD_EVERY``): the
 columns need the status, the funnel and the error after T_s, not the torque's fine grain.
+
+Layer: ``manipctl.paper`` (beside ``bandwidth``, ``plots`` and ``verdicts``); imports
+``manipctl.studies``, nothing of the paper. Used by ``compare.run_study``, the report and its
+tables.
 """
 
 from __future__ import annotations

@@ -18,6 +18,10 @@ candidate is feasible, the law keeps its design-rule gains and the origin says s
 rule (0 of n feasible)"); a law with a rule and no grid gets the rule ("design rule"); a law
 with neither keeps the scenario's gains and its own origin. The candidates run as one study
 per law (``manipctl.studies``) on the local cores.
+
+Layer: ``manipctl.paper``, above ``compare``; imports the core's ``simulation``, ``scenario``,
+``controllers``, ``studies`` and ``metrics``. Used by the ``tune`` command and the report
+(``BUDGET``, ``OBJECTIVE``).
 """
 
 from __future__ import annotations

@@ -17,6 +17,10 @@ term rows (``Piecewise``; the fits are in ``scenario.trajectories``):
   scenario.toml (``source`` then records the file they came from), so that it replays
   anywhere, and identically even if the file changes;
 - ``quintic``: minimum-jerk segments at rest through via ``points`` with ``durations``.
+
+Layer: ``manipctl.scenario``; imports ``scenario.trajectories``, ``config``, ``errors`` and
+``kernels.signals``. Used by ``scenario.scenario``, ``scenario.sections`` and the simulation
+layer.
 """
 
 from __future__ import annotations

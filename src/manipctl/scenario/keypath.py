@@ -4,6 +4,9 @@ Dots separate keys; a decimal part indexes a list (0-based). One walker serves t
 ``--set`` overrides, the Monte Carlo draws and the sweep grids, so a path means the same
 everywhere and fails the same way: a ``ConfigError`` naming the path and the part that
 does not exist.
+
+Layer: ``manipctl.scenario``, its bottom; imports only ``errors``. Used by
+``scenario.scenario``, ``scenario.montecarlo`` and the studies.
 """
 
 from __future__ import annotations

@@ -9,6 +9,9 @@ Keys are scenario key paths (as for ``--set``; list items by index). Distributio
 ``uniform`` (low < high), ``normal`` (mean, std > 0), ``scale`` (the base value times a
 uniform factor in [low, high], 0 <= low < high). A key whose base value is a list draws
 one value per entry; parameters may be one number or one per entry.
+
+Layer: ``manipctl.scenario``; imports ``scenario.keypath`` and ``errors``. Used by
+``scenario.scenario`` and ``studies.spec``.
 """
 
 from __future__ import annotations

@@ -1,4 +1,8 @@
-"""The sections of a scenario file, as validated frozen dataclasses."""
+"""The sections of a scenario file, as validated frozen dataclasses.
+
+Layer: ``manipctl.scenario``; imports ``scenario.components``, ``controllers``, ``plants`` (the
+plant kinds), ``config`` and ``errors``. Used by ``scenario.scenario``.
+"""
 
 from __future__ import annotations
 

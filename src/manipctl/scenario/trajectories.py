@@ -19,6 +19,8 @@ minimum-jerk motion between two rest states, Flash and Hogan 1985).
 ``read(path)`` reads a table file: CSV (columns t, q_1..q_c, optionally q'_1..q'_c and
 q''_1..q''_c; an optional header line; '#' comments) or npz (arrays t, q and optionally
 dq, ddq, each samples x joints).
+
+Layer: ``manipctl.scenario``, its bottom; imports only numpy. Used by ``scenario.components``.
 """
 
 from __future__ import annotations

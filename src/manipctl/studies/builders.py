@@ -1,4 +1,8 @@
-"""Building study specs from command-line style inputs, with every check done up front."""
+"""Building study specs from command-line style inputs, with every check done up front.
+
+Layer: ``manipctl.studies``, above ``spec``; imports ``scenario``, ``controllers`` and
+``errors``. Used by the ``study`` commands and the paper (robustness, tuning).
+"""
 
 from __future__ import annotations
 

@@ -11,6 +11,9 @@ Local workers die with the study process however it ends (see ``worker``); an ex
 this process (Ctrl-C, an error storing a run) kills them at once instead of letting them
 finish chunks nobody would store. The runs to do are enumerated lazily, so the memory of
 the bookkeeping grows with the stored runs, not with the size of the study.
+
+Layer: ``manipctl.studies``, above ``spec``, ``store`` and ``worker``; imports ``extras`` (the
+cluster extra) and ``errors``. Used by ``study`` and the ``study`` commands.
 """
 
 from __future__ import annotations

@@ -1,5 +1,9 @@
 """Figures of a study: metric histograms, the envelope of the error trajectories against
-the funnel, time to failure against the sampling rate, and sweep heat maps."""
+the funnel, time to failure against the sampling rate, and sweep heat maps.
+
+Layer: ``manipctl.studies``; imports ``figures``, ``metrics``, ``style``, ``io`` and
+``scenario.scenario`` (the funnel), and matplotlib. Used by ``study``.
+"""
 
 from __future__ import annotations
 

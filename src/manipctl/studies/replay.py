@@ -1,4 +1,8 @@
-"""Replaying one run of a study alone: same spec, same seed, same numbers."""
+"""Replaying one run of a study alone: same spec, same seed, same numbers.
+
+Layer: ``manipctl.studies``, above ``study``, ``spec`` and ``store``. Used by the ``replay``
+command.
+"""
 
 from __future__ import annotations
 

@@ -3,6 +3,8 @@ which runs happen to execute, so run k can be replayed alone and gives the same 
 serially, on local processes or on a cluster.
 
     seed sequence of draw k = numpy SeedSequence([study_seed, k])
+
+Layer: ``manipctl.studies``, its bottom; imports only numpy. Used by ``spec``.
 """
 
 from __future__ import annotations

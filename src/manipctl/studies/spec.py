@@ -5,6 +5,10 @@ Runs are enumerated point-major, then draw, then controller:
 Draw k of every point and controller uses the same seed, SeedSequence([seed, k]) (common
 random numbers: controllers and grid points are compared on the same plants). A study with
 ``draws = 0`` runs the base scenario of each point once, undrawn.
+
+Layer: ``manipctl.studies``, above ``seeds``; imports the simulation layer (``simulation``,
+``batch``), ``engine``, ``scenario``, ``controllers`` and ``io``. Used by every other module of
+``studies`` and the paper.
 """
 
 from __future__ import annotations

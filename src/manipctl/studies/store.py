@@ -28,6 +28,10 @@ Tables
 
 ``load_study(path)`` returns the runs as a pandas DataFrame (params.* and metric columns
 flattened, per-joint lists as _1, _2 ...).
+
+Layer: ``manipctl.studies``, its bottom with ``seeds``; imports only ``errors`` and ``records``
+(``flatten``), and pandas inside ``load_study``. Used by ``executor``, ``study``, ``replay``,
+the paper and the facade (``load_study``).
 """
 
 from __future__ import annotations

@@ -1,5 +1,10 @@
 """A study folder: study.toml (resolved base scenario + study spec), results.sqlite (one row
-per finished run), summary.csv/json and figures/ once every run is stored."""
+per finished run), summary.csv/json and figures/ once every run is stored.
+
+Layer: ``manipctl.studies``, above ``executor``, ``plots``, ``spec`` and ``store``; imports
+``output``, ``metrics``, ``io`` and ``config``. Used by the ``study`` commands, ``replay`` and
+the paper.
+"""
 
 from __future__ import annotations
 

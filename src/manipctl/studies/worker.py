@@ -7,6 +7,9 @@ dies and each worker when the forkserver dies (``die_with_parent``, PR_SET_PDEAT
 everywhere, a thread of each worker ends it once the study process's end of a pipe is
 closed (``install``'s ``lifeline``). The multiprocessing resource tracker exits by itself
 once none of them is left.
+
+Layer: ``manipctl.studies``, above ``spec``; imports ``simulation`` and ``scenario``. Used by
+``executor`` and ``_preload`` (and, by name, by Dask workers).
 """
 
 from __future__ import annotations

@@ -7,6 +7,9 @@
    plain-Python loop (``manipctl.pyloop``) with MuJoCo as the arm and Pinocchio as the
    controller's model. Integrators matched: classical RK4 on the same grid, every stage
    evaluated by each engine. Reported: max |q_mujoco - q_compiled| over the horizon.
+
+Layer: ``manipctl.verification``, above ``pyloop``; imports ``simulation``, ``dynamics``,
+``plants.mujoco_plant`` and ``errors``. Used by the ``crosscheck`` command.
 """
 
 from __future__ import annotations

@@ -10,6 +10,10 @@ compiled kernel (the controller is the thing under test, not the loop; a law tha
 more of the nominal model, such as the C0 matrix of hinf-chen1994, takes it from the
 compiled nominal plant). Continuous control
 only; the state is recorded at the start of every ``record_every``-th step.
+
+Layer: ``manipctl.verification``; imports ``engine`` (the compiled law and plant routines),
+``plants.urdf``, ``extras``, ``errors`` and the kernels' bundles, funnel and signals. Used by
+``crosscheck`` and the benchmarks.
 """
 
 from __future__ import annotations

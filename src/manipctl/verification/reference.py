@@ -2,6 +2,9 @@
 control, the letter's law), for cross-checking the compiled kernel and as the benchmark
 baseline. It shares no code with ``manipctl.kernels``: it re-derives the model (26), the
 funnel (10), the virtual control (12)-(13), phi' and the law (15) from the letter.
+
+Layer: ``manipctl.verification``; imports ``scenario`` and ``simulation`` (the arrays of a run)
+only. Used by the tests and the benchmarks.
 """
 
 from __future__ import annotations
