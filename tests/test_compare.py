@@ -380,6 +380,7 @@ def test_gamma_study_reuses_the_run_at_the_scenarios_gamma(monkeypatch):
     included."""
 
     import manipctl.paper.compare as cmp
+    from manipctl.metrics import worst_joint
 
     real, calls = cmp.simulate, []
 
@@ -400,4 +401,4 @@ def test_gamma_study_reuses_the_run_at_the_scenarios_gamma(monkeypatch):
         doc["controllers"]["ftnhc-ppc"]["convergence"]
     assert all("convergence" in v for v in doc["variants"].values()) and doc["variants"]
     with pytest.raises(ValueError, match="missing"):
-        cmp.worst_joint([1.0], missing="zero")
+        worst_joint([1.0], missing="zero")
