@@ -3,6 +3,12 @@
 Every command reports bad input as one line on stderr and exits with status 2: manipctl's
 own errors (``ManipctlError``) and click's usage errors (an unknown option, a value of the
 wrong type) alike.
+
+Layer: the top of manipctl: nothing imports ``manipctl.cli`` but ``manipctl.__main__`` (and
+the ``manipctl`` script); it may import every layer below. Its modules: one per group of
+commands (``run``, ``compare``, ``study``, ``arm``, ``crosscheck``) over the shared
+``options`` (click options and their checks), ``tables`` (what a command prints) and
+``progress`` (progress and compile status on stderr).
 """
 
 from __future__ import annotations
@@ -13,7 +19,7 @@ from typing import NoReturn
 import click
 
 from ..errors import ManipctlError
-from .common import console
+from .tables import console
 
 
 def one_line(text: str) -> str:

@@ -1,5 +1,10 @@
 """``manipctl compare`` (the comparison study, its robustness studies, the gamma study and
-the report) and ``manipctl tune``."""
+the report) and ``manipctl tune``.
+
+Layer: ``manipctl.cli`` (a command module); the one importer of ``manipctl.paper``
+(``compare``, ``ranking``, ``report``, ``tuning``) besides the other command modules' core
+imports (``controllers``, ``output``, ``scenario``, ``io``). Used by ``cli/__init__.py`` only.
+"""
 
 from __future__ import annotations
 
@@ -15,24 +20,24 @@ from .. import controllers, io
 from ..errors import ConfigError
 from ..metrics import worst_joint
 from ..output import default_directory, prepare_output, write_timeseries
-from ..paper.compare import GAMMAS, check_conditions, layer_of, ranked, status_text
+from ..paper.compare import GAMMAS, check_conditions
+from ..paper.ranking import layer_of, ranked, status_text
 from ..scenario import load
-from .common import (
-    console,
+from .options import (
     controller_names,
     controller_option,
     figure_options,
     figure_settings,
-    fmt,
     input_paths,
     law_option,
     load_laws,
     out_option,
     overwrite_option,
-    progress,
     scenario_argument,
     set_option,
 )
+from .progress import progress
+from .tables import console, fmt
 
 #: what the commands say about their progress goes to stderr (tune's stdout is TOML)
 err_console = Console(stderr=True, highlight=False)

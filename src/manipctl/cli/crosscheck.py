@@ -1,4 +1,8 @@
-"""``manipctl crosscheck SCENARIO``: the URDF arm in MuJoCo against the compiled plant."""
+"""``manipctl crosscheck SCENARIO``: the URDF arm in MuJoCo against the compiled plant.
+
+Layer: ``manipctl.cli`` (a command module); imports ``verification.crosscheck`` and
+``scenario`` below. Used by ``cli/__init__.py`` only.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,8 @@ from pathlib import Path
 import click
 
 from ..scenario import load
-from .common import Column, print_format, print_format_option, say, set_option, show
+from .options import print_format, print_format_option, set_option
+from .tables import Column, say, show
 
 
 def check_records(report) -> list[dict]:

@@ -1,4 +1,8 @@
-"""``manipctl run``, ``manipctl scenarios`` and ``manipctl controllers``."""
+"""``manipctl run``, ``manipctl scenarios`` and ``manipctl controllers``.
+
+Layer: ``manipctl.cli`` (a command module); imports ``simulation``, ``output``, ``scenario``
+and ``controllers`` below. Used by ``cli/__init__.py`` only.
+"""
 
 from __future__ import annotations
 
@@ -9,12 +13,9 @@ from ..errors import ConfigError
 from ..output import default_directory, prepare_output, write_run
 from ..scenario import load, shipped
 from ..simulation import convergence_check, inputs_for, simulate
-from .common import (
-    Column,
-    compile_status,
+from .options import (
     controller_names,
     controller_option,
-    fmt,
     input_paths,
     law_option,
     load_laws,
@@ -24,12 +25,11 @@ from .common import (
     overwrite_option,
     print_format,
     print_format_option,
-    progress,
-    say,
     scenario_argument,
     set_option,
-    show,
 )
+from .progress import compile_status, progress
+from .tables import Column, fmt, say, show
 
 #: Runs estimated to take longer than this get a progress bar (steps x joints).
 PROGRESS_WORK = 500_000

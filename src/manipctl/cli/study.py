@@ -1,4 +1,8 @@
-"""``manipctl study sampling|montecarlo|sweep`` and ``manipctl replay``."""
+"""``manipctl study sampling|montecarlo|sweep`` and ``manipctl replay``.
+
+Layer: ``manipctl.cli`` (a command module); imports ``studies``, ``batch`` and ``output``
+below. Used by ``cli/__init__.py`` only.
+"""
 
 from __future__ import annotations
 
@@ -9,22 +13,18 @@ from contextlib import contextmanager
 import click
 
 from ..errors import ConfigError
-from .common import (
-    Column,
-    compile_status,
-    fmt,
+from .options import (
     law_option,
     load_laws,
     out_option,
     overwrite_option,
     print_format,
     print_format_option,
-    progress,
-    say,
     scenario_argument,
     set_option,
-    show,
 )
+from .progress import compile_status, progress
+from .tables import Column, fmt, say, show
 
 study_out_option = out_option("Study folder (default studies/<scenario>-<kind>-<timestamp>/).")
 controller_option = click.option("--controller", "-c", "controllers", multiple=True,
