@@ -36,7 +36,7 @@ from .options import (
     scenario_argument,
     set_option,
 )
-from .progress import progress
+from .progress import compile_status, progress
 from .tables import console, fmt
 
 #: what the commands say about their progress goes to stderr (tune's stdout is TOML)
@@ -184,7 +184,8 @@ def compare_command(scenario, names, laws, out, overrides, gammas, no_gamma, mod
             studies.append(run_study(sc, names, gamma_list, check_convergence=check_convergence,
                                      progress=count.run, draws=draws,
                                      robust=not no_robustness, jobs=jobs,
-                                     study_progress=count.study))
+                                     study_progress=count.study,
+                                     on_compile=compile_status))
     single = len(studies) == 1
     with io.staged_directory(directory, overwrite=overwrite) as stage:
         paths, prefixes = {}, {}
@@ -241,7 +242,8 @@ def tune_command(scenario, names, laws, overrides, write_path, out, jobs):
     err_console.print(f"objective: {tuning.OBJECTIVE}; budget {tuning.BUDGET} evaluations "
                       "per law")
     with progress(None, "tune") as shown:
-        tuned = tuning.tune(sc, chosen, jobs=jobs, progress=_Count(shown).study)
+        tuned = tuning.tune(sc, chosen, jobs=jobs, progress=_Count(shown).study,
+                            on_compile=compile_status)
     head = [f"manipctl tune: scenario {sc.name} ({sc.plant.model} plant)",
             f"objective: {tuning.OBJECTIVE}",
             f"budget: {tuning.BUDGET} evaluations per law (its design-rule point and a grid "

@@ -121,12 +121,14 @@ def comparison_metrics(result) -> dict:
             **bandwidth.local_bandwidth(result)}
 
 
-def run_one(scenario: Scenario, controller, label: str | None = None) -> Entry:
-    """Run ``controller`` (a name, a Controller or a configured one) on ``scenario``."""
+def run_one(scenario: Scenario, controller, label: str | None = None, *,
+            on_compile=None) -> Entry:
+    """Run ``controller`` (a name, a Controller or a configured one) on ``scenario``
+    (``on_compile``: see ``engine.first_call``)."""
     law = controllers.resolve(controller, scenario)
     label = label or law.name
     try:
-        result = simulate(scenario, law)
+        result = simulate(scenario, law, on_compile=on_compile)
         extra = comparison_metrics(result)
     except Exception as err:  # noqa: BLE001 - one controller never stops the study
         msg = f"{type(err).__name__}: {err}"
@@ -137,14 +139,15 @@ def run_one(scenario: Scenario, controller, label: str | None = None) -> Entry:
 
 
 def compare(scenario: Scenario, laws=None,
-            progress: Callable[[str], None] | None = None) -> list[Entry]:
+            progress: Callable[[str], None] | None = None, *,
+            on_compile=None) -> list[Entry]:
     """Run every controller in ``laws`` (names, Controllers or configured controllers;
     default: every registered one) on ``scenario``."""
     out = []
     for law in [controllers.resolve(c, scenario) for c in (laws or controllers.names())]:
         if progress:
             progress(law.name)
-        out.append(run_one(scenario, law))
+        out.append(run_one(scenario, law, on_compile=on_compile))
     return out
 
 
@@ -156,7 +159,8 @@ def with_gains(scenario: Scenario, name: str, **values) -> Scenario:
 
 
 def gamma_study(scenario: Scenario, gammas=GAMMAS, controller: str = "ftnhc-ppc",
-                progress: Callable[[str], None] | None = None, reuse=()) -> list[Entry]:
+                progress: Callable[[str], None] | None = None, reuse=(), *,
+                on_compile=None) -> list[Entry]:
     """``controller`` (the letter's law) for each gamma, everything else unchanged.
     ``reuse``: entries already run on ``scenario`` (``compare``'s); a gamma that leaves the
     gains as they are reuses ``controller``'s entry instead of simulating it again."""
@@ -172,16 +176,16 @@ def gamma_study(scenario: Scenario, gammas=GAMMAS, controller: str = "ftnhc-ppc"
             continue
         if progress:
             progress(label)
-        out.append(run_one(sc, controller, label))
+        out.append(run_one(sc, controller, label, on_compile=on_compile))
     return out
 
 
-def variants(scenario: Scenario) -> list[Entry]:
+def variants(scenario: Scenario, *, on_compile=None) -> list[Entry]:
     """Extra runs the report discusses: NTSM with the source's pure sgn (phi = 0)."""
     out = []
     if "ntsm-feng2002" in controllers.registry():
         out.append(run_one(with_gains(scenario, "ntsm-feng2002", phi=0.0), "ntsm-feng2002",
-                           "ntsm-feng2002 (sgn, phi=0)"))
+                           "ntsm-feng2002 (sgn, phi=0)", on_compile=on_compile))
     return out
 
 
@@ -237,7 +241,7 @@ class Study:
         }
 
 
-def convergence(entries) -> dict:
+def convergence(entries, *, on_compile=None) -> dict:
     """simulation.convergence_check (dt against dt/2) for every entry with a result."""
     from ..simulation import convergence_check
 
@@ -247,8 +251,8 @@ def convergence(entries) -> dict:
             continue
         if id(e.result) not in checked:          # a reused entry (gamma study) is checked once
             try:
-                checked[id(e.result)] = convergence_check(e.scenario,
-                                                          base=e.result).as_dict()
+                checked[id(e.result)] = convergence_check(
+                    e.scenario, base=e.result, on_compile=on_compile).as_dict()
             except Exception as err:  # noqa: BLE001 - reported, never fatal
                 checked[id(e.result)] = {"error": f"{type(err).__name__}: {err}"}
         out[e.label] = checked[id(e.result)]
@@ -258,21 +262,24 @@ def convergence(entries) -> dict:
 def run_study(scenario: Scenario, names=None, gammas=GAMMAS, check_convergence: bool = False,
               progress: Callable[[str], None] | None = None, draws: int | None = None,
               robust: bool = True, jobs: int | None = None,
-              study_progress: Callable[[str, int, int], None] | None = None) -> Study:
+              study_progress: Callable[[str, int, int], None] | None = None,
+              on_compile=None) -> Study:
     """The comparison of ``names`` on ``scenario``: the runs, the robustness studies
     (``robust``; ``draws`` Monte Carlo draws, default ``robustness.DRAWS``), the gamma study,
     the variants and, with ``check_convergence``, the step-halving checks. ``progress(label)``
     before each of the comparison's own runs, ``progress("")`` once they are done (they run
-    beside the robustness studies); ``study_progress(what, done, total)`` for the studies."""
+    beside the robustness studies); ``study_progress(what, done, total)`` for the studies;
+    ``on_compile`` around a first compilation (``engine.first_call``)."""
     from . import robustness
 
     names = [controllers.resolve(c, scenario).name for c in (names or controllers.names())]
 
     def here():
-        entries, t1 = timed(compare, scenario, names, progress)
+        entries, t1 = timed(compare, scenario, names, progress, on_compile=on_compile)
         gamma_entries, t2 = timed(gamma_study, scenario, gammas, progress=progress,
-                                  reuse=entries) if gammas else ([], 0.0)
-        extra, t3 = timed(variants, scenario)
+                                  reuse=entries, on_compile=on_compile
+                                  ) if gammas else ([], 0.0)
+        extra, t3 = timed(variants, scenario, on_compile=on_compile)
         if progress:
             progress("")
         return entries, gamma_entries, extra, {"controllers": t1, "gamma_study": t2,
@@ -296,7 +303,7 @@ def run_study(scenario: Scenario, names=None, gammas=GAMMAS, check_convergence: 
         robust_result, robust_s = timed(
             robustness.run, scenario, names,
             draws=robustness.DRAWS if draws is None else draws, jobs=jobs,
-            progress=study_progress)
+            progress=study_progress, on_compile=on_compile)
         worker.join()
         if "error" in done:
             raise done["error"]
@@ -307,7 +314,8 @@ def run_study(scenario: Scenario, names=None, gammas=GAMMAS, check_convergence: 
     checks = {}
     if check_convergence:
         checks, seconds["convergence_check"] = timed(convergence,
-                                                     entries + gamma_entries + extra)
+                                                     entries + gamma_entries + extra,
+                                                     on_compile=on_compile)
     return Study(scenario, entries, gamma_entries, extra, seconds, checks, robust_result)
 
 

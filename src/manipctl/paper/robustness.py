@@ -77,19 +77,21 @@ def _rate(rate: float) -> str:
     return str(int(rate)) if float(rate).is_integer() else repr(float(rate))
 
 
-def _run(spec: StudySpec, progress, jobs) -> list[dict]:
+def _run(spec: StudySpec, progress, jobs, on_compile=None) -> list[dict]:
     """The rows of ``spec`` run in a temporary study folder."""
     spec.validate()
     with tempfile.TemporaryDirectory(prefix="manipctl-compare-") as tmp:
         out = Path(tmp) / "study"
-        study.run(spec, out, jobs=jobs, progress=progress, figures=False)
+        study.run(spec, out, jobs=jobs, progress=progress, figures=False,
+                  on_compile=on_compile)
         with Store(out) as store:
             return store.rows()
 
 
 def run(scenario, names, reference: str = "ftnhc-ppc", draws: int = DRAWS,
         jobs: int | None = None,
-        progress: Callable[[str, int, int], None] | None = None) -> Robustness:
+        progress: Callable[[str, int, int], None] | None = None,
+        on_compile=None) -> Robustness:
     """The robustness studies of ``names`` (controller names) on ``scenario``; the ladder,
     a-priori and long runs only when ``reference`` is among them; no Monte Carlo when
     ``draws`` is 0 or the scenario declares no [montecarlo]."""
@@ -111,7 +113,7 @@ def run(scenario, names, reference: str = "ftnhc-ppc", draws: int = DRAWS,
                               points=((f"control.rate_hz={_rate(SAMPLING_RATE)}",),),
                               grid=(("control.rate_hz", (_rate(SAMPLING_RATE),)),),
                               record_every=RECORD_EVERY, laws=laws),
-                    tick(f"{_rate(SAMPLING_RATE)} Hz sampling"), jobs)
+                    tick(f"{_rate(SAMPLING_RATE)} Hz sampling"), jobs, on_compile)
         sampled = {r["controller"]: _metrics(r) for r in rows}
         seconds["sampled"] = time.perf_counter() - start
 
@@ -127,7 +129,7 @@ def run(scenario, names, reference: str = "ftnhc-ppc", draws: int = DRAWS,
         rows = _run(StudySpec(kind="sweep", scenario=table, controllers=(reference,),
                               points=tuple(points), record_every=RECORD_EVERY, laws=laws),
                     tick(f"{reference}: sampling ladder, a-priori settings, "
-                         f"{LONG_HORIZON:g} s"), jobs)
+                         f"{LONG_HORIZON:g} s"), jobs, on_compile)
         by_point = {r["point"]: _metrics(r) for r in rows}
         ladder = {r: by_point[i] for i, r in enumerate(rates)}
         if SAMPLING_RATE in LADDER and sampling:
@@ -143,7 +145,7 @@ def run(scenario, names, reference: str = "ftnhc-ppc", draws: int = DRAWS,
         start = time.perf_counter()
         rows = _run(StudySpec(kind="montecarlo", scenario=table, controllers=names,
                               draws=draws, record_every=MONTECARLO_RECORD_EVERY, laws=laws),
-                    tick(f"Monte Carlo, {draws} draws"), jobs)
+                    tick(f"Monte Carlo, {draws} draws"), jobs, on_compile)
         for name in names:
             mine = [r for r in rows if r["controller"] == name]
             simulated = [r for r in mine if r["metrics"] is not None]

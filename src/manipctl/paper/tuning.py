@@ -140,7 +140,8 @@ def _override(name: str, key: str, value) -> str:
 
 def evaluate(scenario: Scenario, name: str, points: list[dict], reference_peak,
              rule_index: int | None = None, jobs: int | None = None,
-             progress: Callable[[int, int], None] | None = None) -> list[Candidate]:
+             progress: Callable[[int, int], None] | None = None,
+             on_compile=None) -> list[Candidate]:
     """Run every point (one study on the local cores) and judge it."""
     from ..studies import builders, study
     from ..studies.spec import StudySpec
@@ -156,7 +157,8 @@ def evaluate(scenario: Scenario, name: str, points: list[dict], reference_peak,
     spec.validate()
     with tempfile.TemporaryDirectory(prefix="manipctl-tune-") as tmp:
         out = Path(tmp) / "study"
-        study.run(spec, out, jobs=jobs, progress=progress, figures=False)
+        study.run(spec, out, jobs=jobs, progress=progress, figures=False,
+                  on_compile=on_compile)
         with Store(out) as store:
             rows = {r["point"]: r for r in store.rows()}
     return [judge(p, rows[i]["metrics"] or {"status": rows[i]["status"]}, reference_peak,
@@ -164,11 +166,13 @@ def evaluate(scenario: Scenario, name: str, points: list[dict], reference_peak,
 
 
 def tune(scenario: Scenario, names=None, budget: int = BUDGET, jobs: int | None = None,
-         progress: Callable[[str, int, int], None] | None = None) -> list[Tuned]:
+         progress: Callable[[str, int, int], None] | None = None,
+         on_compile=None) -> list[Tuned]:
     """The gains of every controller in ``names`` (default: every registered one but the
-    letter's law) by its design rule and the objective (module docstring)."""
+    letter's law) by its design rule and the objective (module docstring); ``on_compile``
+    around a first compilation (``engine.first_call``)."""
     names = list(names or [n for n in controllers.names() if n != REFERENCE])
-    reference = simulate(scenario, REFERENCE).metrics["max_abs_torque"]
+    reference = simulate(scenario, REFERENCE, on_compile=on_compile).metrics["max_abs_torque"]
     out = []
     for name in names:
         ctrl = controllers.get(name)
@@ -181,7 +185,7 @@ def tune(scenario: Scenario, names=None, budget: int = BUDGET, jobs: int | None 
         cands = evaluate(scenario, name, points, reference,
                          rule_index=0 if rule is not None else None, jobs=jobs,
                          progress=(lambda d, t, n=name: progress(n, d, t)) if progress
-                         else None) if grid else []
+                         else None, on_compile=on_compile) if grid else []
         best = select(cands)
         if best is not None:
             origin = f"tuned: {sum(c.feasible for c in cands)} of {len(cands)} feasible"
