@@ -33,6 +33,7 @@ nav:
   - Reference trajectories: trajectories.md
   - Writing your own controller: own-controller.md
   - Plants: plants.md
+  - Architecture: architecture.md
   - Outside manipctl's loop:
       - The law as a policy: policy.md
       - MuJoCo as the plant: mujoco.md
