@@ -6,7 +6,7 @@ from click.testing import CliRunner
 
 from manipctl import figures_arm, plants
 from manipctl.cli import main
-from manipctl.kernels import chain as kchain
+from manipctl.plants.kernels import chain as kchain
 from manipctl.scenario import load
 
 

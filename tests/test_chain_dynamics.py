@@ -1,4 +1,4 @@
-"""The compiled serial-chain dynamics (kernels/chain.py) against Pinocchio, and the
+"""The compiled serial-chain dynamics (plants/kernels/chain.py) against Pinocchio, and the
 identities of a Lagrangian arm: H symmetric positive definite, C q' + G = RNEA,
 H' - 2C skew-symmetric (H' by central differences along q')."""
 
@@ -7,8 +7,8 @@ import pinocchio as pin
 import pytest
 
 from manipctl import dynamics
-from manipctl.kernels import chain as kc
 from manipctl.plants import urdf
+from manipctl.plants.kernels import chain as kc
 from manipctl.plants.urdf import UrdfConfig
 
 TOL = 1e-12                      # measured: 4.3e-14 at worst (UR5 bias)

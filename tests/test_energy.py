@@ -5,7 +5,7 @@ import numpy as np
 
 import manipctl
 from manipctl import dynamics, plants
-from manipctl.kernels import twolink as ktwolink
+from manipctl.plants.kernels import twolink as ktwolink
 
 
 def test_work_equals_energy_change(paper):

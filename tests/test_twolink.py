@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from manipctl import dynamics
-from manipctl.kernels import twolink as ktwolink
+from manipctl.plants.kernels import twolink as ktwolink
 from manipctl.plants.twolink import ACTUAL, NOMINAL, model
 
 RNG = np.random.default_rng(7)

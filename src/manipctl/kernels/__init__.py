@@ -14,19 +14,20 @@ signals   windowed sinusoids/steps/ramps summed per channel (reference, disturba
 funnel    prescribed performance functions, eq. (10) of the letter, and their rates
 linalg    small dense Cholesky solves
 blocks    the building blocks of control laws (sig, powers, switching, computed torque)
-plant     the plant-kind protocol
-twolink   the two-link arm of Section IV, printed (eq. 26) and Euler-Lagrange forms
-chain     serial revolute chains (recursive Newton-Euler / composite rigid body)
 loop      the fixed-step RK4 closed loop (continuous or sampled-data control), a template
+
+The plant kinds' compiled dynamics live with the plants (``manipctl.plants.kernels``), which
+import the decorators and building blocks here; ``purge_stale_cache`` serves both packages.
 """
 
 import hashlib as _hashlib
 from pathlib import Path as _Path
 
 
-def _purge_stale_cache() -> None:
-    """Drop numba's cached machine code of the routines here when any kernel source
-    changed.
+def purge_stale_cache(root: _Path) -> None:
+    """Drop numba's cached machine code of the compiled functions in the package folder
+    ``root`` when any source in it changed (this package's, and ``manipctl.plants.kernels``'s
+    for the plant kinds).
 
     Numba keys a cached function on its own file's timestamp, not on the modules it
     inlines; without this guard an edited building block would be ignored. (The engines
@@ -34,7 +35,6 @@ def _purge_stale_cache() -> None:
     """
     from numba.core import caching, config
 
-    root = _Path(__file__).parent
     digest = _hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
         digest.update(path.relative_to(root).as_posix().encode())
@@ -43,7 +43,7 @@ def _purge_stale_cache() -> None:
     # named after the source's folder (its locator's rule)
     folders = [root / "__pycache__"]
     if config.CACHE_DIR:
-        sub = caching._CacheLocator.get_suitable_cache_subpath(str(root / "loop.py"))
+        sub = caching._CacheLocator.get_suitable_cache_subpath(str(root / "__init__.py"))
         folders.append(_Path(config.CACHE_DIR) / sub)
     current = digest.hexdigest()
     for folder in folders:
@@ -62,4 +62,4 @@ def _purge_stale_cache() -> None:
             pass
 
 
-_purge_stale_cache()
+purge_stale_cache(_Path(__file__).parent)

@@ -1,23 +1,24 @@
 """The one list of arms a scenario can name, and the plant kinds the engine compiles.
 
-A plant *kind* is a ``kernels.plant.PlantKind`` (its compiled dynamics taking a ``Plant``
+A plant *kind* is a ``plants.kernels.kind.PlantKind`` (its compiled dynamics taking a ``Plant``
 bundle); its position in ``KINDS`` is its number in ``header[0]``, and the engine
 (``manipctl.engine``) generates the dispatch over ``KINDS``. An *arm* is what a scenario
 selects with ``plant.model``: the letter's two-link arm ("printed", "lagrange", parameters
 in [plant] itself) or an ``Arm`` of ``ARMS``, described by its own table [plant.<name>].
 
 To add a plant of your own (for example a planar n-link arm with closed-form dynamics):
-write one module with the kind's five compiled functions and its ``KIND`` record, the
-table's frozen dataclass, ``build(table, gravity)`` and ``ARM = Arm(name, table, build,
-KIND)``; then add ``ARM`` to ``ARMS`` below. ``plants.planar`` is a plant written this
-way (docs/plants.md).
+write one module of kernels in ``plants/kernels`` with the kind's five compiled functions
+and its ``KIND`` record, and a builder with the table's frozen dataclass, ``build(table,
+gravity)`` and ``ARM = Arm(name, table, build, KIND)``; then add ``ARM`` to ``ARMS``
+below. ``plants.kernels.planar`` with ``plants.planar`` is a plant written this way
+(docs/plants.md).
 """
 
 from __future__ import annotations
 
 from ..errors import ConfigError
-from ..kernels import chain, twolink
 from . import planar, urdf
+from .kernels import chain, twolink
 
 #: the arms described by a [plant.<name>] table, each with its kind
 ARMS = (urdf.ARM, planar.ARM)

@@ -1,7 +1,7 @@
 """The immutable plant model that the kernels read.
 
 A ``PlantModel`` is parameters only (no state): the packed header and parameter vector that
-the kernels read (``kernels.plant``: the plant-kind protocol), plus the names and limits
+the kernels read (``plants.kernels.kind``: the plant-kind protocol), plus the names and limits
 that reports and actuators need. Algorithms on it are plain functions (``manipctl.dynamics``).
 """
 
@@ -68,7 +68,7 @@ class Arm:
     """An arm that a scenario selects with ``plant.model = name`` and describes in its own
     table ``[plant.<name>]``: ``table`` is that table's frozen dataclass (validated like
     every section), ``build(table, gravity)`` returns the (actual, nominal) ``PlantModel``
-    pair, ``kind`` is the ``kernels.plant.PlantKind`` its models run on, and ``mujoco``
+    pair, ``kind`` is the ``plants.kernels.kind.PlantKind`` its models run on, and ``mujoco``
     whether ``plant.engine = "mujoco"`` can load it. One entry in ``plants.kinds.ARMS``
     makes the arm a scenario model and its kind part of the engine (docs/plants.md)."""
 

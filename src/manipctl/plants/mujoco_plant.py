@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import ModelError
 from ..extras import require
-from ..kernels import chain as kchain
+from .kernels import chain as kchain
 from .urdf import read_urdf
 
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import require
-from ..kernels import twolink as ktwolink
+from .kernels import twolink as ktwolink
 from .kinds import code
 from .model import PlantModel
 

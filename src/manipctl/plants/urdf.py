@@ -4,7 +4,7 @@
 fingers) with ``pin.buildReducedModel`` so that they and every fixed joint are merged into
 their parent bodies, and checks that what is left is a serial chain of revolute joints.
 ``pack`` turns that Pinocchio model into the parameter vector of
-``manipctl.kernels.chain`` (layout documented there). ``models(config, gravity)`` returns
+``plants.kernels.chain`` (layout documented there). ``models(config, gravity)`` returns
 the (actual, nominal) pair: the nominal arm is the URDF as published; the actual arm has
 link masses and rotational inertias scaled by factors drawn from a seeded generator and a
 payload at the end effector. The draw is recorded in ``PlantModel.metadata``.
@@ -25,8 +25,8 @@ import numpy as np
 from ..config import require as rule
 from ..errors import ModelError
 from ..extras import MissingExtra, require
-from ..kernels import chain as kchain
 from . import kinds
+from .kernels import chain as kchain
 from .model import Arm, PlantModel
 
 #: robots of example-robot-data: URDF (relative to its ``robots`` folder), locked joints
@@ -219,7 +219,7 @@ def joint_axis(model, i: int) -> np.ndarray:
 
 def pack(model, gravity: np.ndarray, mass: np.ndarray | None = None,
          com: np.ndarray | None = None, inertia: np.ndarray | None = None) -> np.ndarray:
-    """Parameter vector of ``kernels.chain`` for a Pinocchio chain model; ``mass``, ``com``
+    """Parameter vector of ``plants.kernels.chain`` for a Pinocchio chain model; ``mass``, ``com``
     (n x 3) and ``inertia`` (n x 3 x 3, about the COM) replace the model's body values."""
     n = model.njoints - 1
     pf = np.zeros(kchain.params_size(n))

@@ -7,7 +7,7 @@ world origin, so velocities, accelerations and composite inertias propagate by p
 
 Spatial vectors are (angular, linear). For a body of mass m with first moment h = m c
 (c its centre of mass) and rotational inertia J about the world origin, the spatial inertia
-maps a motion x = (w, u) to the force (J w + h x u, m u - h x w).
+maps a motion x = (w, u) to the force (J w + h x u, m u - h x w) (``spatial``: the products).
 
 Parameter vector ``pf`` (float64)
 ---------------------------------
@@ -24,21 +24,27 @@ Parameter vector ``pf`` (float64)
         P_ARMATURE (1)  rotor (reflected) inertia added to H_ii
 so the joint frame is  oM_i = oM_{i-1} * placement_i * Rot(axis_i, q_i).
 
-Workspace ``ws`` (float64, shape WORKSPACE_SHAPE(n)): rows 0..n-1 per body (frame, S_i,
+Workspace ``ws`` (float64, shape ``workspace_shape(n)``): rows 0..n-1 per body (frame, S_i,
 world inertia, composite inertia, velocity, force), row n the fixed base, row n+1 the cache
 key (the q of the last kinematics pass, its validity flag in column CACHE_FLAG).
-The public kernels (the ``plant.PlantKind`` protocol, taking a ``bundles.Plant``) are thin
+The public kernels (the ``kind.PlantKind`` protocol, taking a ``bundles.Plant``) are thin
 inlined wrappers around ``routine`` functions compiled once.
 ``mass_matrix`` and ``bias`` share one kinematics pass per q: the second call at the same q
 reuses it (a workspace therefore belongs to one parameter vector). ``pair``
 serves the closed loop's actual and nominal arms at one state: when they differ only in their
 bodies it computes the frames and the RNEA motion once.
+
+The kernels and the ``KIND`` record of the plant kind "serial-chain"; its builder (a URDF
+through Pinocchio, packed into ``pf``) is ``plants.urdf``. Imports ``manipctl.kernels.jit``,
+``spatial`` and the protocol; used by ``plants.urdf``, ``plants.mujoco_plant`` (the
+layout), ``plants.kinds`` and the tests.
 """
 
 import numpy as np
 
-from .jit import kernel, routine
-from .plant import PlantKind
+from ...kernels.jit import kernel, routine
+from .kind import PlantKind
+from .spatial import cross_force_add, cross_motion, dot6, inertia_times, mat3_mul
 
 GRAVITY = 0
 HEADER = 3
@@ -108,7 +114,7 @@ def _frames(pi, pf, q, ws):
         par = ws[i - 1] if i > 0 else base
         row = ws[i]
         # M = oR_parent * R_placement  (scratch in W_T..W_T+9)
-        _mat3_mul(par, W_ROT, pf, b + P_ROT, row, W_T)
+        mat3_mul(par, W_ROT, pf, b + P_ROT, row, W_T)
         # origin o_i = o_parent + oR_parent t
         for r in range(3):
             s = par[W_POS + r]
@@ -168,7 +174,7 @@ def _inertias(pi, pf, ws):
         row[W_H + 1] = m * cw1
         row[W_H + 2] = m * cw2
         # T = oR Ic (scratch), then J_rc = sum_k T_rk oR_ck
-        _mat3_mul(row, W_ROT, pf, b + P_INERTIA, row, W_T)
+        mat3_mul(row, W_ROT, pf, b + P_INERTIA, row, W_T)
         jxx = 0.0
         jyy = 0.0
         jzz = 0.0
@@ -193,40 +199,7 @@ def _inertias(pi, pf, ws):
         row[W_J + 5] = jyz - m * cw1 * cw2
 
 
-@kernel
-def _inertia_times(row, mo, ho, jo, x, xo, out, oo):
-    """out[oo:oo+6] = I x[xo:xo+6] for the spatial inertia stored in ``row`` at (mo, ho, jo)."""
-    m = row[mo]
-    hx, hy, hz = row[ho], row[ho + 1], row[ho + 2]
-    jxx, jyy, jzz = row[jo], row[jo + 1], row[jo + 2]
-    jxy, jxz, jyz = row[jo + 3], row[jo + 4], row[jo + 5]
-    wx, wy, wz = x[xo], x[xo + 1], x[xo + 2]
-    ux, uy, uz = x[xo + 3], x[xo + 4], x[xo + 5]
-    out[oo] = jxx * wx + jxy * wy + jxz * wz + (hy * uz - hz * uy)
-    out[oo + 1] = jxy * wx + jyy * wy + jyz * wz + (hz * ux - hx * uz)
-    out[oo + 2] = jxz * wx + jyz * wy + jzz * wz + (hx * uy - hy * ux)
-    out[oo + 3] = m * ux - (hy * wz - hz * wy)
-    out[oo + 4] = m * uy - (hz * wx - hx * wz)
-    out[oo + 5] = m * uz - (hx * wy - hy * wx)
 
-
-@kernel
-def _mat3_mul(a, ao, b, bo, out, oo):
-    """out[oo:oo+9] = A B for row-major 3 x 3 matrices stored at a[ao:] and b[bo:]."""
-    for r in range(3):
-        for c in range(3):
-            s = 0.0
-            for k in range(3):
-                s += a[ao + 3 * r + k] * b[bo + 3 * k + c]
-            out[oo + 3 * r + c] = s
-
-
-@kernel
-def _dot6(a, ao, b, bo):
-    s = 0.0
-    for k in range(6):
-        s += a[ao + k] * b[bo + k]
-    return s
 
 
 @routine
@@ -249,38 +222,14 @@ def _crba(pi, pf, ws, out):
             row[W_CH + k] = row[W_H + k] + nxt[W_CH + k]
         for k in range(6):
             row[W_CJ + k] = row[W_J + k] + nxt[W_CJ + k]
-        _inertia_times(row, W_CM, W_CH, W_CJ, row, W_S, row, W_F)
+        inertia_times(row, W_CM, W_CH, W_CJ, row, W_S, row, W_F)
         for i in range(j + 1):
-            hij = _dot6(ws[i], W_S, row, W_F)
+            hij = dot6(ws[i], W_S, row, W_F)
             out[i, j] = hij
             out[j, i] = hij
         out[j, j] += pf[HEADER + j * JOINT_WIDTH + P_ARMATURE]
 
 
-@kernel
-def _cross_motion(v, vo, x, xo, out, oo):
-    """out = v x x (motion cross product), v = (w, u)."""
-    wx, wy, wz, ux, uy, uz = v[vo], v[vo + 1], v[vo + 2], v[vo + 3], v[vo + 4], v[vo + 5]
-    ax, ay, az, bx, by, bz = x[xo], x[xo + 1], x[xo + 2], x[xo + 3], x[xo + 4], x[xo + 5]
-    out[oo] = wy * az - wz * ay
-    out[oo + 1] = wz * ax - wx * az
-    out[oo + 2] = wx * ay - wy * ax
-    out[oo + 3] = wy * bz - wz * by + uy * az - uz * ay
-    out[oo + 4] = wz * bx - wx * bz + uz * ax - ux * az
-    out[oo + 5] = wx * by - wy * bx + ux * ay - uy * ax
-
-
-@kernel
-def _cross_force_add(v, vo, f, fo, out, oo, scale):
-    """out += scale * (v x* f), v = (w, u), f = (n, l): (w x n + u x l, w x l)."""
-    wx, wy, wz, ux, uy, uz = v[vo], v[vo + 1], v[vo + 2], v[vo + 3], v[vo + 4], v[vo + 5]
-    nx, ny, nz, lx, ly, lz = f[fo], f[fo + 1], f[fo + 2], f[fo + 3], f[fo + 4], f[fo + 5]
-    out[oo] += scale * (wy * nz - wz * ny + uy * lz - uz * ly)
-    out[oo + 1] += scale * (wz * nx - wx * nz + uz * lx - ux * lz)
-    out[oo + 2] += scale * (wx * ny - wy * nx + ux * ly - uy * lx)
-    out[oo + 3] += scale * (wy * lz - wz * ly)
-    out[oo + 4] += scale * (wz * lx - wx * lz)
-    out[oo + 5] += scale * (wx * ly - wy * lx)
 
 
 @kernel
@@ -305,7 +254,7 @@ def _rnea(pi, pf, v, ws, out, with_velocity):
         for k in range(6):
             row[W_V + k] = par[W_V + k] + row[W_S + k] * qd
         # a_i = a_parent + v_i x (S_i qd): row[W_T] holds a_i
-        _cross_motion(row, W_V, row, W_S, row, W_T)
+        cross_motion(row, W_V, row, W_S, row, W_T)
         for k in range(6):
             row[W_T + k] = par[W_T + k] + row[W_T + k] * qd
     _rnea_forces(pi, ws, out, with_velocity)
@@ -318,18 +267,18 @@ def _rnea_forces(pi, ws, out, with_velocity):
     base = ws[n]
     for i in range(n):
         row = ws[i]
-        _inertia_times(row, W_M, W_H, W_J, row, W_T, row, W_F)
+        inertia_times(row, W_M, W_H, W_J, row, W_T, row, W_F)
         if with_velocity:
             # f += v x* (I v), I v in the scratch W_T + 6
-            _inertia_times(row, W_M, W_H, W_J, row, W_V, row, W_T + 6)
-            _cross_force_add(row, W_V, row, W_T + 6, row, W_F, 1.0)
+            inertia_times(row, W_M, W_H, W_J, row, W_V, row, W_T + 6)
+            cross_force_add(row, W_V, row, W_T + 6, row, W_F, 1.0)
     for k in range(6):
         base[W_T + k] = 0.0           # running sum of the forces
     for i in range(n - 1, -1, -1):
         row = ws[i]
         for k in range(6):
             base[W_T + k] += row[W_F + k]
-        out[i] = _dot6(row, W_S, base, W_T)
+        out[i] = dot6(row, W_S, base, W_T)
 
 
 @routine
@@ -362,33 +311,33 @@ def _coriolis_matrix(pi, pf, q, v, ws, out):
     _rnea(pi, pf, v, ws, out[0], True)     # fills the body velocities W_V (out[0] scratch)
     for i in range(n):                        # I_k v_k in W_F (overwrites the RNEA forces)
         row = ws[i]
-        _inertia_times(row, W_M, W_H, W_J, row, W_V, row, W_F)
+        inertia_times(row, W_M, W_H, W_J, row, W_V, row, W_F)
     base = ws[n]
     for j in range(n):
         sj = ws[j]
         # S_j' = v_j x S_j in base[W_V:W_V+6]
-        _cross_motion(sj, W_V, sj, W_S, base, W_V)
+        cross_motion(sj, W_V, sj, W_S, base, W_V)
         for k in range(6):
             base[W_CM + k] = 0.0             # running sum Z
         for kk in range(n - 1, j - 1, -1):
             row = ws[kk]
             # I_k S_j'
-            _inertia_times(row, W_M, W_H, W_J, base, W_V, row, W_T)
+            inertia_times(row, W_M, W_H, W_J, base, W_V, row, W_T)
             for k in range(6):
                 base[W_CM + k] += row[W_T + k]
             # 1/2 v_k x* (I_k S_j)
-            _inertia_times(row, W_M, W_H, W_J, sj, W_S, row, W_T)
-            _cross_force_add(row, W_V, row, W_T, base, W_CM, 0.5)
+            inertia_times(row, W_M, W_H, W_J, sj, W_S, row, W_T)
+            cross_force_add(row, W_V, row, W_T, base, W_CM, 0.5)
             # -1/2 I_k (v_k x S_j)
-            _cross_motion(row, W_V, sj, W_S, row, W_T + 6)
-            _inertia_times(row, W_M, W_H, W_J, row, W_T + 6, row, W_T)
+            cross_motion(row, W_V, sj, W_S, row, W_T + 6)
+            inertia_times(row, W_M, W_H, W_J, row, W_T + 6, row, W_T)
             for k in range(6):
                 base[W_CM + k] -= 0.5 * row[W_T + k]
             # 1/2 S_j x* (I_k v_k)
-            _cross_force_add(sj, W_S, row, W_F, base, W_CM, 0.5)
-            out[kk, j] = _dot6(row, W_S, base, W_CM)
+            cross_force_add(sj, W_S, row, W_F, base, W_CM, 0.5)
+            out[kk, j] = dot6(row, W_S, base, W_CM)
         for i in range(j):
-            out[i, j] = _dot6(ws[i], W_S, base, W_CM)
+            out[i, j] = dot6(ws[i], W_S, base, W_CM)
 
 
 @kernel

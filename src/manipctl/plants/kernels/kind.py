@@ -16,7 +16,11 @@ A kind is a ``PlantKind``: its name and its compiled functions, each taking the 
                                                and nominal arm) at one state, sharing work
 
 The engine (``manipctl.engine``) generates the dispatch over the list, so a kind is one
-module (its kernels and a ``KIND`` record) plus one entry in that list.
+module of kernels (its compiled functions and a ``KIND`` record, in this package), one
+builder (``plants.<arm>``: the ``PlantModel`` it packs) and one entry in ``plants.kinds.ARMS``.
+
+Imports nothing of manipctl. Used by every kind module here (its ``KIND``) and by
+``plants.model`` (the ``Arm`` record names its kind).
 """
 
 from __future__ import annotations

@@ -8,12 +8,16 @@ inertias on the joints, q1 measured from the horizontal in a vertical plane. Hea
 h12 lacks m2 r2^2, the velocity terms are not C(q, q') q' of any Christoffel-consistent C,
 and g1 uses cos(q2), so G is not the gradient of a potential (docs/reading/letter.md, section 5).
 ``lagrange`` is the Euler-Lagrange consistent arm with the same parameters.
+
+The kernels and the ``KIND`` record of the plant kind "twolink" (its builder, with Table I,
+is ``plants.twolink``). Imports ``manipctl.kernels.jit`` and the protocol only; used by
+``plants.twolink``, ``plants.kinds`` and the tests of the arm.
 """
 
 import numpy as np
 
-from .jit import kernel
-from .plant import PlantKind
+from ...kernels.jit import kernel
+from .kind import PlantKind
 
 R1, R2, J1, J2, M1, M2, GRAVITY = range(7)
 H_FORM = 2                   # header column of the form
