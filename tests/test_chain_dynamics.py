@@ -9,16 +9,18 @@ import pytest
 from manipctl import dynamics
 from manipctl.plants import urdf
 from manipctl.plants.kernels import chain as kc
+from manipctl.plants.kinds import code
 from manipctl.plants.urdf import UrdfConfig
 
 TOL = 1e-12                      # measured: 4.3e-14 at worst (UR5 bias)
 ROBOTS = ("panda", "ur5")
+CHAIN = code("serial-chain")       # the kind number the list gives the URDF arms
 
 
 def _models(robot, **kw):
     cfg = UrdfConfig(robot=robot, **kw)
     path, locked, _ = urdf.resolve(cfg)
-    return urdf.load(path, locked), urdf.models(cfg)
+    return urdf.load(path, locked), urdf.models(cfg, kind=CHAIN)
 
 
 def _pin_with_bodies(model, plant):

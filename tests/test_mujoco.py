@@ -53,9 +53,11 @@ def test_one_step_on_a_skew_chain(tmp_path):
     from test_urdf_plant import unaligned_chain
 
     from manipctl.plants import urdf
+    from manipctl.plants.kinds import code
     from manipctl.plants.urdf import UrdfConfig
 
-    _, nominal = urdf.models(UrdfConfig(path=str(unaligned_chain(tmp_path))))
+    _, nominal = urdf.models(UrdfConfig(path=str(unaligned_chain(tmp_path))),
+                             kind=code("serial-chain"))
     arm = mujoco_plant.build(nominal, use_urdf_inertia=True)
     rng = np.random.default_rng(1)
     for _ in range(20):

@@ -1,5 +1,6 @@
-"""The planar n-link arm (plants.planar), a plant kind written in one module: against the
-letter's two-link arm for n = 2, and the Euler-Lagrange identities for n = 4."""
+"""The planar n-link arm (plants.kernels.planar and plants.planar), the worked example of a
+plant kind: against the letter's two-link arm for n = 2, and the Euler-Lagrange identities
+for n = 4."""
 
 import numpy as np
 import pytest
@@ -8,16 +9,19 @@ import manipctl
 from manipctl import dynamics
 from manipctl.errors import ConfigError
 from manipctl.plants import planar, twolink
+from manipctl.plants.kinds import code
 from manipctl.scenario import load
 
 RNG = np.random.default_rng(11)
 STATES = [(RNG.uniform(-2.5, 2.5, 4), RNG.uniform(-2.0, 2.0, 4)) for _ in range(8)]
-ARM4 = planar.model([1.0, 0.7, 0.5, 0.3], [0.8, 1.2, 0.6, 0.4], [2.0, 1.0, 0.5, 0.0])
+PLANAR = code("planar")               # the kind number the list gives the planar arm
+ARM4 = planar.model([1.0, 0.7, 0.5, 0.3], [0.8, 1.2, 0.6, 0.4], [2.0, 1.0, 0.5, 0.0],
+                    kind=PLANAR)
 
 
 def test_two_links_are_the_letters_euler_lagrange_arm():
-    p = planar.model([1.0, 0.8], [0.5, 1.5], [5.0, 5.0])
-    t = twolink.model(twolink.ACTUAL, "lagrange")
+    p = planar.model([1.0, 0.8], [0.5, 1.5], [5.0, 5.0], kind=PLANAR)
+    t = twolink.model(twolink.ACTUAL, "lagrange", kind=code("twolink"))
     for q, v in STATES:
         q, v = q[:2], v[:2]
         for fn in (dynamics.mass_matrix, dynamics.gravity):

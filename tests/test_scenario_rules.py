@@ -74,9 +74,10 @@ def test_two_link_parameters_only_for_two_link_plants():
 
 
 def test_an_arm_table_is_parsed_by_its_arm_and_only_for_its_model():
-    from manipctl.plants.kinds import ARMS
+    from manipctl.plants.kinds import ARMS, KINDS, arm
 
-    assert [a.name for a in ARMS] == ["urdf", "planar"]
+    assert [a.name for a in ARMS] == ["printed", "lagrange", "urdf", "planar"]
+    assert [k.name for k in KINDS] == ["twolink", "serial-chain", "planar"]   # numbers 0, 1, 2
     s = load("planar3", ["plant.planar.masses=[1.0, 1.0, 1.0]"])
     assert type(s.plant.arm).__name__ == "PlanarConfig" and s.plant.arm.masses == (1, 1, 1)
     assert s.to_table()["plant"]["planar"]["masses"] == [1.0, 1.0, 1.0]
@@ -95,7 +96,7 @@ def test_an_arm_table_is_parsed_by_its_arm_and_only_for_its_model():
     with pytest.raises(Invalid, match="arm: model = 'printed' has no arm table"):
         PlantConfig(arm=UrdfConfig(robot="ur5"))
     with pytest.raises(Invalid, match="urdf: model = 'urdf' needs a"):
-        PlantConfig(model="urdf", arm=ARMS[1].table())
+        PlantConfig(model="urdf", arm=arm("planar").table())
 
 
 def test_saturation_needs_effort_limits_at_validation():

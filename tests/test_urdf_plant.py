@@ -9,9 +9,11 @@ from manipctl import plants
 from manipctl.cli import main
 from manipctl.errors import ModelError
 from manipctl.plants import urdf
+from manipctl.plants.kinds import code
 from manipctl.plants.urdf import UrdfConfig
 from manipctl.scenario import load
 
+CHAIN = code("serial-chain")       # the kind number the list gives the URDF arms
 LINK = ('<link name="{0}"><inertial><origin xyz="0 0 0.1"/><mass value="1"/>'
         '<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
 JOINT = ('<joint name="{0}" type="{1}"><parent link="{2}"/><child link="{3}"/>'
@@ -83,7 +85,7 @@ def test_small_chain_from_a_file(tmp_path):
                                               ("j2", "revolute", "a", "b"),
                                               ("tool", "fixed", "b", "tip")])
     path = _write(tmp_path, text)
-    actual, nominal = urdf.models(UrdfConfig(path=str(path)))
+    actual, nominal = urdf.models(UrdfConfig(path=str(path)), kind=CHAIN)
     assert nominal.dof == 2 and nominal.joint_names == ("j1", "j2")
     np.testing.assert_array_equal(nominal.position_limits, [[-1, 1], [-1, 1]])
     np.testing.assert_array_equal(nominal.effort_limits, [5, 5])
@@ -99,13 +101,13 @@ def test_small_chain_from_a_file(tmp_path):
 
 
 def test_panda_and_ur5_limits_from_the_urdf():
-    actual, nominal = urdf.models(UrdfConfig(robot="panda"))
+    actual, nominal = urdf.models(UrdfConfig(robot="panda"), kind=CHAIN)
     assert nominal.dof == 7
     assert nominal.joint_names[0] == "panda_joint1"
     np.testing.assert_allclose(nominal.position_limits[3], [-3.0718, -0.0698])
     np.testing.assert_allclose(nominal.effort_limits, [87] * 4 + [12] * 3)
     np.testing.assert_allclose(nominal.velocity_limits, [2.175] * 4 + [2.61] * 3)
-    _, ur5 = urdf.models(UrdfConfig(robot="ur5"))
+    _, ur5 = urdf.models(UrdfConfig(robot="ur5"), kind=CHAIN)
     assert ur5.dof == 6
     np.testing.assert_allclose(ur5.effort_limits, [150] * 3 + [28] * 3)
     assert urdf.robots_directory().is_dir()
@@ -113,11 +115,11 @@ def test_panda_and_ur5_limits_from_the_urdf():
 
 def test_uncertainty_draw_is_seeded_and_recorded():
     cfg = UrdfConfig(robot="ur5", payload_mass=0.5, mass_scale=(0.8, 1.2), seed=11)
-    a1, n1 = urdf.models(cfg)
+    a1, n1 = urdf.models(cfg, kind=CHAIN)
     a2, _ = urdf.models(UrdfConfig(robot="ur5", payload_mass=0.5, mass_scale=(0.8, 1.2),
-                                   seed=11))
+                                   seed=11), kind=CHAIN)
     a3, _ = urdf.models(UrdfConfig(robot="ur5", payload_mass=0.5, mass_scale=(0.8, 1.2),
-                                   seed=12))
+                                   seed=12), kind=CHAIN)
     np.testing.assert_array_equal(a1.params, a2.params)
     assert not np.array_equal(a1.params, a3.params)
     draw = a1.metadata["uncertainty"]
@@ -181,7 +183,7 @@ def test_unaligned_axes_match_pinocchio(tmp_path):
     path = unaligned_chain(tmp_path)
     model = urdf.load(str(path))
     assert "JointModelRevoluteUnaligned" in [j.shortname() for j in model.joints]
-    _, nominal = urdf.models(UrdfConfig(path=str(path)))
+    _, nominal = urdf.models(UrdfConfig(path=str(path)), kind=CHAIN)
     data = model.createData()
     rng = np.random.default_rng(8)
     for _ in range(10):

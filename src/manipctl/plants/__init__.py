@@ -1,26 +1,28 @@
 """Plants: immutable models of the arm that the controller drives (actual) and believes in
-(nominal). ``build(plant_config)`` returns both."""
+(nominal). ``build(plant_config)`` returns both, from the arm of ``plants.kinds.ARMS`` that
+``plant_config.model`` names.
+
+Layout: ``model`` (``PlantModel``, ``Arm``), ``kernels`` (each kind's compiled dynamics and
+the ``PlantKind`` protocol), the builders ``twolink``, ``urdf``, ``planar``, the one list
+``kinds``, ``dynamics`` (H, C, G of a model from Python) and ``mujoco_plant``.
+
+The package may import ``manipctl.kernels`` and the foundation (``errors``, ``config``,
+``io``, ``extras``), nothing above it. Its submodules never import this ``__init__``. Used
+by the controllers' design rules, the scenario schema, the engine and everything above.
+"""
 
 from __future__ import annotations
 
-from ..errors import ConfigError
+from . import kinds
 from .model import PlantModel
 from .twolink import TwoLinkParameters
-from .twolink import model as twolink_model
 
 
 def build(config) -> tuple[PlantModel, PlantModel]:
-    """(actual, nominal) models for a ``PlantConfig``: the letter's two-link arm, or the
-    arm of ``plants.kinds.ARMS`` that ``config.model`` names, from its table."""
-    if config.model in ("printed", "lagrange"):
-        return (twolink_model(config.actual, config.model, config.gravity),
-                twolink_model(config.nominal, config.model, config.gravity))
-    from .kinds import ARMS
-
-    for arm in ARMS:
-        if arm.name == config.model:
-            return arm.build(config.arm, config.gravity)
-    raise ConfigError(f"plant.model: '{config.model}' is not an arm of plants.kinds.ARMS")
+    """(actual, nominal) models for a ``PlantConfig``: those of the arm of
+    ``plants.kinds.ARMS`` that ``config.model`` names, numbered by the list."""
+    arm = kinds.arm(config.model)
+    return arm.build(config, kinds.code(arm.kind.name))
 
 
 def describe(config) -> dict:

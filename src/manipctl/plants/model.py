@@ -1,17 +1,27 @@
-"""The immutable plant model that the kernels read.
+"""The immutable plant model that the kernels read, and the record of a scenario's arm.
 
-A ``PlantModel`` is parameters only (no state): the packed header and parameter vector that
-the kernels read (``plants.kernels.kind``: the plant-kind protocol), plus the names and limits
-that reports and actuators need. Algorithms on it are plain functions (``manipctl.dynamics``).
+A ``PlantModel`` is parameters only (no state): the packed header ``[kind, n, ...]`` and
+parameter vector that the kernels read (``plants.kernels.kind``: the plant-kind protocol),
+plus the names and limits that reports and actuators need. Algorithms on it are plain
+functions (``plants.dynamics``). An ``Arm`` is what a scenario selects with
+``plant.model``: its table, its builder and its plant kind.
+
+Imports numpy and ``manipctl.kernels.bundles`` only, nothing of the plants: every builder
+imports it, and the one list ``plants.kinds`` imports the builders (so the list, not this
+module, knows which kind numbers exist: ``plants.kinds.kind_of`` checks a header). Used by
+the builders, the list, and every layer above that holds a model.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from .kernels.kind import PlantKind
 
 
 def _frozen(a, dtype) -> np.ndarray:
@@ -36,19 +46,10 @@ class PlantModel:
     def __post_init__(self):
         object.__setattr__(self, "header", _frozen(self.header, np.int64))
         object.__setattr__(self, "params", _frozen(self.params, np.float64))
-        from .kinds import name_of
-
-        name_of(self.header)            # a kind outside plants.kinds.KINDS: an error here
 
     @property
     def kind(self) -> int:
         return int(self.header[0])
-
-    @property
-    def kind_name(self) -> str:
-        from .kinds import name_of
-
-        return name_of(self.header)
 
     @property
     def dof(self) -> int:
@@ -65,15 +66,19 @@ class PlantModel:
 
 @dataclass(frozen=True)
 class Arm:
-    """An arm that a scenario selects with ``plant.model = name`` and describes in its own
-    table ``[plant.<name>]``: ``table`` is that table's frozen dataclass (validated like
-    every section), ``build(table, gravity)`` returns the (actual, nominal) ``PlantModel``
-    pair, ``kind`` is the ``plants.kernels.kind.PlantKind`` its models run on, and ``mujoco``
-    whether ``plant.engine = "mujoco"`` can load it. One entry in ``plants.kinds.ARMS``
-    makes the arm a scenario model and its kind part of the engine (docs/plants.md)."""
+    """An arm that a scenario selects with ``plant.model = name``.
+
+    ``table`` is the frozen dataclass of its own table ``[plant.<name>]`` (validated like
+    every section), or None when its parameters are [plant]'s own keys (the letter's
+    two-link arm: ``actual`` and ``nominal``); ``build(plant, kind)`` returns the (actual,
+    nominal) ``PlantModel`` pair of the parsed [plant] section (``plant.arm`` is the
+    parsed table) with ``kind``, the number the list gives the arm's kind, in ``header[0]``;
+    ``kind`` is the ``PlantKind`` its models run on; ``mujoco`` whether ``plant.engine =
+    "mujoco"`` can load it. One entry in ``plants.kinds.ARMS`` makes the arm a scenario
+    model and its kind part of the engine (docs/plants.md)."""
 
     name: str
-    table: type
-    build: Callable[[Any, float], tuple[PlantModel, PlantModel]]
-    kind: Any
+    table: type | None
+    build: Callable[[Any, int], tuple[PlantModel, PlantModel]]
+    kind: PlantKind
     mujoco: bool = False

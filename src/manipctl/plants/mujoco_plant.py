@@ -18,6 +18,10 @@ friction, MuJoCo's armature, and the joint limits as constraints. No contact geo
 the collision meshes are stripped, so the arm never touches itself or anything else.
 
 ``MujocoArm.acceleration(q, v, tau)`` is q'' from ``mj_forward`` with ``qfrc_applied = tau``.
+
+Imports ``errors``, ``extras`` (MuJoCo), ``plants.urdf``, ``plants.kinds`` (the kind of a
+model) and the chain kernels' layout; used by ``mujoco_loop`` (MuJoCo as the simulator) and
+``verification.crosscheck``.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import numpy as np
 from ..errors import ModelError
 from ..extras import require
 from .kernels import chain as kchain
+from .kinds import name_of
 from .urdf import read_urdf
 
 
@@ -116,7 +121,7 @@ def build(plant, use_urdf_inertia: bool | None = None, native: bool = False) -> 
     docstring); otherwise the rigid-body equation (1) alone, integrated by RK4.
     """
     mujoco = require("mujoco", "mujoco")
-    if plant.kind_name != kchain.KIND.name or "urdf" not in plant.metadata:
+    if name_of(plant.header) != kchain.KIND.name or "urdf" not in plant.metadata:
         raise ModelError(f"plant '{plant.name}': MuJoCo needs a URDF arm")
     meta = plant.metadata
     text = mujoco_urdf(meta["urdf"], tuple(meta["locked_joints"]), keep_options=native)

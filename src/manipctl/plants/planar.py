@@ -1,10 +1,16 @@
 """The planar n-link arm with point masses: its builder, the pattern for a plant of your own.
 
-The kernels of the arm are ``plants.kernels.planar`` (the compiled dynamics, their formulas
-and layouts in its docstring, and ``KIND``); this module is the builder: ``model`` packs a
-``PlantModel``, ``PlanarConfig`` is the scenario table [plant.planar], ``build`` the
-(actual, nominal) pair, and ``ARM`` the record that ``plants.kinds.ARMS`` lists
-(docs/plants.md).
+A plant kind is one module of kernels, one builder and one entry in one list
+(docs/plants.md). For the planar arm: the kernels are ``plants.kernels.planar`` (the
+compiled dynamics, their formulas and layouts in its docstring, and ``KIND``); this module
+is the builder: ``model`` packs a ``PlantModel`` (header ``[kind, n]``, the parameter vector
+g, l_1..l_n, m_1..m_n, J_1..J_n, the workspace shape), ``PlanarConfig`` is the scenario
+table [plant.planar], ``build(plant, kind)`` the (actual, nominal) pair of a [plant]
+section, and ``ARM`` the record that ``plants.kinds.ARMS`` lists. The kind number comes in
+from the list (``kind``): nothing here imports it.
+
+Imports ``config`` (validation), ``plants.model`` and the kernels' ``KIND``; used by
+``plants.kinds`` (the list) and the tests.
 """
 
 from __future__ import annotations
@@ -19,10 +25,9 @@ from .model import Arm, PlantModel
 
 
 def model(lengths, masses, rotor_inertia, gravity: float = 9.81,
-          role: str = "actual") -> PlantModel:
-    """Pack a planar arm (lengths in m, tip masses in kg, rotor inertias in kg m^2)."""
-    from .kinds import code
-
+          role: str = "actual", *, kind: int) -> PlantModel:
+    """Pack a planar arm (lengths in m, tip masses in kg, rotor inertias in kg m^2);
+    ``kind`` is the number of the planar kind (``plants.kinds.code("planar")``)."""
     lengths, masses, rotor = (tuple(float(x) for x in v)
                               for v in (lengths, masses, rotor_inertia))
     n = len(lengths)
@@ -34,7 +39,7 @@ def model(lengths, masses, rotor_inertia, gravity: float = 9.81,
     require(all(x >= 0 for x in rotor), "rotor_inertia", "must be >= 0", rotor)
     return PlantModel(
         name=f"planar-{n}",
-        header=np.array([code(KIND.name), n]),
+        header=np.array([kind, n]),
         params=np.array([gravity, *lengths, *masses, *rotor]),
         workspace_shape=(n + 5, n),
         joint_names=tuple(f"q{i + 1}" for i in range(n)),
@@ -72,11 +77,15 @@ class PlanarConfig:
                 require(all(x > 0 for x in value), name, "must be > 0", value)
 
 
-def build(config: PlanarConfig, gravity: float = 9.81) -> tuple[PlantModel, PlantModel]:
-    """(actual, nominal) arms of a [plant.planar] table."""
-    return (model(config.lengths, config.masses, config.rotor_inertia, gravity, "actual"),
+def build(plant, kind: int) -> tuple[PlantModel, PlantModel]:
+    """(actual, nominal) arms of a [plant] section whose [plant.planar] table is
+    ``plant.arm`` (a ``PlanarConfig``), with ``kind`` in their headers."""
+    config, gravity = plant.arm, plant.gravity
+    return (model(config.lengths, config.masses, config.rotor_inertia, gravity, "actual",
+                  kind=kind),
             model(config.lengths, config.nominal_masses or config.masses,
-                  config.nominal_rotor_inertia or config.rotor_inertia, gravity, "nominal"))
+                  config.nominal_rotor_inertia or config.rotor_inertia, gravity, "nominal",
+                  kind=kind))
 
 
 #: [plant.planar]: the scenario model "planar" (its entry in ``plants.kinds.ARMS``)

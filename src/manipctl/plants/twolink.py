@@ -1,4 +1,16 @@
-"""The two-link arm of Section IV, Table I; ``printed`` (eq. 26) or ``lagrange`` form."""
+"""The two-link arm of Section IV, Table I: its builder, ``printed`` (eq. 26) or ``lagrange``.
+
+The builder of the plant kind "twolink" (its kernels: ``plants.kernels.twolink``): Table I's
+parameters (``TwoLinkParameters``, the letter's ``ACTUAL`` and ``NOMINAL`` arms), ``model``
+that packs one arm for the kernels (header ``[kind, 2, form]``), ``build(plant, kind)`` the
+(actual, nominal) pair of a [plant] section, and the two entries of ``plants.kinds.ARMS``:
+``ARM_PRINTED`` and ``ARM_LAGRANGE``, the scenario models "printed" and "lagrange", whose
+parameters are [plant]'s own keys ``actual`` and ``nominal`` (no table of their own). The
+kind number comes in from the list (``kind``): nothing here imports it.
+
+Imports ``config`` (validation), ``plants.model`` and the kernels; used by ``plants.kinds``
+(the list), ``plants`` (``TwoLinkParameters``), the scenario schema (the defaults) and tests.
+"""
 
 from __future__ import annotations
 
@@ -8,8 +20,7 @@ import numpy as np
 
 from ..config import require
 from .kernels import twolink as ktwolink
-from .kinds import code
-from .model import PlantModel
+from .model import Arm, PlantModel
 
 
 @dataclass(frozen=True)
@@ -34,13 +45,15 @@ ACTUAL = TwoLinkParameters()
 NOMINAL = TwoLinkParameters(m1=0.4, m2=1.2)
 
 
-def model(params: TwoLinkParameters, form: str, gravity: float = 9.81) -> PlantModel:
-    """Pack the two-link arm for the kernels (``form`` is 'printed' or 'lagrange')."""
+def model(params: TwoLinkParameters, form: str, gravity: float = 9.81, *,
+          kind: int) -> PlantModel:
+    """Pack the two-link arm for the kernels (``form`` is 'printed' or 'lagrange'; ``kind``
+    the number of the two-link kind, ``plants.kinds.code("twolink")``)."""
     form_code = ktwolink.PRINTED if form == "printed" else ktwolink.LAGRANGE
     p = np.array([params.r1, params.r2, params.J1, params.J2, params.m1, params.m2, gravity])
     return PlantModel(
         name=f"twolink-{form}",
-        header=np.array([code(ktwolink.KIND.name), 2, form_code]),
+        header=np.array([kind, 2, form_code]),
         params=p,
         workspace_shape=(1, 1),
         joint_names=("q1", "q2"),
@@ -48,3 +61,15 @@ def model(params: TwoLinkParameters, form: str, gravity: float = 9.81) -> PlantM
                      else "two-link arm, Euler-Lagrange consistent "
                           "(docs/reading/letter.md, section 5)"),
     )
+
+
+def build(plant, kind: int) -> tuple[PlantModel, PlantModel]:
+    """(actual, nominal) arms of a [plant] section: ``plant.actual`` and ``plant.nominal``
+    in the form ``plant.model`` names, with ``kind`` in their headers."""
+    return (model(plant.actual, plant.model, plant.gravity, kind=kind),
+            model(plant.nominal, plant.model, plant.gravity, kind=kind))
+
+
+#: the scenario models "printed" and "lagrange": one kind, two forms (header[2])
+ARM_PRINTED = Arm("printed", None, build, ktwolink.KIND)
+ARM_LAGRANGE = Arm("lagrange", None, build, ktwolink.KIND)

@@ -1,13 +1,19 @@
-"""Serial revolute arms from a URDF, through Pinocchio.
+"""Serial revolute arms from a URDF, through Pinocchio: the builder of the serial-chain kind.
 
 ``load(path, locked)`` parses the URDF with Pinocchio, locks the named joints (the Panda's
 fingers) with ``pin.buildReducedModel`` so that they and every fixed joint are merged into
 their parent bodies, and checks that what is left is a serial chain of revolute joints.
 ``pack`` turns that Pinocchio model into the parameter vector of
-``plants.kernels.chain`` (layout documented there). ``models(config, gravity)`` returns
-the (actual, nominal) pair: the nominal arm is the URDF as published; the actual arm has
-link masses and rotational inertias scaled by factors drawn from a seeded generator and a
-payload at the end effector. The draw is recorded in ``PlantModel.metadata``.
+``plants.kernels.chain`` (the kind's kernels; layout documented there). ``models(config,
+gravity, kind=...)`` returns the (actual, nominal) pair: the nominal arm is the URDF as
+published; the actual arm has link masses and rotational inertias scaled by factors drawn
+from a seeded generator and a payload at the end effector. The draw is recorded in
+``PlantModel.metadata``. ``ARM`` is the scenario model "urdf" (table [plant.urdf]) of
+``plants.kinds.ARMS``; the kind number comes in from the list (``kind``).
+
+Imports ``config``, ``errors``, ``extras`` (Pinocchio, example-robot-data), ``io``,
+``plants.model`` and the chain kernels' layout; used by ``plants.kinds`` (the list),
+``plants.mujoco_plant``, ``figures_arm``, ``verification`` and tests.
 """
 
 from __future__ import annotations
@@ -25,7 +31,6 @@ import numpy as np
 from ..config import require as rule
 from ..errors import ModelError
 from ..extras import MissingExtra, require
-from . import kinds
 from .kernels import chain as kchain
 from .model import Arm, PlantModel
 
@@ -276,11 +281,11 @@ def _limits(model):
             np.asarray(model.effortLimit, float).copy())
 
 
-def _plant(name, model, pf, description, metadata) -> PlantModel:
+def _plant(name, model, pf, description, metadata, kind) -> PlantModel:
     n = model.njoints - 1
     position, velocity, effort = _limits(model)
     return PlantModel(
-        name=name, header=np.array([kinds.code(kchain.KIND.name), n]),
+        name=name, header=np.array([kind, n]),
         params=pf, workspace_shape=kchain.workspace_shape(n),
         joint_names=tuple(model.names[1:]), position_limits=position,
         velocity_limits=velocity, effort_limits=effort, description=description,
@@ -343,8 +348,9 @@ def resolve(config) -> tuple[str, tuple[str, ...], str]:
 
 
 @functools.lru_cache(maxsize=32)
-def models(config, gravity: float = 9.81) -> tuple[PlantModel, PlantModel]:
-    """(actual, nominal) for a ``UrdfConfig``: the seeded draw of the actual arm."""
+def models(config, gravity: float = 9.81, *, kind: int) -> tuple[PlantModel, PlantModel]:
+    """(actual, nominal) for a ``UrdfConfig``: the seeded draw of the actual arm; ``kind``
+    is the number of the serial-chain kind (``plants.kinds.code("serial-chain")``)."""
     path, locked, label = resolve(config)
     model = load(path, locked)
     n = model.njoints - 1
@@ -371,12 +377,18 @@ def models(config, gravity: float = 9.81) -> tuple[PlantModel, PlantModel]:
               "joint_names": list(model.names[1:]), "gravity": gravity}
     nominal = _plant(f"{label}-nominal", model, pack(model, g),
                      f"{label}: the URDF as published (the controller's model)",
-                     {**common, "role": "nominal", "link_mass": mass.tolist()})
+                     {**common, "role": "nominal", "link_mass": mass.tolist()}, kind)
     actual = _plant(f"{label}-actual", model, pack(model, g, a_mass, a_com, a_inertia),
                     f"{label}: scaled link masses/inertias and an end-effector payload",
                     {**common, "role": "actual", "link_mass": a_mass.tolist(),
-                     "uncertainty": draw})
+                     "uncertainty": draw}, kind)
     return actual, nominal
+
+
+def build(plant, kind: int) -> tuple[PlantModel, PlantModel]:
+    """(actual, nominal) arms of a [plant] section whose [plant.urdf] table is ``plant.arm``
+    (a ``UrdfConfig``), with ``kind`` in their headers."""
+    return models(plant.arm, plant.gravity, kind=kind)
 
 
 def pinocchio_model(plant: PlantModel):
@@ -397,4 +409,4 @@ def pinocchio_model(plant: PlantModel):
 
 
 #: [plant.urdf]: the scenario model "urdf" (its kind: the serial chain)
-ARM = Arm("urdf", UrdfConfig, models, kchain.KIND, mujoco=True)
+ARM = Arm("urdf", UrdfConfig, build, kchain.KIND, mujoco=True)

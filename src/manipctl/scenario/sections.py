@@ -22,10 +22,11 @@ def require_positive(value: PerJoint, name: str) -> None:
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """[plant]: which arm. ``model`` is "printed" or "lagrange" (the letter's two-link arm,
-    its actual and nominal parameters in [plant] itself, Table I's when omitted) or the
-    name of an arm in ``plants.kinds.ARMS`` ("urdf", "planar", ...), described by its own
-    table [plant.<model>] and held parsed in ``arm`` (``actual`` and ``nominal`` stay None).
+    """[plant]: which arm: ``model`` names an arm of ``plants.kinds.ARMS``. "printed" and
+    "lagrange" are the letter's two-link arm, its actual and nominal parameters in [plant]
+    itself (Table I's when omitted); any other arm ("urdf", "planar", ...) is described by
+    its own table [plant.<model>], held parsed in ``arm`` (``actual`` and ``nominal`` stay
+    None).
 
     ``engine`` integrates the actual arm: "manipctl" (the compiled RK4 loop) or "mujoco"
     (``mujoco.mj_step`` on the URDF compiled by MuJoCo, with its own integrator, timestep,
@@ -41,15 +42,14 @@ class PlantConfig:
 
     def __post_init__(self):
         arms = _arms()
-        known = ("printed", "lagrange", *arms)
-        require(self.model in known, "model",
-                f"must be one of {', '.join(repr(k) for k in known)}", self.model)
+        require(self.model in arms, "model",
+                f"must be one of {', '.join(repr(k) for k in arms)}", self.model)
         require(self.gravity >= 0, "gravity", "must be >= 0", self.gravity)
-        arm = arms.get(self.model)
-        require(self.engine != "mujoco" or (arm is not None and arm.mujoco), "engine",
+        arm = arms[self.model]
+        require(self.engine != "mujoco" or arm.mujoco, "engine",
                 f"MuJoCo loads URDF arms only (model = 'urdf'); the {self.model} arm has no "
                 "MuJoCo model")
-        if arm is not None:
+        if arm.table is not None:
             require(isinstance(self.arm, arm.table), self.model,
                     f"model = '{self.model}' needs a [plant.{self.model}] table")
             for name in ("actual", "nominal"):
@@ -69,7 +69,7 @@ class PlantConfig:
         ``plants.kinds.ARMS`` (only the one its ``model`` names)."""
         if not isinstance(table, Mapping):
             raise ConfigError(f"{where}: expected a table (got {table!r})")
-        arms = _arms()
+        arms = {name: arm for name, arm in _arms().items() if arm.table is not None}
         own = [f.name for f in fields(cls) if f.name != "arm"]
         for key in table:
             if key not in own and key not in arms:
@@ -94,6 +94,7 @@ class PlantConfig:
 
 
 def _arms() -> dict:
+    """The arms of ``plants.kinds.ARMS`` by model name (a table of None: [plant]'s own keys)."""
     from ..plants.kinds import ARMS
 
     return {arm.name: arm for arm in ARMS}
