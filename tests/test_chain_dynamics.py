@@ -6,8 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from manipctl import dynamics
-from manipctl.plants import urdf
+from manipctl.plants import dynamics, urdf
 from manipctl.plants.kernels import chain as kc
 from manipctl.plants.kinds import code
 from manipctl.plants.urdf import UrdfConfig

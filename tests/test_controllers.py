@@ -17,10 +17,11 @@ import numpy as np
 import pytest
 from conftest import nominal_scenario
 
-from manipctl import controllers, dynamics, plants
+from manipctl import controllers, plants
 from manipctl.config import parse
 from manipctl.errors import ConfigError
 from manipctl.lawkit import Gains
+from manipctl.plants import dynamics
 from manipctl.simulation import convergence_check, simulate
 
 ALL = controllers.names()

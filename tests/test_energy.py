@@ -4,7 +4,8 @@ torque equals the change of kinetic plus potential energy (no disturbance, no fa
 import numpy as np
 
 import manipctl
-from manipctl import dynamics, plants
+from manipctl import plants
+from manipctl.plants import dynamics
 from manipctl.plants.kernels import twolink as ktwolink
 
 

@@ -45,10 +45,14 @@ def test_the_builtin_engine_imports_law_i_as_kind_i():
 def test_an_unknown_plant_kind_is_an_error_not_another_kind():
     """The list numbers every model that plants.build makes; a header made by hand is
     checked where its kind is looked up."""
+    from manipctl.plants import dynamics
+
     model = PlantModel(name="x", header=np.array([7, 2]), params=np.zeros(7),
                        workspace_shape=(1, 1), joint_names=("a", "b"))
     with pytest.raises(ConfigError, match="plant kind 7: not one of the 3 kinds"):
         kinds.kind_of(model)
+    with pytest.raises(ConfigError, match="plant kind 7: not one of the 3 kinds"):
+        dynamics.mass_matrix(model, np.zeros(2))
 
 
 def test_a_user_law_leaves_the_builtin_engine_alone(tmp_path):

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from conftest import nominal_scenario
 
-from manipctl import controllers, dynamics, plants
+from manipctl import controllers, plants
 from manipctl.controllers import (
     ctc,
     design,
@@ -27,6 +27,7 @@ from manipctl.controllers import (
 from manipctl.errors import ConfigError
 from manipctl.paper.bandwidth import LawAt, local_bandwidth
 from manipctl.paper.compare import check_conditions, origin, with_gains
+from manipctl.plants import dynamics
 from manipctl.scenario import load
 from manipctl.simulation import simulate
 

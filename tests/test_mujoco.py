@@ -5,8 +5,7 @@ with the compiled chain kernels to 1e-9, and the closed loop with MuJoCo integra
 import numpy as np
 import pytest
 
-from manipctl import dynamics
-from manipctl.plants import mujoco_plant
+from manipctl.plants import dynamics, mujoco_plant
 from manipctl.scenario import load
 from manipctl.simulation import prepare
 from manipctl.verification import crosscheck

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 import manipctl
-from manipctl import dynamics
 from manipctl.errors import ConfigError
-from manipctl.plants import planar, twolink
+from manipctl.plants import dynamics, planar, twolink
 from manipctl.plants.kinds import code
 from manipctl.scenario import load
 

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from manipctl import dynamics, plants
+from manipctl import plants
 from manipctl.cli import main
+from manipctl.plants import dynamics
 from manipctl.scenario import load
 from manipctl.scenario.scenario import from_table, read_table
 from manipctl.simulation import simulate

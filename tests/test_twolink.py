@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from manipctl import dynamics
+from manipctl.plants import dynamics
 from manipctl.plants.kernels import twolink as ktwolink
 from manipctl.plants.kinds import code
 from manipctl.plants.twolink import ACTUAL, NOMINAL, model

@@ -93,7 +93,7 @@ def test_small_chain_from_a_file(tmp_path):
     model = urdf.load(str(path))
     assert model.inertias[2].mass == pytest.approx(2.0)      # tip merged into b
     q = np.array([0.3, -0.7])
-    from manipctl import dynamics
+    from manipctl.plants import dynamics
 
     np.testing.assert_allclose(dynamics.gravity(nominal, q),
                                pin.computeGeneralizedGravity(model, model.createData(), q),
@@ -178,7 +178,7 @@ def unaligned_chain(tmp_path):
 def test_unaligned_axes_match_pinocchio(tmp_path):
     import pinocchio as pin
 
-    from manipctl import dynamics
+    from manipctl.plants import dynamics
 
     path = unaligned_chain(tmp_path)
     model = urdf.load(str(path))

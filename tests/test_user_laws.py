@@ -108,7 +108,8 @@ def test_the_pure_python_twin_agrees_with_the_compiled_law(paper):
     assert np.abs(a.q - b.q).max() < 1e-9 and a.t.size == b.t.size
     assert b.metrics["loop"] == "python"
     # needs=("gravity",): the law got the nominal G0(q) of the plant at the measured state
-    from manipctl import dynamics, plants
+    from manipctl import plants
+    from manipctl.plants import dynamics
 
     nominal = plants.build(sc.plant)[1]
     g = a.gains

@@ -27,6 +27,9 @@ with dX = X(actual) - X(nominal), tau_ref = H0(q_d) q''_d + C0 q'_d + G0 the nom
 torque along the reference, and every norm Euclidean. The feedback part of the torque is
 not in the (1 - L_min) term (it is what the bound is for), so b0 is the bound near the
 reference.
+
+Imports the plants (``plants.build``, ``plants.dynamics``: H, C q' + G of the two models)
+and the kernels' signals and funnel; used by the comparison laws' design rules.
 """
 
 from __future__ import annotations
@@ -139,7 +142,7 @@ def _directions(n: int) -> np.ndarray:
 
 
 def _model_terms(actual, nominal) -> dict:
-    from .. import dynamics
+    from ..plants import dynamics
 
     n = actual.dof
     dG = dH = dC = 0.0
@@ -180,8 +183,9 @@ def setting(scenario) -> Setting:
 
 
 def _setting(scenario) -> Setting:
-    from .. import dynamics, plants
+    from .. import plants
     from ..kernels import funnel, signals
+    from ..plants import dynamics
 
     actual, nominal = plants.build(scenario.plant)
     n = actual.dof

@@ -44,6 +44,10 @@ Design rule (``design_rule``): the source's Q = I (q1 = q2 = 1), f = 0.25 (the r
 R / gamma^2 of its gamma = 0.2 case), and gamma the letter's attenuation level on the
 scenario (``[controllers.ftnhc-ppc] gamma``), so both H-infinity laws are asked for the same
 level.
+
+Imports ``config``, the kernels' building blocks, ``controllers.base`` and (for the metrics
+of a run: H0 along it, the skew test) ``plants.build`` and ``plants.dynamics``; used through
+the registry (``controllers.BUILTIN``).
 """
 
 from __future__ import annotations
@@ -117,22 +121,10 @@ def design_rule(scenario) -> dict:
             "q1": 1.0, "q2": 1.0}
 
 
-def _mass_matrices(model, q: np.ndarray) -> np.ndarray:
-    """H(q_k) for every row q_k (the engine's compiled routine, one bundle)."""
-    from .. import engine
-
-    routine = engine.builtin().module.mass_matrix
-    bundle = model.bundle()
-    out = np.zeros((q.shape[0], q.shape[1], q.shape[1]))
-    for k in range(q.shape[0]):
-        routine(bundle, np.ascontiguousarray(q[k]), out[k])
-    return out
-
-
 def skew_consistent(model, q: np.ndarray, v: np.ndarray, h: float = 1e-6) -> bool:
     """Whether H' - 2 C(q, q') is skew-symmetric at the states (q_k, v_k) (the source's
     (38)), H' = dH/dq q' by central differences: |N + N^T| <= 1e-6 (|H'| + 2 |C|)."""
-    from .. import dynamics
+    from ..plants import dynamics
 
     for qk, vk in zip(q, v, strict=True):
         h_dot = (dynamics.mass_matrix(model, qk + h * vk)
@@ -149,11 +141,12 @@ def chen_terms(result) -> dict:
     """The source's dissipation terms along ``result`` (module docstring), at the record
     instants: |z*|^2, |d|^2, the slack |s/gamma - gamma d|^2 and V."""
     from .. import plants
+    from ..plants import dynamics
 
     g = result.gains
     nominal = plants.build(result.scenario.plant)[1]
     e, de = result.e, result.de
-    h0 = _mass_matrices(nominal, result.q)
+    h0 = dynamics.mass_matrices(nominal, result.q)
     s = g.t11 * (de + g.q2 / g.q1 * e)
     d = g.t11 * np.einsum("kij,kj->ki", h0, result.w)
     z_sq = (g.q1 * g.q1 * np.sum(de * de, axis=1) + g.q2 * g.q2 * np.sum(e * e, axis=1)

@@ -1,4 +1,9 @@
-"""The sections of a scenario file, as validated frozen dataclasses."""
+"""The sections of a scenario file, as validated frozen dataclasses.
+
+Imports ``controllers`` (the law names), ``config``, ``errors``, the plants (the arms of
+``plants.kinds.ARMS``: the model names and their tables; the two-link arm's defaults) and
+``scenario.components``; used by ``scenario.scenario`` and the paper's layer.
+"""
 
 from __future__ import annotations
 

@@ -7,6 +7,9 @@
    plain-Python loop (``manipctl.pyloop``) with MuJoCo as the arm and Pinocchio as the
    controller's model. Integrators matched: classical RK4 on the same grid, every stage
    evaluated by each engine. Reported: max |q_mujoco - q_compiled| over the horizon.
+
+Imports ``plants.dynamics`` (q'' of the compiled chain kernels), ``plants.mujoco_plant``,
+the simulation and ``verification.pyloop``; used by ``manipctl crosscheck`` (cli).
 """
 
 from __future__ import annotations
@@ -15,9 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import dynamics
 from ..errors import ConfigError
-from ..plants import mujoco_plant
+from ..plants import dynamics, mujoco_plant
 from ..simulation import prepare, simulate
 from . import pyloop
 
