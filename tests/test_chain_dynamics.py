@@ -1,4 +1,4 @@
-"""The compiled serial-chain dynamics (kernels/chain.py) against Pinocchio, and the
+"""The compiled serial-chain dynamics (plants/kernels/chain.py) against Pinocchio, and the
 identities of a Lagrangian arm: H symmetric positive definite, C q' + G = RNEA,
 H' - 2C skew-symmetric (H' by central differences along q')."""
 
@@ -6,19 +6,20 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from manipctl import dynamics
-from manipctl.kernels import chain as kc
-from manipctl.plants import urdf
+from manipctl.plants import dynamics, urdf
+from manipctl.plants.kernels import chain as kc
+from manipctl.plants.kinds import code
 from manipctl.plants.urdf import UrdfConfig
 
 TOL = 1e-12                      # measured: 4.3e-14 at worst (UR5 bias)
 ROBOTS = ("panda", "ur5")
+CHAIN = code("serial-chain")       # the kind number the list gives the URDF arms
 
 
 def _models(robot, **kw):
     cfg = UrdfConfig(robot=robot, **kw)
     path, locked, _ = urdf.resolve(cfg)
-    return urdf.load(path, locked), urdf.models(cfg)
+    return urdf.load(path, locked), urdf.models(cfg, kind=CHAIN)
 
 
 def _pin_with_bodies(model, plant):

@@ -4,8 +4,9 @@ torque equals the change of kinetic plus potential energy (no disturbance, no fa
 import numpy as np
 
 import manipctl
-from manipctl import dynamics, plants
-from manipctl.kernels import twolink as ktwolink
+from manipctl import plants
+from manipctl.plants import dynamics
+from manipctl.plants.kernels import twolink as ktwolink
 
 
 def test_work_equals_energy_change(paper):

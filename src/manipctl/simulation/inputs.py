@@ -22,6 +22,7 @@ from .. import controllers, plants
 from ..errors import ConfigError
 from ..kernels import bundles
 from ..kernels import loop as kloop
+from ..plants.kinds import kind_of
 from ..scenario import Scenario
 from ..scenario.budget import Budget, check_budget
 from ..scenario.components import per_joint
@@ -146,6 +147,7 @@ def inputs_for(scenario: Scenario, controller=None, *, refine: int = 1,
     budget = check_budget(scenario, law, refine=refine, dt=dt, record_every=every,
                           record=record, every_key=every_key)
     actual, nominal = scenario.models()
+    kind_of(actual), kind_of(nominal)          # a kind outside plants.kinds.KINDS: an error
     n = actual.dof
     cfg = scenario.control
     step = dt or scenario.sim.dt

@@ -8,8 +8,9 @@
    controller's model. Integrators matched: classical RK4 on the same grid, every stage
    evaluated by each engine. Reported: max |q_mujoco - q_compiled| over the horizon.
 
-Layer: ``manipctl.verification``, above ``pyloop``; imports ``simulation``, ``dynamics``,
-``plants.mujoco_plant`` and ``errors``. Used by the ``crosscheck`` command.
+Layer: ``manipctl.verification``, above ``pyloop``; imports ``plants.dynamics`` (q'' of the
+compiled chain kernels), ``plants.mujoco_plant``, ``simulation``, ``verification.pyloop`` and
+``errors``. Used by the ``crosscheck`` command.
 """
 
 from __future__ import annotations
@@ -18,9 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import dynamics
 from ..errors import ConfigError
-from ..plants import mujoco_plant
+from ..plants import dynamics, mujoco_plant
 from ..simulation import prepare, simulate
 from . import pyloop
 
