@@ -25,13 +25,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
 LINT_IMPORTS = Path(sys.executable).parent / "lint-imports"
 
-#: the contracts and rules that cannot hold before the other branches of issue 17 land (their
-#: cycles and upward imports are what those branches remove); strict: once they hold, these
-#: markers must go
-PENDING = ("issue 17: controllers/dynamics -> engine, scenario.scenario -> simulation and "
-           "the cycles engine/controllers, simulation/mujoco_loop/policy/sampled, "
-           "plants.kinds/planar/urdf are removed by the branches still to land")
-PENDING_CONTRACTS = {"layers": PENDING, "acyclic": PENDING}
 
 
 # ---------------------------------------------------------------------- import-linter
@@ -50,9 +43,7 @@ def contract_ids() -> list[str]:
     return [c["id"] for c in config["tool"]["importlinter"]["contracts"]]
 
 
-@pytest.mark.parametrize("contract", [
-    pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=PENDING_CONTRACTS[c]))
-    if c in PENDING_CONTRACTS else c for c in contract_ids()])
+@pytest.mark.parametrize("contract", contract_ids())
 def test_contract_is_kept_on_the_tree(contract):
     run = lint(ROOT, SRC, "--contract", contract)
     assert run.returncode == 0 and "1 kept, 0 broken" in run.stdout, run.stdout + run.stderr
@@ -265,7 +256,6 @@ def test_the_graph_reads_the_whole_package(tree):
     assert "manipctl.cli" in tree.edges["manipctl.__main__"]
 
 
-@pytest.mark.xfail(strict=True, reason=PENDING)
 def test_no_import_cycle_between_files(tree):
     assert tree.cycles() == []
 
@@ -282,8 +272,6 @@ def test_nothing_inside_imports_the_facade(tree):
     assert tree.facade == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17: controllers.plugins imports manipctl."
-                   "controllers; the lead's branch removes it")
 def test_no_submodule_imports_its_own_package(tree):
     assert tree.own_package == []
 
