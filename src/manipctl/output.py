@@ -148,7 +148,10 @@ def _check_replaceable(path: Path, inputs, what: str) -> None:
 def metrics_document(scenario, results, extra: dict | None = None) -> dict:
     doc = {
         "scenario": scenario.name,
-        "plant": {"model": scenario.plant.model, **plants.describe(scenario.plant)},
+        # described from the plant models the runs were made with (they carry them)
+        "plant": {"model": scenario.plant.model,
+                  **plants.describe(scenario.plant, next((r.models for r in results
+                                                          if r.models), None))},
         "control": {"rate_hz": scenario.control.rate_hz},
         "controllers": {r.controller: r.metrics for r in results},
     }

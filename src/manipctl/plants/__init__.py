@@ -25,12 +25,13 @@ def build(config) -> tuple[PlantModel, PlantModel]:
     return arm.build(config, kinds.code(arm.kind.name))
 
 
-def describe(config) -> dict:
+def describe(config, models=None) -> dict:
     """What a run records about its plant beyond the model name: for a URDF arm, the robot,
-    the URDF, the joints and the uncertainty draw that made the actual arm."""
+    the URDF, the joints and the uncertainty draw that made the actual arm (``models``: the
+    run's (actual, nominal), when the caller has them; else built from ``config``)."""
     if config.model != "urdf":
         return {}
-    actual, nominal = build(config)
+    actual, nominal = models or build(config)
     meta = dict(actual.metadata)
     meta.pop("role", None)
     meta["link_mass_actual"] = meta.pop("link_mass")
