@@ -47,19 +47,21 @@ Building blocks: ``power(x, p)`` (x^p, x >= 0), ``sig(x, p)`` (|x|^p sgn x), ``s
 ``switch`` (sgn, boundary layer or arctan), ``errors(inp, x1, x2)``,
 ``computed_torque(inp, r, tau)`` (tau = H0 r + C0 q' + G0); the funnel itself is
 ``inp.rho`` and ``inp.drho``.
-"""
 
-from numba import njit
+``kernel`` is the decorator of the package's own laws and building blocks
+(``manipctl.kernels.jit.kernel``): inlined into the loop's RK4 stage, numpy's error model (a
+division by zero gives inf or NaN, which the loop reports as divergence, instead of raising
+inside compiled code); a law outside the package is not cached on its own (its engine is).
+
+Imports: ``config``, ``controllers.base`` and ``kernels`` only (this module is a facade: it
+defines nothing). Used by law files (``examples/laws``, a user's ``--law FILE.py``).
+"""
 
 from .config import Invalid, require
 from .controllers.base import Configured, Controller, Gains, PerJoint, nonnegative, positive
 from .kernels.blocks import computed_torque, errors, power, sat, sig, switch
 from .kernels.bundles import LawInput, LawOutput, Scratch
-
-#: The decorator of a compiled law or building block: inlined into the loop's RK4 stage,
-#: numpy's error model (a division by zero gives inf or NaN, which the loop reports as
-#: divergence, instead of raising inside compiled code).
-kernel = njit(inline="always", error_model="numpy")
+from .kernels.jit import kernel
 
 __all__ = ["Configured", "Controller", "Gains", "Invalid", "LawInput", "LawOutput",
            "PerJoint", "Scratch", "computed_torque", "errors", "kernel", "nonnegative",

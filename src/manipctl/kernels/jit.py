@@ -1,8 +1,9 @@
 """The decorators of the compiled kernels.
 
-``kernel``: a building block (dynamics, signals, a law). Inlined into its caller at the
-numba IR level: the closed loop pays no call overhead for the dozens of small calls per RK4
-stage, and each building block is compiled where it is used.
+``kernel``: a building block (dynamics, signals, a law: the one decorator of the package's
+kernels and of a user's law, ``manipctl.lawkit`` re-exports it). Inlined into its caller at
+the numba IR level: the closed loop pays no call overhead for the dozens of small calls per
+RK4 stage, and each building block is compiled where it is used.
 ``routine``: a large building block compiled once as its own function and called, not
 inlined (the serial-chain dynamics: inlining them at every call site multiplies the
 compile time of every entry point that reaches them).
@@ -16,11 +17,15 @@ increments and decrements, which otherwise took about half the closed loop's tim
 ``batch_entry``: the entry point of a lock-step batch engine (``manipctl.batch``), compiled
 so that LLVM vectorizes its loops over lanes (see below); ``batch_routine`` the same for a
 law-independent part of it, compiled once for every engine.
-``kernel``, ``routine``, ``entry_no_refcount`` and ``batch_entry`` are cached on disk
-(``template`` is not);
+``kernel`` (the package's own, see ``kernel``), ``routine``, ``entry_no_refcount`` and
+``batch_entry`` are cached on disk (``template`` is not);
 ``manipctl.kernels`` purges the cached code of the functions in this package when any
 kernel source changes, because numba keys a cached function on its own file only (the
 engines, which inline everything, are named by a digest of every source instead).
+
+Imports: numba only. Used by every module of ``kernels``, the control laws
+(``manipctl.controllers``, ``manipctl.lawkit``), the plant kinds and the engines that
+``manipctl.engine`` and ``manipctl.batch`` generate.
 """
 
 import types
@@ -33,7 +38,22 @@ from numba.core.compiler_machinery import FunctionPass, register_pass
 # loop) instead of raising inside compiled code, and saves a branch per division.
 OPTIONS = {"cache": True, "error_model": "numpy"}
 
-kernel = njit(inline="always", **OPTIONS)
+_PACKAGE = __name__.split(".")[0]
+
+
+def kernel(fn):
+    """``fn`` as an inlined building block (numpy's error model, like every kernel).
+
+    Cached on disk (where it is compiled on its own: a call from Python) only if it is the
+    package's own: numba keys a cached function on its own file, so a user's law cached
+    would not see an edit of a helper module it calls (the engines that inline it are keyed
+    by everything it reaches instead), and a law defined where there is no file (a string,
+    the interpreter's prompt) cannot be cached at all."""
+    module = getattr(fn, "__module__", None) or ""
+    own = module == _PACKAGE or module.startswith(_PACKAGE + ".")
+    return njit(inline="always", error_model=OPTIONS["error_model"], cache=own)(fn)
+
+
 template = njit(inline="always", error_model="numpy")
 routine = njit(**OPTIONS)
 entry_no_refcount = njit(_nrt=False, **OPTIONS)
