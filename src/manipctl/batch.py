@@ -187,8 +187,8 @@ def generate(controller, kind, n: int, sampled: bool, title: str) -> str:
            "gravity": "_gravity" if needs & bundles.NEEDS_GRAVITY else "_batch_loop.no_gravity"}
     lines += ["_run = _loop.bind(template, " + ", ".join(f"{k}={v}" for k, v in ops.items())
               + ")",
-              "_lanes = _batch_loop.bind_lanes(template, stage=_run._stage, record=_run._record,",
-              f"                                sample=_run._sample, {constants})",
+              "_lanes = _batch_loop.bind_lanes(template, stage=_run.stage, record=_run.record,",
+              f"                                sample=_run.sample, {constants})",
               "_stage_lanes, _record_lanes, _sample_lanes = (_lanes.stage_lanes, "
               "_lanes.record_lanes,",
               "                                              _lanes.sample_lanes)",

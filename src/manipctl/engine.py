@@ -243,7 +243,7 @@ def generate(laws, kinds, title: str) -> str:
 #: non-finite entry i of [q, q']. Compiled on its first call; the law and plant routines
 #: it calls are those ``run`` compiled, so it costs seconds.
 _POLICY_STEP = [
-    "", "_sample = _bound._sample", "", "",
+    "", "_sample = _bound.sample", "", "",
     "@entry_no_refcount",
     "def policy_step(t, q, dq, y, held, gains, flags, header, params, ws, reference, funnel,",
     "                vec, mat, scratch, slots, ds, law_signals, zeros, period):",

@@ -134,11 +134,11 @@ class MujocoPlant(SampledPlant):
             outside = np.nonzero(np.abs(q - qr) >= rho)[0]
             if outside.size:
                 i = int(outside[0])
-                kloop._first_violation.py_func(c.counters, c.fcarry, k, i, q[i] - qr[i],
-                                               rho[i])
+                kloop.first_violation.py_func(c.counters, c.fcarry, k, i, q[i] - qr[i],
+                                              rho[i])
                 if self.stops:
-                    kloop._event.py_func(c.counters, c.fcarry, kloop.LEFT_FUNNEL, k, i,
-                                         q[i] - qr[i], rho[i])
+                    kloop.event.py_func(c.counters, c.fcarry, kloop.LEFT_FUNNEL, k, i,
+                                        q[i] - qr[i], rho[i])
                     return
             for rows, out in zip(self._tables, (dist, loe, add), strict=True):
                 ksignals.value(rows, t, tm, out)
@@ -152,8 +152,8 @@ class MujocoPlant(SampledPlant):
                              and np.abs(d.qvel).max() < kloop.DIVERGENCE_LIMIT):
                 bad = np.nonzero(~np.isfinite(command))[0]
                 joint = int(bad[0]) if bad.size else int(np.argmax(np.abs(v)))
-                kloop._event.py_func(c.counters, c.fcarry, kloop.DIVERGED, k, joint,
-                                     np.nan, np.nan)
+                kloop.event.py_func(c.counters, c.fcarry, kloop.DIVERGED, k, joint,
+                                    np.nan, np.nan)
                 return
         y[:n], y[n:2 * n] = d.qpos[qpos], d.qvel[dof]
 

@@ -49,7 +49,7 @@ from .kernels import funnel as kfunnel
 from .kernels import loop as kloop
 from .kernels import policy as kpolicy
 from .kernels import signals as ksignals
-from .kernels.loop import _QR, _RHO
+from .kernels.loop import S_QR, S_RHO
 from .simulation import first_call, law_arguments, prepare
 
 
@@ -170,8 +170,8 @@ class Policy:
     def _fail(self, code: int, t: float, q, dq):
         if code >= 0:
             slot = self._slots[0]
-            raise LeftFunnel(t, code + 1, float(q[code] - slot[_QR, code]),
-                             float(slot[_RHO, code]))
+            raise LeftFunnel(t, code + 1, float(q[code] - slot[S_QR, code]),
+                             float(slot[S_RHO, code]))
         i = -2 - code
         name, x, j = ("q", q, i) if i < self._n else ("dq", dq, i - self._n)
         raise ValueError(f"{name}: must be finite (entry {j + 1} is {x[j]})")
@@ -231,7 +231,7 @@ def _python_step(law):
 
     compiled = engine.builtin().module.policy_step.py_func
     namespace = dict(compiled.__globals__)
-    namespace["_sample"] = python_loop(law).__globals__["_sample"]
+    namespace["_sample"] = python_loop(law).__globals__["sample"]
     namespace["_policy"] = types.SimpleNamespace(load=kpolicy.load.py_func,
                                                  bundles=kpolicy.bundles.py_func)
     return types.FunctionType(compiled.__code__, namespace, compiled.__name__)

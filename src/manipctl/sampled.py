@@ -137,9 +137,9 @@ class SampledPlant:
         stops there, as the compiled loop's ``_sample`` stops it."""
         c = self.carry
         step, joint = int(self.sample_steps[j]), err.joint - 1
-        kloop._first_violation.py_func(c.counters, c.fcarry, step, joint, err.x1, err.rho)
-        kloop._event.py_func(c.counters, c.fcarry, kloop.LEFT_FUNNEL, step, joint, err.x1,
-                             err.rho)
+        kloop.first_violation.py_func(c.counters, c.fcarry, step, joint, err.x1, err.rho)
+        kloop.event.py_func(c.counters, c.fcarry, kloop.LEFT_FUNNEL, step, joint, err.x1,
+                            err.rho)
 
     def advance(self, j: int) -> None:
         """Integrate sample period j (from sample j to sample j + 1, or the horizon)."""

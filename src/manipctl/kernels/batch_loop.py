@@ -6,8 +6,8 @@ of row r is ``a[r, b]`` and the rows of consecutive lanes are consecutive in mem
 loops over lanes are innermost, and LLVM's loop vectorizer turns each into SIMD code
 (``jit.batch_entry``): lane b is one run, a SIMD register holds 4 or 8 of them.
 
-The RK4 stage of a lane is the per-run closed loop itself: ``kernels.loop``'s ``_stage``
-(and ``_record``, ``_sample``), the law and the plant kernels are called, unchanged, inside
+The RK4 stage of a lane is the per-run closed loop itself: ``kernels.loop``'s ``stage``
+(and ``record``, ``sample``), the law and the plant kernels are called, unchanged, inside
 the loop over lanes on **lane views** (``lane1``, ``lane2``, ``lane3``: lane b of a block of
 rows, as an array whose shape is the per-run shape, a compile-time literal where the engine
 knows it, and whose strides are multiples of B). The literal joint count lets LLVM unroll
@@ -61,8 +61,6 @@ from . import bundles, funnel, signals, vmath
 from . import loop as _loop
 from .jit import batch_routine, kernel, rebind
 from .loop import (
-    _QR,
-    _RHO,
     C_SAMPLE,
     C_STATUS,
     DIVERGED,
@@ -77,14 +75,16 @@ from .loop import (
     N_VEC,
     OK,
     REFRESH,
+    S_QR,
+    S_RHO,
     SAMPLE,
     SYNC_EVERY,
     V_QM,
     V_QR,
     V_RHO,
     V_TAU,
-    _event,
-    _first_violation,
+    event,
+    first_violation,
 )
 from .signals import ROW_WIDTH, TRIG_WIDTH
 
@@ -231,7 +231,7 @@ def _trig_lanes(rows, trig, times, fcarry, n_exact):
         row, tr = r * ROW_WIDTH, r * TRIG_WIDTH
         if n_exact == 0:
             for b in range(lanes):
-                cd, sd = trig[tr + signals._ROT_COS, b], trig[tr + signals._ROT_SIN, b]
+                cd, sd = trig[tr + signals.ROT_COS, b], trig[tr + signals.ROT_SIN, b]
                 s, co = trig[tr + 4, b], trig[tr + 5, b]
                 trig[tr, b] = s
                 trig[tr + 1, b] = co
@@ -246,7 +246,7 @@ def _trig_lanes(rows, trig, times, fcarry, n_exact):
             exact = times[T_EXACT, b] != 0.0
             w, c = rows[row + signals.B, b], rows[row + signals.C, b]
             t0, h = times[T_T0, b], times[T_H, b]
-            cd, sd = trig[tr + signals._ROT_COS, b], trig[tr + signals._ROT_SIN, b]
+            cd, sd = trig[tr + signals.ROT_COS, b], trig[tr + signals.ROT_SIN, b]
             s, co = trig[tr + 4, b], trig[tr + 5, b]
             s0, c0 = vmath.sincos(w * t0 + c)
             trig[tr, b] = s0 if exact else s
@@ -260,8 +260,8 @@ def _trig_lanes(rows, trig, times, fcarry, n_exact):
             trig[tr + 4, b] = s2 if exact else s
             trig[tr + 5, b] = c2 if exact else co
             sr, cr = vmath.sincos(0.5 * w * fcarry[F_SYNC_H, b])
-            trig[tr + signals._ROT_COS, b] = cr if exact else cd
-            trig[tr + signals._ROT_SIN, b] = sr if exact else sd
+            trig[tr + signals.ROT_COS, b] = cr if exact else cd
+            trig[tr + signals.ROT_SIN, b] = sr if exact else sd
 
 
 @kernel
@@ -374,14 +374,14 @@ def time_lanes(sig, sched, fcarry, work, k):
     for j in range(0 if n_refresh else 1, 3):
         at = j * block
         only = j == 0
-        _table_slot(sig.reference, ref, times, j, sums, slots, at + _QR * n, True, only)
-        _table_slot(sig.disturbance, dist, times, j, sums, slots, at + _loop._D * n, False,
+        _table_slot(sig.reference, ref, times, j, sums, slots, at + S_QR * n, True, only)
+        _table_slot(sig.disturbance, dist, times, j, sums, slots, at + _loop.S_D * n, False,
                     only)
-        _table_slot(sig.effectiveness, loe, times, j, sums, slots, at + _loop._L * n, False,
+        _table_slot(sig.effectiveness, loe, times, j, sums, slots, at + _loop.S_L * n, False,
                     only)
-        _table_slot(sig.additive, add, times, j, sums, slots, at + _loop._TBAR * n, False,
+        _table_slot(sig.additive, add, times, j, sums, slots, at + _loop.S_TBAR * n, False,
                     only)
-        _funnel_slot(sig.funnel, times, j, slots, at + _RHO * n, only)
+        _funnel_slot(sig.funnel, times, j, slots, at + S_RHO * n, only)
 
 
 @batch_routine
@@ -524,7 +524,7 @@ def _lane_held(carry, b, lanes):
 
 
 def sample_lanes(plants, ctrl, sched, carry, work, k):
-    """The controller samples of the lanes that sample at step k (``loop._sample``, one
+    """The controller samples of the lanes that sample at step k (``loop.sample``, one
     lane at a time: a sample is rare next to the stages)."""
     counters, fcarry = carry.counters, carry.fcarry
     lanes = carry.y.shape[1]
@@ -550,12 +550,12 @@ def sample_lanes(plants, ctrl, sched, carry, work, k):
         if bad >= 0:                   # the measured error is outside: the law is undefined
             vec = lw.vec
             x1 = vec[V_QM, bad] - vec[V_QR, bad]
-            _first_violation(lc, lf, k, bad, x1, vec[V_RHO, bad])
-            _event(lc, lf, LEFT_FUNNEL, k, bad, x1, vec[V_RHO, bad])
+            first_violation(lc, lf, k, bad, x1, vec[V_RHO, bad])
+            event(lc, lf, LEFT_FUNNEL, k, bad, x1, vec[V_RHO, bad])
 
 
 def stage_lanes(plants, ctrl, sched, carry, work, k, st, check_funnel):
-    """RK4 stage ``st`` of step k of every lane (``loop._stage`` on the lane's views): the
+    """RK4 stage ``st`` of step k of every lane (``loop.stage`` on the lane's views): the
     vectorized loop. Each lane's first joint outside the funnel goes to ``work.flags``;
     returns how many running lanes have one."""
     y, yt, stages, flags = carry.y, work.yt, work.stages, work.flags
@@ -595,9 +595,9 @@ def _funnel_events(sched, carry, work, k, lanes):
         lf = lane1(fcarry, 0, b, lanes, N_FCARRY)
         x1 = work.yt[bad, b] - work.vec[V_QR * N + bad, b]
         rho = work.vec[V_RHO * N + bad, b]
-        _first_violation(lc, lf, k, bad, x1, rho)
+        first_violation(lc, lf, k, bad, x1, rho)
         if USES_FUNNEL:
-            _event(lc, lf, LEFT_FUNNEL, k, bad, x1, rho)
+            event(lc, lf, LEFT_FUNNEL, k, bad, x1, rho)
 
 
 def record_lanes(plants, sched, carry, rec, work, k):
@@ -626,8 +626,8 @@ def _divergence_events(sched, carry, work, k, lanes):
         for i in range(N - 1, -1, -1):
             if not np.isfinite(work.vec[V_TAU * N + i, b]):
                 joint = i
-        _event(lane1(counters, 0, b, lanes, N_COUNTERS), lane1(fcarry, 0, b, lanes, N_FCARRY),
-               DIVERGED, k, joint, np.nan, np.nan)
+        event(lane1(counters, 0, b, lanes, N_COUNTERS), lane1(fcarry, 0, b, lanes, N_FCARRY),
+              DIVERGED, k, joint, np.nan, np.nan)
 
 
 def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end, stop_below):

@@ -75,7 +75,7 @@ SYNC_EVERY = 32
 EPS = float(np.finfo(np.float64).eps)
 
 # rows of a time-signal slot: everything that depends on t alone
-_QR, _VR, _AR, _D, _L, _TBAR, _RHO, _DRHO = range(8)
+S_QR, S_VR, S_AR, S_D, S_L, S_TBAR, S_RHO, S_DRHO = range(8)
 N_SIGNAL_ROWS = 8
 
 # the record: blocks of n columns, then the law's signals, then its state
@@ -87,7 +87,7 @@ N_RECORD_BLOCKS = len(RECORD_BLOCKS)
 @kernel
 def record_columns(n, k):
     """(first column of the law's k signals, first column of its state) in a record row of
-    an n-joint run: the one definition of the layout, for ``_record`` and the reader."""
+    an n-joint run: the one definition of the layout, for ``record`` and the reader."""
     signals_at = N_RECORD_BLOCKS * n
     return signals_at, signals_at + k * n
 
@@ -130,7 +130,7 @@ def workspace(n: int, m: int, k: int, scratch_rows: int, signal_tables) -> Work:
 #:   v, C), gravity(plant, q, G)
 OPS = ("law", "law_routine", "dynamics", "dynamics_pair", "coriolis", "gravity")
 #: the template's functions (those on the law's call path), rebuilt by ``bind``
-TEMPLATE = ("_law_terms", "_stage", "_record", "_sample", "advance")
+TEMPLATE = ("law_terms", "stage", "record", "sample", "advance")
 
 
 def _unbound(*args):
@@ -153,11 +153,11 @@ def _time_signals(t, t_act, sig, trig, slots, j):
     sl = slots[j]
     ref_trig, dist_trig, loe_trig, add_trig = trig
     signals.value_and_derivatives_at_stage(sig.reference, ref_trig, j, t, t_act,
-                                           sl[_QR], sl[_VR], sl[_AR])
-    signals.value_at_stage(sig.disturbance, dist_trig, j, t, t_act, sl[_D])
-    signals.value_at_stage(sig.effectiveness, loe_trig, j, t, t_act, sl[_L])
-    signals.value_at_stage(sig.additive, add_trig, j, t, t_act, sl[_TBAR])
-    funnel.rho_and_rate(sig.funnel, t, sl[_RHO], sl[_DRHO])
+                                           sl[S_QR], sl[S_VR], sl[S_AR])
+    signals.value_at_stage(sig.disturbance, dist_trig, j, t, t_act, sl[S_D])
+    signals.value_at_stage(sig.effectiveness, loe_trig, j, t, t_act, sl[S_L])
+    signals.value_at_stage(sig.additive, add_trig, j, t, t_act, sl[S_TBAR])
+    funnel.rho_and_rate(sig.funnel, t, sl[S_RHO], sl[S_DRHO])
 
 
 @kernel
@@ -190,14 +190,14 @@ def law_bundles(t, q, v, tau, work):
 def _load_slot(slots, j, vec):
     """The reference, its rates and the funnel of time slot ``j`` into ``vec``."""
     for i in range(vec.shape[1]):
-        vec[V_QR, i] = slots[j, _QR, i]
-        vec[V_VR, i] = slots[j, _VR, i]
-        vec[V_AR, i] = slots[j, _AR, i]
-        vec[V_RHO, i] = slots[j, _RHO, i]
-        vec[V_DRHO, i] = slots[j, _DRHO, i]
+        vec[V_QR, i] = slots[j, S_QR, i]
+        vec[V_VR, i] = slots[j, S_VR, i]
+        vec[V_AR, i] = slots[j, S_AR, i]
+        vec[V_RHO, i] = slots[j, S_RHO, i]
+        vec[V_DRHO, i] = slots[j, S_DRHO, i]
 
 
-def _law_terms(nominal, ctrl, q, v, vec, mat):
+def law_terms(nominal, ctrl, q, v, vec, mat):
     """The nominal terms beyond H0 and b0 that the law declared it needs."""
     if ctrl.needs & NEEDS_CORIOLIS:
         coriolis(nominal, q, v, mat[M_C0])
@@ -205,8 +205,8 @@ def _law_terms(nominal, ctrl, q, v, vec, mat):
         gravity(nominal, q, vec[V_G0])
 
 
-def _stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel,
-           tau_limit, held, work):
+def stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel,
+          tau_limit, held, work):
     """stages[st] = f(t, y) for y = [q, v, s], with the time signals ``slots[j]``.
 
     No view or temporary is created per stage but the law's input and output bundles
@@ -237,7 +237,7 @@ def _stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel
         dynamics(plants.actual, q, v, h, b)
     else:
         dynamics_pair(plants.actual, plants.nominal, q, v, h, b, h0, b0)
-        _law_terms(plants.nominal, ctrl, q, v, vec, mat)
+        law_terms(plants.nominal, ctrl, q, v, vec, mat)
         inp, out, scratch = law_bundles(t, q, v, tau_n, work)
         law(ctrl.kind, ctrl.gains, inp, s, out, scratch)
         for i in range(m):
@@ -245,7 +245,7 @@ def _stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel
 
     for i in range(n):
         cmd = min(max(tau_n[i], -tau_limit[i]), tau_limit[i])
-        rhs[i] = slots[j, _L, i] * cmd + slots[j, _TBAR, i] + slots[j, _D, i] - b[i]
+        rhs[i] = slots[j, S_L, i] * cmd + slots[j, S_TBAR, i] + slots[j, S_D, i] - b[i]
     cholesky_solve(h, rhs, mat[M_CHOL], qdd)
     for i in range(n):
         stages[st, i] = v[i]
@@ -254,10 +254,10 @@ def _stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel
     return outside
 
 
-def _record(plants, rows, rec_k, q, v, s, sampled, held, work):
+def record(plants, rows, rec_k, q, v, s, sampled, held, work):
     """Row ``rec_k`` of the record, from what stage 0 of the step left in the buffers.
 
-    Kept out of ``_stage`` so that the stage is compiled once, not once with and once
+    Kept out of ``stage`` so that the stage is compiled once, not once with and once
     without recording (the copy then crowds the instruction cache)."""
     vec, mat = work.vec, work.mat
     law_signals = work.law_signals
@@ -289,7 +289,7 @@ def _record(plants, rows, rec_k, q, v, s, sampled, held, work):
         rows[rec_k, state_at + i] = s[i]
 
 
-def _sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
+def sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
     """One controller sample on the measured state (noise, quantization), from slot 0.
     ``s`` is the view of the controller state in ``y``: it first takes the forward-Euler
     step of the last sample's rate (kept in ``work.ds``, zero before the first sample), so
@@ -319,7 +319,7 @@ def _sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
             if abs(qm[i] - qr[i]) >= rho[i]:
                 return i
     dynamics(plants.nominal, qm, vm, h0, b0)
-    _law_terms(plants.nominal, ctrl, qm, vm, vec, mat)
+    law_terms(plants.nominal, ctrl, qm, vm, vec, mat)
     inp, out, scratch = law_bundles(t, qm, vm, cmd, work)
     law_routine(ctrl.kind, ctrl.gains, inp, s, out, scratch)
     for i in range(n):
@@ -334,7 +334,7 @@ def _sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
 
 
 @kernel
-def _first_violation(counters, fcarry, step, joint, x1, rho):
+def first_violation(counters, fcarry, step, joint, x1, rho):
     """Remember the first step at which a joint was found outside the funnel."""
     if counters[C_FIRST_STEP] < 0:
         counters[C_FIRST_STEP] = step
@@ -344,7 +344,7 @@ def _first_violation(counters, fcarry, step, joint, x1, rho):
 
 
 @kernel
-def _event(counters, fcarry, status, step, joint, x1, rho):
+def event(counters, fcarry, status, step, joint, x1, rho):
     counters[C_STATUS] = status
     counters[C_EVENT_STEP] = step
     counters[C_EVENT_JOINT] = joint
@@ -393,13 +393,13 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
             _time_signals(t0 + 0.5 * jj * hk, tm, sig, trig, slots, jj)
         if sampled and step_flags[k] & SAMPLE:
             j = counters[C_SAMPLE]
-            bad = _sample(plants, ctrl, t0, y, slots, sched, j, held, work, y_s)
+            bad = sample(plants, ctrl, t0, y, slots, sched, j, held, work, y_s)
             counters[C_SAMPLE] = j + 1
             if bad >= 0:                   # the measured error is outside: the law is undefined
-                _first_violation(counters, fcarry, k, bad, qm[bad] - qr[bad], rho[bad])
-                _event(counters, fcarry, LEFT_FUNNEL, k, bad, qm[bad] - qr[bad], rho[bad])
+                first_violation(counters, fcarry, k, bad, qm[bad] - qr[bad], rho[bad])
+                event(counters, fcarry, LEFT_FUNNEL, k, bad, qm[bad] - qr[bad], rho[bad])
                 return
-        record = k % every == 0
+        recording = k % every == 0
         rec_k = k // every
         for st in range(n_stages):
             if st == 0:
@@ -414,16 +414,16 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
             j = 0 if st == 0 else (2 if st == 3 else 1)
             # every step start is checked (first violation); the other stages only when
             # leaving the funnel stops the run
-            bad = _stage(plants, ctrl, ts, yq, yv, ys, stages, st, sampled, slots, j,
-                         st == 0 or ctrl.uses_funnel, tau_limit, held, work)
+            bad = stage(plants, ctrl, ts, yq, yv, ys, stages, st, sampled, slots, j,
+                        st == 0 or ctrl.uses_funnel, tau_limit, held, work)
             if bad >= 0:
                 x1 = yt[bad] - qr[bad]
-                _first_violation(counters, fcarry, k, bad, x1, rho[bad])
+                first_violation(counters, fcarry, k, bad, x1, rho[bad])
                 if ctrl.uses_funnel:
-                    _event(counters, fcarry, LEFT_FUNNEL, k, bad, x1, rho[bad])
+                    event(counters, fcarry, LEFT_FUNNEL, k, bad, x1, rho[bad])
                     return
-            if record and st == 0:
-                _record(plants, rec.rows, rec_k, yq, yv, ys, sampled, held, work)
+            if recording and st == 0:
+                record(plants, rec.rows, rec_k, yq, yv, ys, sampled, held, work)
         blown = -1
         for i in range(size):
             y[i] += hk / 6.0 * (stages[0, i] + 2.0 * stages[1, i] + 2.0 * stages[2, i]
@@ -439,5 +439,5 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
             for i in range(n - 1, -1, -1):
                 if not np.isfinite(tau_n[i]):
                     joint = i
-            _event(counters, fcarry, DIVERGED, k, joint, np.nan, np.nan)
+            event(counters, fcarry, DIVERGED, k, joint, np.nan, np.nan)
             return

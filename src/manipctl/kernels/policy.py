@@ -1,13 +1,13 @@
 """One controller sample outside the closed loop: what ``manipctl.policy`` calls.
 
-The sample itself is the loop's own (``loop._sample``: the sampled-data path, bound to an
+The sample itself is the loop's own (``loop.sample``: the sampled-data path, bound to an
 engine's law like the rest of the template): measured state in, nominal terms, the law,
 its state advanced by forward Euler over the sample period, the command held. These
 helpers give it its inputs from a few flat arrays, so that the engine's entry
 ``policy_step`` (``manipctl.engine.generate``) is one compiled call from Python without
 a namedtuple to unbox per call:
 
-``bundles``  the bundles ``_sample`` reads, built from the flat arrays (no measurement
+``bundles``  the bundles ``sample`` reads, built from the flat arrays (no measurement
              noise, no quantization, no delay: the caller measured the state)
 ``load``     t, q, q' into the state vector and slot 0 (reference and funnel at t);
              returns -1, or -2 - i when entry i of [q, q'] is not finite
@@ -18,7 +18,7 @@ import numpy as np
 from . import funnel, signals
 from .bundles import Law, Plant, Plants, Schedule
 from .jit import kernel
-from .loop import _AR, _DRHO, _QR, _RHO, _VR, Work
+from .loop import S_AR, S_DRHO, S_QR, S_RHO, S_VR, Work
 
 #: ``flags`` (int64): the law's kind in its engine, whether it stops at the funnel
 #: boundary, its needs bits
@@ -29,7 +29,7 @@ N_FLAGS = 3
 @kernel
 def bundles(gains, flags, header, params, ws, vec, mat, scratch, slots, ds, law_signals,
             zeros, period):
-    """(plants, controller, schedule, work) for ``loop._sample``; ``zeros`` is a
+    """(plants, controller, schedule, work) for ``loop.sample``; ``zeros`` is a
     (1 x 2n) array of zeros (the noise row, the quantization steps)."""
     plant = Plant(header, params, ws)
     ctrl = Law(flags[F_KIND], gains, flags[F_STOPS] != 0, flags[F_NEEDS])
@@ -52,6 +52,6 @@ def load(t, q, dq, y, reference, funnel_table, slots):
         y[i] = q[i]
         y[n + i] = dq[i]
     sl = slots[0]
-    signals.value_and_derivatives(reference, t, t, sl[_QR], sl[_VR], sl[_AR])
-    funnel.rho_and_rate(funnel_table, t, sl[_RHO], sl[_DRHO])
+    signals.value_and_derivatives(reference, t, t, sl[S_QR], sl[S_VR], sl[S_AR])
+    funnel.rho_and_rate(funnel_table, t, sl[S_RHO], sl[S_DRHO])
     return -1

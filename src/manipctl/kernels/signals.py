@@ -43,7 +43,7 @@ EMPTY = np.zeros((0, ROW_WIDTH))
 # trig table, one row per signal row: sin and cos of a sine term's argument at the three
 # RK4 stage times t0, t0 + h/2, t0 + h of a step, and the half-step rotation cos, sin
 TRIG_WIDTH = 8
-_ROT_COS, _ROT_SIN = 6, 7
+ROT_COS, ROT_SIN = 6, 7
 
 
 @kernel
@@ -61,8 +61,8 @@ def trig_exact(rows, t0, h, h_rot, trig):
             arg = w * (t0 + 0.5 * j * h) + c
             trig[r, 2 * j] = np.sin(arg)
             trig[r, 2 * j + 1] = np.cos(arg)
-        trig[r, _ROT_COS] = np.cos(0.5 * w * h_rot)
-        trig[r, _ROT_SIN] = np.sin(0.5 * w * h_rot)
+        trig[r, ROT_COS] = np.cos(0.5 * w * h_rot)
+        trig[r, ROT_SIN] = np.sin(0.5 * w * h_rot)
 
 
 @kernel
@@ -78,7 +78,7 @@ def trig_advance(rows, trig):
             break
         if kind != SINE:
             continue
-        cd, sd = trig[r, _ROT_COS], trig[r, _ROT_SIN]
+        cd, sd = trig[r, ROT_COS], trig[r, ROT_SIN]
         s, co = trig[r, 4], trig[r, 5]
         trig[r, 0] = s
         trig[r, 1] = co
