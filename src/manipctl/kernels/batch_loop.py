@@ -8,19 +8,16 @@ loops over lanes are innermost, and LLVM's loop vectorizer turns each into SIMD 
 
 The RK4 stage of a lane is the per-run closed loop itself: ``kernels.loop``'s ``stage``
 (and ``record``, ``sample``), the law and the plant kernels are called, unchanged, inside
-the loop over lanes on **lane views** (``lane1``, ``lane2``, ``lane3``: lane b of a block of
+the loop over lanes on **lane views** (``kernels.lanes``: lane b of a block of
 rows, as an array whose shape is the per-run shape, a compile-time literal where the engine
 knows it, and whose strides are multiples of B). The literal joint count lets LLVM unroll
 the laws' joint loops, so that the lane loop's body is straight-line code it vectorizes;
 strides derived from B let it prove that lanes never touch each other's rows.
 
-What does not depend on the law is written here with the lanes innermost and compiled once
-for every engine (``jit.batch_routine``): the time signals (``time_lanes``: the trig tables,
-the signal tables and the funnels at the step's three stage times, ``kernels.signals`` and
-``kernels.funnel`` evaluated term by term over the lanes) and the RK4 update
-(``update_lanes``). The lanes of a batch share the structure of their signal tables (the
-kind and channel of each term, the funnel's kind per joint: ``manipctl.batch.shape_key``),
-so the term loop dispatches once per term, not per lane.
+What does not depend on the law is written with the lanes innermost and compiled once for
+every engine (``jit.batch_routine``): the time signals (``kernels.batch_signals``: the trig
+tables, the signal tables and the funnels at the step's three stage times) and, here, the
+RK4 update (``update_lanes``).
 
 ``advance`` is a template like ``kernels.loop.advance``, in two parts: the lane loops
 (``bind_lanes``: they call ``loop``'s stage, record and sample functions bound to the law
@@ -52,21 +49,17 @@ import types
 from collections import namedtuple
 
 import numpy as np
-from llvmlite import ir
-from numba import types as nbtypes
-from numba.extending import intrinsic
-from numba.np.arrayobj import populate_array
 
-from . import bundles, funnel, signals, vmath
+from . import bundles
 from . import loop as _loop
+from .batch_signals import T_ROWS, time_lanes
 from .jit import batch_routine, kernel, rebind
+from .lanes import lane1, lane2, lane3
 from .loop import (
     C_SAMPLE,
     C_STATUS,
     DIVERGED,
     DIVERGENCE_LIMIT,
-    EPS,
-    F_SYNC_H,
     LEFT_FUNNEL,
     N_COUNTERS,
     N_FCARRY,
@@ -74,11 +67,7 @@ from .loop import (
     N_SIGNAL_ROWS,
     N_VEC,
     OK,
-    REFRESH,
-    S_QR,
-    S_RHO,
     SAMPLE,
-    SYNC_EVERY,
     V_QM,
     V_QR,
     V_RHO,
@@ -86,66 +75,7 @@ from .loop import (
     event,
     first_violation,
 )
-from .signals import ROW_WIDTH, TRIG_WIDTH
-
-# ---------------------------------------------------------------------- lane views
-
-
-def _dims(context, builder, dim_types, dim_values):
-    """The view's shape: literal dimensions as constants, the others as run-time values."""
-    intp = context.get_value_type(nbtypes.intp)
-    return [ir.Constant(intp, ty.literal_value) if isinstance(ty, nbtypes.IntegerLiteral)
-            else context.cast(builder, value, ty, nbtypes.intp)
-            for ty, value in zip(dim_types, dim_values, strict=True)]
-
-
-def _lane_view(arr, row, b, lanes, dims):
-    """Typing and code of a lane view of the C-contiguous (R, B) array ``arr``: data
-    ``&arr[row, b]``, shape ``dims`` (row-major over rows row, row + 1, ...), strides
-    multiples of B (the lane loop's own bound, passed as ``lanes``)."""
-    if not (isinstance(arr, nbtypes.Array) and arr.ndim == 2 and arr.layout == "C"
-            and all(isinstance(d, nbtypes.Integer) for d in (row, b, lanes, *dims))):
-        return None
-    retty = nbtypes.Array(arr.dtype, len(dims), "A")
-
-    def codegen(context, builder, sig, args):
-        a = context.make_array(sig.args[0])(context, builder, args[0])
-        row_, b_, lanes_ = (context.cast(builder, v, t, nbtypes.intp)
-                            for v, t in zip(args[1:4], sig.args[1:4], strict=True))
-        shape = _dims(context, builder, sig.args[4:], args[4:])
-        itemsize = context.get_constant(nbtypes.intp, context.get_abi_sizeof(
-            context.get_data_type(arr.dtype)))
-        strides = []
-        step = builder.mul(lanes_, itemsize)
-        for d in reversed(shape):
-            strides.insert(0, step)
-            step = builder.mul(step, d)
-        data = builder.gep(a.data, [builder.add(builder.mul(row_, lanes_), b_)])
-        out = context.make_array(retty)(context, builder)
-        populate_array(out, data=data, shape=shape, strides=strides, itemsize=itemsize,
-                       meminfo=None)
-        return out._getvalue()
-    return retty(arr, row, b, lanes, *dims), codegen
-
-
-@intrinsic(prefer_literal=True)
-def lane1(typingctx, arr, row, b, lanes, n):
-    """lane1(a, row, b, B, n): lane b of rows row .. row + n - 1 of the (R, B) array a, as a
-    view of shape (n,)."""
-    return _lane_view(arr, row, b, lanes, (n,))
-
-
-@intrinsic(prefer_literal=True)
-def lane2(typingctx, arr, row, b, lanes, r, n):
-    """lane2(a, row, b, B, r, n): the same, r x n rows as an (r, n) view."""
-    return _lane_view(arr, row, b, lanes, (r, n))
-
-
-@intrinsic(prefer_literal=True)
-def lane3(typingctx, arr, row, b, lanes, p, r, n):
-    """lane3(a, row, b, B, p, r, n): the same as a (p, r, n) view."""
-    return _lane_view(arr, row, b, lanes, (p, r, n))
-
+from .signals import TRIG_WIDTH
 
 # ---------------------------------------------------------------------- bundles
 #: The plants of a batch: the actual and nominal arms' headers (shared: one plant kind per
@@ -167,13 +97,9 @@ Carry = bundles.Carry
 Record = bundles.Record
 #: loop.Work's buffers, one column per lane (stages 4 (2N + M), slots 3 * 8 * N, vec 14 N,
 #: mat 5 N N, scratch S N, ds M, law_signals K N, trig 4 tables (rows * 8)), the step times
-#: (``T_ROWS``, B), the term sums (3 N, B) and a lane flag (B)
+#: (``batch_signals.T_ROWS``, B), the term sums (3 N, B) and a lane flag (B)
 Work = namedtuple("Work", ["stages", "yt", "slots", "vec", "mat", "scratch", "ds",
                            "law_signals", "trig", "times", "sums", "flags"])
-# Work.times rows: the step's start, length, midpoint (the signals' activity time), whether
-# its trig tables are recomputed (1.0) or rotated, whether its signals switch (REFRESH)
-T_T0, T_H, T_TM, T_EXACT, T_REFRESH = range(5)
-T_ROWS = 5
 
 
 def workspace(n: int, m: int, k: int, scratch_rows: int, table_rows, lanes: int) -> Work:
@@ -190,200 +116,7 @@ def workspace(n: int, m: int, k: int, scratch_rows: int, table_rows, lanes: int)
                 sums=z(3 * n), flags=np.zeros(lanes, np.int64))
 
 
-# ---------------------------------------------------------------------- time signals
-@kernel
-def _step_times(sched, fcarry, times, k):
-    """Each lane's step k: start, length, midpoint, and whether its trig tables are
-    recomputed (at a switch, every SYNC_EVERY steps, where the step length departs from the
-    one the rotations use) or rotated (``loop.advance``). Returns (lanes recomputing, lanes
-    whose signals switch)."""
-    t_grid, lanes = sched.t, sched.t.shape[1]
-    n_exact = n_refresh = 0
-    for b in range(lanes):
-        t0 = t_grid[k, b]
-        hk = t_grid[k + 1, b] - t0
-        refresh = k == 0 or sched.flags[k, b] & REFRESH != 0
-        same_step = abs(hk - fcarry[F_SYNC_H, b]) <= 8.0 * EPS * (abs(t0) + hk)
-        exact = refresh or k % SYNC_EVERY == 0 or not same_step
-        times[T_T0, b] = t0
-        times[T_H, b] = hk
-        times[T_TM, b] = t0 + 0.5 * hk
-        times[T_EXACT, b] = 1.0 if exact else 0.0
-        times[T_REFRESH, b] = 1.0 if refresh else 0.0
-        n_exact += 1 if exact else 0
-        n_refresh += 1 if refresh else 0
-    if n_exact:
-        for b in range(lanes):
-            k_next = min(k + SYNC_EVERY - k % SYNC_EVERY, sched.steps[b])
-            if times[T_EXACT, b] != 0.0 and k_next > k:
-                fcarry[F_SYNC_H, b] = (t_grid[k_next, b] - times[T_T0, b]) / (k_next - k)
-    return n_exact, n_refresh
-
-
-@kernel
-def _trig_lanes(rows, trig, times, fcarry, n_exact):
-    """``signals.trig_exact`` (vmath's sin and cos) for the lanes that recompute, and
-    ``signals.trig_advance`` for the others, term by term."""
-    lanes = rows.shape[1]
-    for r in range(rows.shape[0] // ROW_WIDTH):
-        if int(rows[r * ROW_WIDTH + signals.KIND, 0]) != signals.SINE:
-            continue
-        row, tr = r * ROW_WIDTH, r * TRIG_WIDTH
-        if n_exact == 0:
-            for b in range(lanes):
-                cd, sd = trig[tr + signals.ROT_COS, b], trig[tr + signals.ROT_SIN, b]
-                s, co = trig[tr + 4, b], trig[tr + 5, b]
-                trig[tr, b] = s
-                trig[tr + 1, b] = co
-                s, co = s * cd + co * sd, co * cd - s * sd
-                trig[tr + 2, b] = s
-                trig[tr + 3, b] = co
-                s, co = s * cd + co * sd, co * cd - s * sd
-                trig[tr + 4, b] = s
-                trig[tr + 5, b] = co
-            continue
-        for b in range(lanes):
-            exact = times[T_EXACT, b] != 0.0
-            w, c = rows[row + signals.B, b], rows[row + signals.C, b]
-            t0, h = times[T_T0, b], times[T_H, b]
-            cd, sd = trig[tr + signals.ROT_COS, b], trig[tr + signals.ROT_SIN, b]
-            s, co = trig[tr + 4, b], trig[tr + 5, b]
-            s0, c0 = vmath.sincos(w * t0 + c)
-            trig[tr, b] = s0 if exact else s
-            trig[tr + 1, b] = c0 if exact else co
-            s, co = s * cd + co * sd, co * cd - s * sd
-            s1, c1 = vmath.sincos(w * (t0 + 0.5 * h) + c)
-            trig[tr + 2, b] = s1 if exact else s
-            trig[tr + 3, b] = c1 if exact else co
-            s, co = s * cd + co * sd, co * cd - s * sd
-            s2, c2 = vmath.sincos(w * (t0 + h) + c)
-            trig[tr + 4, b] = s2 if exact else s
-            trig[tr + 5, b] = c2 if exact else co
-            sr, cr = vmath.sincos(0.5 * w * fcarry[F_SYNC_H, b])
-            trig[tr + signals.ROT_COS, b] = cr if exact else cd
-            trig[tr + signals.ROT_SIN, b] = sr if exact else sd
-
-
-@kernel
-def _table_slot(rows, trig, times, j, sums, slots, at, derivatives, only_refresh):
-    """``signals._terms`` at stage time j of every lane's step (value, and its first and
-    second derivatives when ``derivatives``) into ``slots`` rows ``at`` (and the next two
-    blocks of N rows); ``only_refresh``: only for the lanes whose signals switch."""
-    lanes = rows.shape[1]
-    n = sums.shape[0] // 3
-    for q in range(3 * n):
-        for b in range(lanes):
-            sums[q, b] = 0.0
-    for r in range(rows.shape[0] // ROW_WIDTH):
-        row, tr = r * ROW_WIDTH, r * TRIG_WIDTH
-        ch = int(rows[row + signals.CHANNEL, 0])
-        d, dd = n + ch, 2 * n + ch
-        kind = int(rows[row + signals.KIND, 0])
-        start, stop, amp, w = (row + signals.START, row + signals.STOP, row + signals.A,
-                               row + signals.B)
-        if kind == signals.CONSTANT:
-            for b in range(lanes):
-                t_act = times[T_TM, b]
-                a = rows[amp, b] if rows[start, b] <= t_act < rows[stop, b] else 0.0
-                sums[ch, b] += a
-        elif kind == signals.SINE:
-            for b in range(lanes):
-                t_act = times[T_TM, b]
-                a = rows[amp, b] if rows[start, b] <= t_act < rows[stop, b] else 0.0
-                s, co = trig[tr + 2 * j, b], trig[tr + 2 * j + 1, b]
-                sums[ch, b] += a * s
-                if derivatives:
-                    sums[d, b] += a * rows[w, b] * co
-                    sums[dd, b] -= a * rows[w, b] * rows[w, b] * s
-        elif kind == signals.RAMP:
-            for b in range(lanes):
-                t_act = times[T_TM, b]
-                a = rows[amp, b] if rows[start, b] <= t_act < rows[stop, b] else 0.0
-                t = times[T_T0, b] + 0.5 * j * times[T_H, b]
-                sums[ch, b] += a * (t - rows[start, b])
-                if derivatives:
-                    sums[d, b] += a
-        else:
-            for b in range(lanes):
-                t_act = times[T_TM, b]
-                a = rows[amp, b] if rows[start, b] <= t_act < rows[stop, b] else 0.0
-                t = times[T_T0, b] + 0.5 * j * times[T_H, b]
-                dur = rows[w, b]
-                x = min(max((t - rows[start, b]) / dur, 0.0), 1.0)
-                sums[ch, b] += a * x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
-                if derivatives:
-                    sums[d, b] += a * 30.0 * x * x * (1.0 - x) * (1.0 - x) / dur
-                    sums[dd, b] += a * 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / (dur * dur)
-    for q in range(3 * n if derivatives else n):
-        for b in range(lanes):
-            keep = only_refresh and times[T_REFRESH, b] == 0.0
-            slots[at + q, b] = slots[at + q, b] if keep else sums[q, b]
-
-
-@kernel
-def _funnel_slot(table, times, j, slots, at, only_refresh):
-    """``funnel.rho_and_rate`` at stage time j of every lane's step (vmath's exp) into
-    ``slots`` rows ``at`` (rho) and ``at + N`` (its rate)."""
-    lanes = table.shape[1]
-    n = table.shape[0] // 5
-    for i in range(n):
-        row = 5 * i
-        rho0, rho_t = row + funnel.RHO0, row + funnel.RHO_T
-        kappa, ts = row + funnel.KAPPA, row + funnel.T_S
-        if int(table[row + funnel.KIND, 0]) == funnel.FINITE_TIME:
-            for b in range(lanes):
-                t = times[T_T0, b] + 0.5 * j * times[T_H, b]
-                d = t - table[ts, b]
-                e = vmath.exp(table[kappa, b] * t / d)
-                a = table[rho0, b] - table[rho_t, b] * (table[ts, b] + t) / table[ts, b]
-                before = t < table[ts, b]
-                keep = only_refresh and times[T_REFRESH, b] == 0.0
-                rho = a * e + table[rho_t, b] if before else table[rho_t, b]
-                rate = (-table[rho_t, b] / table[ts, b] * e
-                        - a * e * table[kappa, b] * table[ts, b] / (d * d)) if before else 0.0
-                slots[at + i, b] = slots[at + i, b] if keep else rho
-                slots[at + n + i, b] = slots[at + n + i, b] if keep else rate
-        else:
-            for b in range(lanes):
-                t = times[T_T0, b] + 0.5 * j * times[T_H, b]
-                e = vmath.exp(-table[kappa, b] * t)
-                keep = only_refresh and times[T_REFRESH, b] == 0.0
-                rho = (table[rho0, b] - table[rho_t, b]) * e + table[rho_t, b]
-                rate = -table[kappa, b] * (table[rho0, b] - table[rho_t, b]) * e
-                slots[at + i, b] = slots[at + i, b] if keep else rho
-                slots[at + n + i, b] = slots[at + n + i, b] if keep else rate
-
-
-@batch_routine
-def time_lanes(sig, sched, fcarry, work, k):
-    """The time signals of step k of every lane into its slots: ``loop.advance``'s step
-    start (the trig tables, the slots at t0, t0 + h/2 and t0 + h: slot 0 is the last step's
-    slot 2 unless the lane's signals switch at t0)."""
-    times, slots, sums = work.times, work.slots, work.sums
-    n = sums.shape[0] // 3
-    n_exact, n_refresh = _step_times(sched, fcarry, times, k)
-    ref, dist, loe, add = work.trig
-    _trig_lanes(sig.reference, ref, times, fcarry, n_exact)
-    _trig_lanes(sig.disturbance, dist, times, fcarry, n_exact)
-    _trig_lanes(sig.effectiveness, loe, times, fcarry, n_exact)
-    _trig_lanes(sig.additive, add, times, fcarry, n_exact)
-    block = N_SIGNAL_ROWS * n
-    for q in range(block):
-        for b in range(slots.shape[1]):
-            slots[q, b] = slots[2 * block + q, b]
-    for j in range(0 if n_refresh else 1, 3):
-        at = j * block
-        only = j == 0
-        _table_slot(sig.reference, ref, times, j, sums, slots, at + S_QR * n, True, only)
-        _table_slot(sig.disturbance, dist, times, j, sums, slots, at + _loop.S_D * n, False,
-                    only)
-        _table_slot(sig.effectiveness, loe, times, j, sums, slots, at + _loop.S_L * n, False,
-                    only)
-        _table_slot(sig.additive, add, times, j, sums, slots, at + _loop.S_TBAR * n, False,
-                    only)
-        _funnel_slot(sig.funnel, times, j, slots, at + S_RHO * n, only)
-
-
+# ---------------------------------------------------------------------- the step
 @batch_routine
 def update_lanes(sched, carry, work, k):
     """The RK4 update of step k of the running lanes (the others keep their state); the
