@@ -17,7 +17,21 @@ blocks    the building blocks of control laws (sig, powers, switching, computed 
 plant     the plant-kind protocol
 twolink   the two-link arm of Section IV, printed (eq. 26) and Euler-Lagrange forms
 chain     serial revolute chains (recursive Newton-Euler / composite rigid body)
-loop      the fixed-step RK4 closed loop (continuous or sampled-data control), a template
+loop      the fixed-step RK4 closed loop (continuous or sampled-data control), a template,
+          and the step's formulas (re-synchronisation, RK4 update, divergence, events)
+policy    one controller sample outside the loop (the engines' ``policy_step``)
+vmath     branch-free exp, log, sin, cos, atan that LLVM vectorizes
+lanes     lane views: one run of a batch's structure-of-arrays buffers
+batch_signals  the time signals of a lock-step batch, lane by lane
+batch_loop     the lock-step batch of closed loops, a template
+
+A formula is written once, as a scalar kernel, and called by the single-run loop and the
+batch alike (the signal terms in ``signals``, the funnels in ``funnel``, the step in
+``loop``); where the two differ it is only in the math library (libm's or vmath's), which
+the caller applies or passes in.
+
+Imports: numpy, numba and llvmlite only: nothing of manipctl outside this package. Used by
+every layer above (plants, controllers, engines, drivers).
 """
 
 import hashlib as _hashlib

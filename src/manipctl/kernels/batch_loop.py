@@ -15,9 +15,11 @@ the laws' joint loops, so that the lane loop's body is straight-line code it vec
 strides derived from B let it prove that lanes never touch each other's rows.
 
 What does not depend on the law is written with the lanes innermost and compiled once for
-every engine (``jit.batch_routine``): the time signals (``kernels.batch_signals``: the trig
-tables, the signal tables and the funnels at the step's three stage times) and, here, the
-RK4 update (``update_lanes``).
+every engine (``jit.batch_routine``): the time signals (``kernels.batch_signals.time_lanes``)
+and, here, the RK4 update (``update_lanes``). Neither restates a formula: each lane loop
+calls the scalar kernels of the single-run loop (``loop.rk4_update``, ``loop.diverged``;
+the signal terms and funnels of ``signals`` and ``funnel``), with ``vmath``'s sin, cos and
+exp in place of libm's so that LLVM can vectorize the loop.
 
 ``advance`` is a template like ``kernels.loop.advance``, in two parts: the lane loops
 (``bind_lanes``: they call ``loop``'s stage, record and sample functions bound to the law
@@ -43,6 +45,10 @@ copies of real lanes, so that no lane runs in the vectorized loops' scalar remai
 
 ``advance(k_begin, k_end, stop_below)`` returns early, after a whole step, once no more than
 ``stop_below`` lanes are running: the driver then compacts the batch and calls again.
+
+Imports: numpy and ``kernels`` (batch_signals, bundles, jit, lanes, loop, signals) only.
+Used by the batch engines ``manipctl.batch`` generates (``bind_lanes``, ``bind_step``, the
+stand-ins ``no_*``) and its driver (the bundles, ``workspace``).
 """
 
 import types
@@ -50,8 +56,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from . import bundles
-from . import loop as _loop
+from . import bundles, loop
 from .batch_signals import T_ROWS, time_lanes
 from .jit import batch_routine, kernel, rebind
 from .lanes import lane1, lane2, lane3
@@ -59,7 +64,6 @@ from .loop import (
     C_SAMPLE,
     C_STATUS,
     DIVERGED,
-    DIVERGENCE_LIMIT,
     LEFT_FUNNEL,
     N_COUNTERS,
     N_FCARRY,
@@ -130,11 +134,10 @@ def update_lanes(sched, carry, work, k):
         for b in range(lanes):
             live = carry.counters[C_STATUS, b] == OK and k < sched.steps[b]
             hk = t[k + 1, b] - t[k, b]
-            yn = y[i, b] + hk / 6.0 * (stages[i, b] + 2.0 * stages[size + i, b]
-                                       + 2.0 * stages[2 * size + i, b]
-                                       + stages[3 * size + i, b])
+            yn = loop.rk4_update(y[i, b], hk, stages[i, b], stages[size + i, b],
+                                 stages[2 * size + i, b], stages[3 * size + i, b])
             y[i, b] = yn if live else y[i, b]
-            flags[b] = i if flags[b] < 0 and not abs(yn) < DIVERGENCE_LIMIT else flags[b]
+            flags[b] = i if flags[b] < 0 and loop.diverged(yn) else flags[b]
     n_bad = 0
     for b in range(lanes):
         live = carry.counters[C_STATUS, b] == OK and k < sched.steps[b]
@@ -239,7 +242,7 @@ def _lane_plants(plants, b, lanes):
 
 def _lane_work(work, b, lanes):
     ref, dist, loe, add = work.trig
-    return _loop.Work(
+    return loop.Work(
         stages=lane2(work.stages, 0, b, lanes, 4, SIZE), yt=lane1(work.yt, 0, b, lanes, SIZE),
         slots=lane3(work.slots, 0, b, lanes, 3, N_SIGNAL_ROWS, N),
         vec=lane2(work.vec, 0, b, lanes, N_VEC, N),
@@ -293,8 +296,7 @@ def stage_lanes(plants, ctrl, sched, carry, work, k, st, check_funnel):
     returns how many running lanes have one."""
     y, yt, stages, flags = carry.y, work.yt, work.stages, work.flags
     lanes = y.shape[1]
-    c = 0.0 if st == 0 else (1.0 if st == 3 else 0.5)
-    j = 0 if st == 0 else (2 if st == 3 else 1)
+    c, j = loop.rk4_stage(st)
     prev = (st - 1 if st > 0 else 0) * SIZE
     n_out = 0
     for b in range(lanes):
@@ -336,7 +338,7 @@ def _funnel_events(sched, carry, work, k, lanes):
 def record_lanes(plants, sched, carry, rec, work, k):
     rows = rec.rows
     lanes = rows.shape[1]
-    width = _loop.N_RECORD_BLOCKS * N + K * N + M
+    width = loop.N_RECORD_BLOCKS * N + K * N + M
     rec_k = k // rec.every
     yt = work.yt
     for b in range(lanes):
@@ -353,12 +355,7 @@ def _divergence_events(sched, carry, work, k, lanes):
     for b in range(lanes):
         if flags[b] < 0 or not _live(counters, sched.steps, k, b):
             continue
-        # the joint: the first whose command is not finite, else that of the first state
-        # entry that blew up (``loop.advance``)
-        joint = flags[b] % N
-        for i in range(N - 1, -1, -1):
-            if not np.isfinite(work.vec[V_TAU * N + i, b]):
-                joint = i
+        joint = loop.divergence_joint(flags[b], lane1(work.vec, V_TAU * N, b, lanes, N))
         event(lane1(counters, 0, b, lanes, N_COUNTERS), lane1(fcarry, 0, b, lanes, N_FCARRY),
               DIVERGED, k, joint, np.nan, np.nan)
 

@@ -3,19 +3,22 @@ funnels at the three stage times of its step, into its slots (``time_lanes``).
 
 The buffers are those of ``kernels.batch_loop`` (structures of arrays, the lane last). What
 ``kernels.loop.advance`` does at a step's start is done here for every lane, with the lanes
-innermost and compiled once for every batch engine (``jit.batch_routine``). The kind of
-each term and of each joint's funnel is the same in every lane of a batch
+innermost and compiled once for every batch engine (``jit.batch_routine``); the formulas are
+the single-run loop's own scalar kernels, called in the lane loops: ``loop.resync`` and its
+two companions (the step times), ``signals.rotate``, ``phase``, ``half_angle`` (the trig
+tables), the terms ``signals.*_term`` and the funnels ``funnel.finite_time``,
+``exponential``, with ``vmath``'s sin, cos and exp in place of libm's (LLVM vectorizes
+them). The kind of each term and of each joint's funnel is the same in every lane of a batch
 (``manipctl.batch.shape_key``): the loops dispatch once per term, not per lane.
 
 Imports: ``kernels`` (funnel, jit, loop, signals, vmath) only. Used by
 ``kernels.batch_loop`` (its ``advance`` and its ``workspace``).
 """
 
-from . import funnel, signals, vmath
-from . import loop as _loop
+from . import funnel, loop, signals, vmath
 from .jit import batch_routine, kernel
-from .loop import EPS, F_SYNC_H, N_SIGNAL_ROWS, REFRESH, S_QR, S_RHO, SYNC_EVERY
-from .signals import ROW_WIDTH, TRIG_WIDTH
+from .loop import F_SYNC_H, N_SIGNAL_ROWS, S_D, S_L, S_QR, S_RHO, S_TBAR
+from .signals import ROT_COS, ROT_SIN, ROW_WIDTH, TRIG_WIDTH
 
 # Work.times rows: the step's start, length, midpoint (the signals' activity time), whether
 # its trig tables are recomputed (1.0) or rotated, whether its signals switch (REFRESH)
@@ -34,21 +37,20 @@ def _step_times(sched, fcarry, times, k):
     for b in range(lanes):
         t0 = t_grid[k, b]
         hk = t_grid[k + 1, b] - t0
-        refresh = k == 0 or sched.flags[k, b] & REFRESH != 0
-        same_step = abs(hk - fcarry[F_SYNC_H, b]) <= 8.0 * EPS * (abs(t0) + hk)
-        exact = refresh or k % SYNC_EVERY == 0 or not same_step
+        refresh, exact = loop.resync(k, sched.flags[k, b], t0, hk, fcarry[F_SYNC_H, b])
         times[T_T0, b] = t0
         times[T_H, b] = hk
-        times[T_TM, b] = t0 + 0.5 * hk
+        times[T_TM, b] = signals.stage_time(t0, hk, 1)
         times[T_EXACT, b] = 1.0 if exact else 0.0
         times[T_REFRESH, b] = 1.0 if refresh else 0.0
         n_exact += 1 if exact else 0
         n_refresh += 1 if refresh else 0
     if n_exact:
         for b in range(lanes):
-            k_next = min(k + SYNC_EVERY - k % SYNC_EVERY, sched.steps[b])
+            k_next = loop.next_sync(k, sched.steps[b])
             if times[T_EXACT, b] != 0.0 and k_next > k:
-                fcarry[F_SYNC_H, b] = (t_grid[k_next, b] - times[T_T0, b]) / (k_next - k)
+                fcarry[F_SYNC_H, b] = loop.sync_length(t_grid[k_next, b], times[T_T0, b],
+                                                       k_next, k)
     return n_exact, n_refresh
 
 
@@ -63,14 +65,14 @@ def _trig_lanes(rows, trig, times, fcarry, n_exact):
         row, tr = r * ROW_WIDTH, r * TRIG_WIDTH
         if n_exact == 0:
             for b in range(lanes):
-                cd, sd = trig[tr + signals.ROT_COS, b], trig[tr + signals.ROT_SIN, b]
+                cd, sd = trig[tr + ROT_COS, b], trig[tr + ROT_SIN, b]
                 s, co = trig[tr + 4, b], trig[tr + 5, b]
                 trig[tr, b] = s
                 trig[tr + 1, b] = co
-                s, co = s * cd + co * sd, co * cd - s * sd
+                s, co = signals.rotate(s, co, cd, sd)
                 trig[tr + 2, b] = s
                 trig[tr + 3, b] = co
-                s, co = s * cd + co * sd, co * cd - s * sd
+                s, co = signals.rotate(s, co, cd, sd)
                 trig[tr + 4, b] = s
                 trig[tr + 5, b] = co
             continue
@@ -78,29 +80,41 @@ def _trig_lanes(rows, trig, times, fcarry, n_exact):
             exact = times[T_EXACT, b] != 0.0
             w, c = rows[row + signals.B, b], rows[row + signals.C, b]
             t0, h = times[T_T0, b], times[T_H, b]
-            cd, sd = trig[tr + signals.ROT_COS, b], trig[tr + signals.ROT_SIN, b]
+            cd, sd = trig[tr + ROT_COS, b], trig[tr + ROT_SIN, b]
             s, co = trig[tr + 4, b], trig[tr + 5, b]
-            s0, c0 = vmath.sincos(w * t0 + c)
+            s0, c0 = vmath.sincos(signals.phase(w, c, signals.stage_time(t0, h, 0)))
             trig[tr, b] = s0 if exact else s
             trig[tr + 1, b] = c0 if exact else co
-            s, co = s * cd + co * sd, co * cd - s * sd
-            s1, c1 = vmath.sincos(w * (t0 + 0.5 * h) + c)
+            s, co = signals.rotate(s, co, cd, sd)
+            s1, c1 = vmath.sincos(signals.phase(w, c, signals.stage_time(t0, h, 1)))
             trig[tr + 2, b] = s1 if exact else s
             trig[tr + 3, b] = c1 if exact else co
-            s, co = s * cd + co * sd, co * cd - s * sd
-            s2, c2 = vmath.sincos(w * (t0 + h) + c)
+            s, co = signals.rotate(s, co, cd, sd)
+            s2, c2 = vmath.sincos(signals.phase(w, c, signals.stage_time(t0, h, 2)))
             trig[tr + 4, b] = s2 if exact else s
             trig[tr + 5, b] = c2 if exact else co
-            sr, cr = vmath.sincos(0.5 * w * fcarry[F_SYNC_H, b])
-            trig[tr + signals.ROT_COS, b] = cr if exact else cd
-            trig[tr + signals.ROT_SIN, b] = sr if exact else sd
+            sr, cr = vmath.sincos(signals.half_angle(w, fcarry[F_SYNC_H, b]))
+            trig[tr + ROT_COS, b] = cr if exact else cd
+            trig[tr + ROT_SIN, b] = sr if exact else sd
+
+
+@kernel
+def _amplitude(rows, row, times, b):
+    """The amplitude of the term at ``row`` in lane b: 0 outside its window at the lane's
+    activity time."""
+    active = signals.active(times[T_TM, b], rows[row + signals.START, b],
+                            rows[row + signals.STOP, b])
+    return rows[row + signals.A, b] if active else 0.0
 
 
 @kernel
 def _table_slot(rows, trig, times, j, sums, slots, at, derivatives, only_refresh):
-    """``signals._terms`` at stage time j of every lane's step (value, and its first and
-    second derivatives when ``derivatives``) into ``slots`` rows ``at`` (and the next two
-    blocks of N rows); ``only_refresh``: only for the lanes whose signals switch."""
+    """The signal sums of ``signals.value_at_stage`` (and, when ``derivatives``, the first
+    and second derivatives of ``value_and_derivatives_at_stage``) at stage time j of every
+    lane's step into ``slots`` rows ``at`` (and the next two blocks of N rows);
+    ``only_refresh``: only for the lanes whose signals switch. The kind of a term is the same
+    in every lane (``manipctl.batch.shape_key``): the dispatch is once per term, the lane
+    loops call the term's formula (``signals``)."""
     lanes = rows.shape[1]
     n = sums.shape[0] // 3
     for q in range(3 * n):
@@ -111,41 +125,38 @@ def _table_slot(rows, trig, times, j, sums, slots, at, derivatives, only_refresh
         ch = int(rows[row + signals.CHANNEL, 0])
         d, dd = n + ch, 2 * n + ch
         kind = int(rows[row + signals.KIND, 0])
-        start, stop, amp, w = (row + signals.START, row + signals.STOP, row + signals.A,
-                               row + signals.B)
+        start, w = row + signals.START, row + signals.B
         if kind == signals.CONSTANT:
             for b in range(lanes):
-                t_act = times[T_TM, b]
-                a = rows[amp, b] if rows[start, b] <= t_act < rows[stop, b] else 0.0
-                sums[ch, b] += a
+                value, _, _ = signals.constant_term(_amplitude(rows, row, times, b))
+                sums[ch, b] += value
         elif kind == signals.SINE:
             for b in range(lanes):
-                t_act = times[T_TM, b]
-                a = rows[amp, b] if rows[start, b] <= t_act < rows[stop, b] else 0.0
-                s, co = trig[tr + 2 * j, b], trig[tr + 2 * j + 1, b]
-                sums[ch, b] += a * s
+                value, rate, accel = signals.sine_term(
+                    _amplitude(rows, row, times, b), rows[w, b], trig[tr + 2 * j, b],
+                    trig[tr + 2 * j + 1, b])
+                sums[ch, b] += value
                 if derivatives:
-                    sums[d, b] += a * rows[w, b] * co
-                    sums[dd, b] -= a * rows[w, b] * rows[w, b] * s
+                    sums[d, b] += rate
+                    sums[dd, b] += accel
         elif kind == signals.RAMP:
             for b in range(lanes):
-                t_act = times[T_TM, b]
-                a = rows[amp, b] if rows[start, b] <= t_act < rows[stop, b] else 0.0
-                t = times[T_T0, b] + 0.5 * j * times[T_H, b]
-                sums[ch, b] += a * (t - rows[start, b])
+                value, rate, _ = signals.ramp_term(
+                    _amplitude(rows, row, times, b),
+                    signals.stage_time(times[T_T0, b], times[T_H, b], j), rows[start, b])
+                sums[ch, b] += value
                 if derivatives:
-                    sums[d, b] += a
+                    sums[d, b] += rate
         else:
             for b in range(lanes):
-                t_act = times[T_TM, b]
-                a = rows[amp, b] if rows[start, b] <= t_act < rows[stop, b] else 0.0
-                t = times[T_T0, b] + 0.5 * j * times[T_H, b]
-                dur = rows[w, b]
-                x = min(max((t - rows[start, b]) / dur, 0.0), 1.0)
-                sums[ch, b] += a * x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+                value, rate, accel = signals.smoothstep_term(
+                    _amplitude(rows, row, times, b),
+                    signals.stage_time(times[T_T0, b], times[T_H, b], j), rows[start, b],
+                    rows[w, b])
+                sums[ch, b] += value
                 if derivatives:
-                    sums[d, b] += a * 30.0 * x * x * (1.0 - x) * (1.0 - x) / dur
-                    sums[dd, b] += a * 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / (dur * dur)
+                    sums[d, b] += rate
+                    sums[dd, b] += accel
     for q in range(3 * n if derivatives else n):
         for b in range(lanes):
             keep = only_refresh and times[T_REFRESH, b] == 0.0
@@ -164,24 +175,22 @@ def _funnel_slot(table, times, j, slots, at, only_refresh):
         kappa, ts = row + funnel.KAPPA, row + funnel.T_S
         if int(table[row + funnel.KIND, 0]) == funnel.FINITE_TIME:
             for b in range(lanes):
-                t = times[T_T0, b] + 0.5 * j * times[T_H, b]
-                d = t - table[ts, b]
-                e = vmath.exp(table[kappa, b] * t / d)
-                a = table[rho0, b] - table[rho_t, b] * (table[ts, b] + t) / table[ts, b]
+                t = signals.stage_time(times[T_T0, b], times[T_H, b], j)
+                rho, rate = funnel.finite_time(table[rho0, b], table[rho_t, b],
+                                               table[kappa, b], table[ts, b], t, vmath.exp)
+                rho_s, rate_s = funnel.settled(table[rho_t, b])
                 before = t < table[ts, b]
                 keep = only_refresh and times[T_REFRESH, b] == 0.0
-                rho = a * e + table[rho_t, b] if before else table[rho_t, b]
-                rate = (-table[rho_t, b] / table[ts, b] * e
-                        - a * e * table[kappa, b] * table[ts, b] / (d * d)) if before else 0.0
+                rho = rho if before else rho_s
+                rate = rate if before else rate_s
                 slots[at + i, b] = slots[at + i, b] if keep else rho
                 slots[at + n + i, b] = slots[at + n + i, b] if keep else rate
         else:
             for b in range(lanes):
-                t = times[T_T0, b] + 0.5 * j * times[T_H, b]
-                e = vmath.exp(-table[kappa, b] * t)
+                t = signals.stage_time(times[T_T0, b], times[T_H, b], j)
+                rho, rate = funnel.exponential(table[rho0, b], table[rho_t, b],
+                                               table[kappa, b], t, vmath.exp)
                 keep = only_refresh and times[T_REFRESH, b] == 0.0
-                rho = (table[rho0, b] - table[rho_t, b]) * e + table[rho_t, b]
-                rate = -table[kappa, b] * (table[rho0, b] - table[rho_t, b]) * e
                 slots[at + i, b] = slots[at + i, b] if keep else rho
                 slots[at + n + i, b] = slots[at + n + i, b] if keep else rate
 
@@ -207,10 +216,7 @@ def time_lanes(sig, sched, fcarry, work, k):
         at = j * block
         only = j == 0
         _table_slot(sig.reference, ref, times, j, sums, slots, at + S_QR * n, True, only)
-        _table_slot(sig.disturbance, dist, times, j, sums, slots, at + _loop.S_D * n, False,
-                    only)
-        _table_slot(sig.effectiveness, loe, times, j, sums, slots, at + _loop.S_L * n, False,
-                    only)
-        _table_slot(sig.additive, add, times, j, sums, slots, at + _loop.S_TBAR * n, False,
-                    only)
+        _table_slot(sig.disturbance, dist, times, j, sums, slots, at + S_D * n, False, only)
+        _table_slot(sig.effectiveness, loe, times, j, sums, slots, at + S_L * n, False, only)
+        _table_slot(sig.additive, add, times, j, sums, slots, at + S_TBAR * n, False, only)
         _funnel_slot(sig.funnel, times, j, slots, at + S_RHO * n, only)

@@ -29,6 +29,18 @@ the caller may run it in chunks with the same buffers.
 The record (one row per ``Record.every`` steps, at the step start) is laid out by
 ``record_layout``: blocks of n columns q, q', q_d, q_d', tau_n (commanded), w (the lumped
 disturbance of eq. (2)), rho, then the law's k recorded signals, then its m state values.
+
+The step's formulas are scalar kernels here, shared with the lock-step batch loop
+(``kernels.batch_loop``): the re-synchronisation of the trig tables (``resync``,
+``next_sync``, ``sync_length``), the RK4 stages and update (``rk4_stage``, ``rk4_update``),
+the divergence test (``diverged``, ``divergence_joint``) and the events (``event``,
+``first_violation``); the signal terms and the funnel are those of ``kernels.signals`` and
+``kernels.funnel``.
+
+Imports: numpy and ``kernels`` (bundles, funnel, jit, linalg, signals) only. Used by the
+engines ``manipctl.engine`` generates (``bind``), ``kernels.batch_loop``, ``kernels.policy``
+and the drivers (``manipctl.simulation`` and its siblings: the constants, ``workspace``,
+``record_layout``; the template bound in Python for a Python law).
 """
 
 import types
@@ -74,7 +86,8 @@ REFRESH = 2    # a signal switches at the start of this step: re-evaluate the ti
 SYNC_EVERY = 32
 EPS = float(np.finfo(np.float64).eps)
 
-# rows of a time-signal slot: everything that depends on t alone
+# rows of a time-signal slot: everything that depends on t alone (the reference and its
+# two rates, the disturbance, the effectiveness, the additive torque, the funnel and its rate)
 S_QR, S_VR, S_AR, S_D, S_L, S_TBAR, S_RHO, S_DRHO = range(8)
 N_SIGNAL_ROWS = 8
 
@@ -146,6 +159,86 @@ def bind(jit=None, **ops) -> types.SimpleNamespace:
     return rebind(globals(), TEMPLATE, OPS, ops, jit)
 
 
+# ---------------------------------------------------------------------- the step's formulas
+@kernel
+def resync(k, flags, t0, hk, h_rot):
+    """(refresh, exact) of step k, whose ``Schedule.flags`` are ``flags``, start t0 and
+    length hk: whether its signals switch at t0 (re-evaluate them), and whether its trig
+    tables are recomputed (at a switch, every SYNC_EVERY steps, and where the step length
+    departs from the one ``h_rot`` the rotations use) rather than rotated."""
+    refresh = k == 0 or flags & REFRESH
+    # the grid's rounding moves a step length by an ulp or two of t
+    same_step = abs(hk - h_rot) <= 8.0 * EPS * (abs(t0) + hk)
+    return refresh, refresh or k % SYNC_EVERY == 0 or not same_step
+
+
+@kernel
+def next_sync(k, last):
+    """The step of the next scheduled synchronisation after step k (at most ``last``, the
+    grid's last point)."""
+    return min(k + SYNC_EVERY - k % SYNC_EVERY, last)
+
+
+@kernel
+def sync_length(t_sync, t0, k_sync, k):
+    """The step length the rotations use from step k (at t0) on: the mean step up to the
+    next synchronisation, step k_sync at t_sync."""
+    return (t_sync - t0) / (k_sync - k)
+
+
+@kernel
+def rk4_stage(st):
+    """(c, j) of RK4 stage st: its state is y + c h k_{st-1} at time t0 + c h, the step's
+    time slot j."""
+    c = 0.0 if st == 0 else (1.0 if st == 3 else 0.5)
+    return c, 0 if st == 0 else (2 if st == 3 else 1)
+
+
+@kernel
+def rk4_update(y, h, k1, k2, k3, k4):
+    """The classical RK4 update of y over a step h from its four stage rates."""
+    return y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@kernel
+def diverged(x):
+    """Whether a state entry blew up: not finite, or beyond DIVERGENCE_LIMIT."""
+    return not (abs(x) < DIVERGENCE_LIMIT)
+
+
+@kernel
+def divergence_joint(blown, tau):
+    """The joint a divergence is reported on: the first whose command ``tau`` is not finite
+    (a law that produced NaN or inf), else that of state entry ``blown``."""
+    n = tau.size
+    joint = blown % n
+    for i in range(n - 1, -1, -1):
+        if not np.isfinite(tau[i]):
+            joint = i
+    return joint
+
+
+@kernel
+def first_violation(counters, fcarry, step, joint, x1, rho):
+    """Remember the first step at which a joint was found outside the funnel."""
+    if counters[C_FIRST_STEP] < 0:
+        counters[C_FIRST_STEP] = step
+        counters[C_FIRST_JOINT] = joint
+        fcarry[F_FIRST_X1] = x1
+        fcarry[F_FIRST_RHO] = rho
+
+
+@kernel
+def event(counters, fcarry, status, step, joint, x1, rho):
+    """Stop the run with ``status`` at ``step`` on ``joint`` (its error and funnel)."""
+    counters[C_STATUS] = status
+    counters[C_EVENT_STEP] = step
+    counters[C_EVENT_JOINT] = joint
+    fcarry[F_EVENT_X1] = x1
+    fcarry[F_EVENT_RHO] = rho
+
+
+# ---------------------------------------------------------------------- the step
 @kernel
 def _time_signals(t, t_act, sig, trig, slots, j):
     """Everything that depends on time alone, into ``slots[j]`` (once per distinct time);
@@ -333,25 +426,6 @@ def sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
     return -1
 
 
-@kernel
-def first_violation(counters, fcarry, step, joint, x1, rho):
-    """Remember the first step at which a joint was found outside the funnel."""
-    if counters[C_FIRST_STEP] < 0:
-        counters[C_FIRST_STEP] = step
-        counters[C_FIRST_JOINT] = joint
-        fcarry[F_FIRST_X1] = x1
-        fcarry[F_FIRST_RHO] = rho
-
-
-@kernel
-def event(counters, fcarry, status, step, joint, x1, rho):
-    counters[C_STATUS] = status
-    counters[C_EVENT_STEP] = step
-    counters[C_EVENT_JOINT] = joint
-    fcarry[F_EVENT_X1] = x1
-    fcarry[F_EVENT_RHO] = rho
-
-
 def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
     """Advance steps [k_begin, k_end) of the run whose buffers are ``carry`` and ``work``
     (``workspace(...)``); a run starts at step 0 with fresh buffers and continues from
@@ -374,14 +448,11 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
     for k in range(k_begin, k_end):
         t0 = t_grid[k]
         hk = t_grid[k + 1] - t0
-        tm = t0 + 0.5 * hk
-        refresh = k == 0 or step_flags[k] & REFRESH
-        # the grid's rounding moves a step length by an ulp or two of t
-        same_step = abs(hk - fcarry[F_SYNC_H]) <= 8.0 * EPS * (abs(t0) + hk)
-        exact = refresh or k % SYNC_EVERY == 0 or not same_step
+        tm = signals.stage_time(t0, hk, 1)         # the midpoint: the signals' activity time
+        refresh, exact = resync(k, step_flags[k], t0, hk, fcarry[F_SYNC_H])
         if exact:
-            k_next = min(k + SYNC_EVERY - k % SYNC_EVERY, t_grid.size - 1)
-            fcarry[F_SYNC_H] = (t_grid[k_next] - t0) / (k_next - k)
+            k_next = next_sync(k, t_grid.size - 1)
+            fcarry[F_SYNC_H] = sync_length(t_grid[k_next], t0, k_next, k)
         _step_trig(sig, trig, exact, t0, hk, fcarry[F_SYNC_H])
         first = 0
         if not refresh:
@@ -390,7 +461,7 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
                 for i in range(n):
                     slots[0, r, i] = slots[2, r, i]
         for jj in range(first, n_slots):
-            _time_signals(t0 + 0.5 * jj * hk, tm, sig, trig, slots, jj)
+            _time_signals(signals.stage_time(t0, hk, jj), tm, sig, trig, slots, jj)
         if sampled and step_flags[k] & SAMPLE:
             j = counters[C_SAMPLE]
             bad = sample(plants, ctrl, t0, y, slots, sched, j, held, work, y_s)
@@ -402,16 +473,15 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
         recording = k % every == 0
         rec_k = k // every
         for st in range(n_stages):
+            c, j = rk4_stage(st)
             if st == 0:
                 for i in range(size):
                     yt[i] = y[i]
                 ts = t0
             else:
-                c = 1.0 if st == 3 else 0.5
                 for i in range(size):
                     yt[i] = y[i] + c * hk * stages[st - 1, i]
                 ts = t0 + c * hk
-            j = 0 if st == 0 else (2 if st == 3 else 1)
             # every step start is checked (first violation); the other stages only when
             # leaving the funnel stops the run
             bad = stage(plants, ctrl, ts, yq, yv, ys, stages, st, sampled, slots, j,
@@ -426,18 +496,11 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
                 record(plants, rec.rows, rec_k, yq, yv, ys, sampled, held, work)
         blown = -1
         for i in range(size):
-            y[i] += hk / 6.0 * (stages[0, i] + 2.0 * stages[1, i] + 2.0 * stages[2, i]
-                                + stages[3, i])
+            y[i] = rk4_update(y[i], hk, stages[0, i], stages[1, i], stages[2, i], stages[3, i])
         for i in range(size):
-            if not (abs(y[i]) < DIVERGENCE_LIMIT) and blown < 0:
+            if diverged(y[i]) and blown < 0:
                 blown = i
         if blown >= 0:
-            # the joint: the first whose command is not finite (a law that produced NaN or
-            # inf), else that of the first state entry that blew up
-            joint = blown % n
-            tau_n = vec[V_TAU]
-            for i in range(n - 1, -1, -1):
-                if not np.isfinite(tau_n[i]):
-                    joint = i
-            event(counters, fcarry, DIVERGED, k, joint, np.nan, np.nan)
+            event(counters, fcarry, DIVERGED, k, divergence_joint(blown, vec[V_TAU]), np.nan,
+                  np.nan)
             return

@@ -11,6 +11,9 @@ a namedtuple to unbox per call:
              noise, no quantization, no delay: the caller measured the state)
 ``load``     t, q, q' into the state vector and slot 0 (reference and funnel at t);
              returns -1, or -2 - i when entry i of [q, q'] is not finite
+
+Imports: numpy and ``kernels`` (bundles, funnel, jit, loop, signals) only. Used by the
+engines ``manipctl.engine`` generates (their ``policy_step``).
 """
 
 import numpy as np

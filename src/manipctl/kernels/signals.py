@@ -16,6 +16,17 @@ the polynomial sum_j c_j (t - t_k)^j of degree <= 5 in force from knot t_k on (t
 is found by bisection on t, not on t_active: the pieces join with continuous value, slope
 and curvature, so no grid alignment is needed). The loops stop at END, so a table with
 thousands of segments costs a bisection per evaluation, and a new trajectory is new data.
+
+Each formula is written once, as a scalar kernel: the terms (``constant_term``, ``sine_term``,
+``ramp_term``, ``smoothstep_term``, each its value and two time derivatives, and the window
+``active``), the stage times (``stage_time``) and the sine terms' trig tables (``phase``,
+``half_angle``, ``rotate``). The single-run loop sums them here (``value``... through
+``_terms``; ``trig_exact``, ``trig_advance``); the lock-step batch loop
+(``kernels.batch_loop``) calls the same scalars term by term over its lanes.
+
+Imports: numpy and ``kernels.jit`` only. Used by ``kernels.loop``, ``kernels.batch_loop``,
+``kernels.policy`` and, from Python, the drivers (``manipctl.simulation``, the MuJoCo loop,
+``verification``) and the design rules.
 """
 
 import numpy as np
@@ -46,6 +57,68 @@ TRIG_WIDTH = 8
 ROT_COS, ROT_SIN = 6, 7
 
 
+# ---------------------------------------------------------------------- the formulas
+@kernel
+def stage_time(t0, h, j):
+    """Stage time j (0, 1, 2: t0, the midpoint, t0 + h) of the RK4 step [t0, t0 + h]."""
+    return t0 + 0.5 * j * h
+
+
+@kernel
+def active(t_active, start, stop):
+    """Whether a term of window [start, stop) is active at ``t_active``."""
+    return not (t_active < start or t_active >= stop)
+
+
+@kernel
+def constant_term(a):
+    """(value, first, second time derivative) of the term a."""
+    return a, 0.0, 0.0
+
+
+@kernel
+def sine_term(a, w, s, co):
+    """(value, first, second time derivative) of a sin(w t + c), from s = sin(w t + c) and
+    co = cos(w t + c)."""
+    return a * s, a * w * co, -(a * w * w * s)
+
+
+@kernel
+def ramp_term(a, t, start):
+    """(value, first, second time derivative) of a (t - start)."""
+    return a * (t - start), a, 0.0
+
+
+@kernel
+def smoothstep_term(a, t, start, dur):
+    """(value, first, second time derivative) of a s((t - start)/dur), s = 10x^3 - 15x^4 +
+    6x^5 on [0, 1], 0 before and 1 after."""
+    x = min(max((t - start) / dur, 0.0), 1.0)
+    return (a * x * x * x * (10.0 + x * (-15.0 + 6.0 * x)),
+            a * 30.0 * x * x * (1.0 - x) * (1.0 - x) / dur,
+            a * 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / (dur * dur))
+
+
+@kernel
+def phase(w, c, t):
+    """The argument w t + c of a sine term at t."""
+    return w * t + c
+
+
+@kernel
+def half_angle(w, h):
+    """The angle w h / 2 a sine term's argument moves by over half a step of length h."""
+    return 0.5 * w * h
+
+
+@kernel
+def rotate(s, co, cd, sd):
+    """(sin, cos) of x + d from s = sin x, co = cos x, cd = cos d, sd = sin d (angle
+    addition)."""
+    return s * cd + co * sd, co * cd - s * sd
+
+
+# ---------------------------------------------------------------------- the tables
 @kernel
 def trig_exact(rows, t0, h, h_rot, trig):
     """Fill ``trig`` for the step [t0, t0 + h] with libm's sin and cos, and the rotation
@@ -58,11 +131,12 @@ def trig_exact(rows, t0, h, h_rot, trig):
             continue
         w, c = rows[r, B], rows[r, C]
         for j in range(3):
-            arg = w * (t0 + 0.5 * j * h) + c
+            arg = phase(w, c, stage_time(t0, h, j))
             trig[r, 2 * j] = np.sin(arg)
             trig[r, 2 * j + 1] = np.cos(arg)
-        trig[r, ROT_COS] = np.cos(0.5 * w * h_rot)
-        trig[r, ROT_SIN] = np.sin(0.5 * w * h_rot)
+        angle = half_angle(w, h_rot)
+        trig[r, ROT_COS] = np.cos(angle)
+        trig[r, ROT_SIN] = np.sin(angle)
 
 
 @kernel
@@ -83,7 +157,7 @@ def trig_advance(rows, trig):
         trig[r, 0] = s
         trig[r, 1] = co
         for j in (1, 2):
-            s, co = s * cd + co * sd, co * cd - s * sd
+            s, co = rotate(s, co, cd, sd)
             trig[r, 2 * j] = s
             trig[r, 2 * j + 1] = co
 
@@ -124,38 +198,40 @@ def _terms(rows, t, t_active, exact, trig, slot, derivatives, out, out_d, out_dd
         kind = int(rows[r, KIND])
         if kind == END:
             break
-        if t_active < rows[r, START] or t_active >= rows[r, STOP]:
+        if not active(t_active, rows[r, START], rows[r, STOP]):
             continue
         ch = int(rows[r, CHANNEL])
         a = rows[r, A]
         if kind == CONSTANT:
-            out[ch] += a
+            v, _, _ = constant_term(a)
+            out[ch] += v
         elif kind == SINE:
             w = rows[r, B]
             if exact:
-                arg = w * t + rows[r, C]
+                arg = phase(w, rows[r, C], t)
                 s = np.sin(arg)
                 co = np.cos(arg) if derivatives else 0.0
             else:
                 s = trig[r, 2 * slot]
                 co = trig[r, 2 * slot + 1]
-            out[ch] += a * s
+            v, d, dd = sine_term(a, w, s, co)
+            out[ch] += v
             if derivatives:
-                out_d[ch] += a * w * co
-                out_dd[ch] -= a * w * w * s
+                out_d[ch] += d
+                out_dd[ch] += dd
         elif kind == RAMP:
-            out[ch] += a * (t - rows[r, START])
+            v, d, _ = ramp_term(a, t, rows[r, START])
+            out[ch] += v
             if derivatives:
-                out_d[ch] += a
+                out_d[ch] += d
         elif kind == PPOLY:
             _ppoly(rows, int(a), int(rows[r, B]), t, derivatives, ch, out, out_d, out_dd)
         else:
-            dur = rows[r, B]
-            x = min(max((t - rows[r, START]) / dur, 0.0), 1.0)
-            out[ch] += a * x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+            v, d, dd = smoothstep_term(a, t, rows[r, START], rows[r, B])
+            out[ch] += v
             if derivatives:
-                out_d[ch] += a * 30.0 * x * x * (1.0 - x) * (1.0 - x) / dur
-                out_dd[ch] += a * 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / (dur * dur)
+                out_d[ch] += d
+                out_dd[ch] += dd
 
 
 @kernel
