@@ -29,6 +29,18 @@ the caller may run it in chunks with the same buffers.
 The record (one row per ``Record.every`` steps, at the step start) is laid out by
 ``record_layout``: blocks of n columns q, q', q_d, q_d', tau_n (commanded), w (the lumped
 disturbance of eq. (2)), rho, then the law's k recorded signals, then its m state values.
+
+The step's formulas are scalar kernels here, shared with the lock-step batch loop
+(``kernels.batch_loop``): the re-synchronisation of the trig tables (``resync``,
+``next_sync``, ``sync_length``), the RK4 stages and update (``rk4_stage``, ``rk4_update``),
+the divergence test (``diverged``, ``divergence_joint``) and the events (``event``,
+``first_violation``); the signal terms and the funnel are those of ``kernels.signals`` and
+``kernels.funnel``.
+
+Imports: numpy and ``kernels`` (bundles, funnel, jit, linalg, signals) only. Used by the
+engines ``manipctl.engine`` generates (``bind``), ``kernels.batch_loop``, ``kernels.policy``
+and the drivers (``manipctl.simulation`` and its siblings: the constants, ``workspace``,
+``record_layout``; the template bound in Python for a Python law).
 """
 
 import types
@@ -74,8 +86,9 @@ REFRESH = 2    # a signal switches at the start of this step: re-evaluate the ti
 SYNC_EVERY = 32
 EPS = float(np.finfo(np.float64).eps)
 
-# rows of a time-signal slot: everything that depends on t alone
-_QR, _VR, _AR, _D, _L, _TBAR, _RHO, _DRHO = range(8)
+# rows of a time-signal slot: everything that depends on t alone (the reference and its
+# two rates, the disturbance, the effectiveness, the additive torque, the funnel and its rate)
+S_QR, S_VR, S_AR, S_D, S_L, S_TBAR, S_RHO, S_DRHO = range(8)
 N_SIGNAL_ROWS = 8
 
 # the record: blocks of n columns, then the law's signals, then its state
@@ -87,7 +100,7 @@ N_RECORD_BLOCKS = len(RECORD_BLOCKS)
 @kernel
 def record_columns(n, k):
     """(first column of the law's k signals, first column of its state) in a record row of
-    an n-joint run: the one definition of the layout, for ``_record`` and the reader."""
+    an n-joint run: the one definition of the layout, for ``record`` and the reader."""
     signals_at = N_RECORD_BLOCKS * n
     return signals_at, signals_at + k * n
 
@@ -130,7 +143,7 @@ def workspace(n: int, m: int, k: int, scratch_rows: int, signal_tables) -> Work:
 #:   v, C), gravity(plant, q, G)
 OPS = ("law", "law_routine", "dynamics", "dynamics_pair", "coriolis", "gravity")
 #: the template's functions (those on the law's call path), rebuilt by ``bind``
-TEMPLATE = ("_law_terms", "_stage", "_record", "_sample", "advance")
+TEMPLATE = ("law_terms", "stage", "record", "sample", "advance")
 
 
 def _unbound(*args):
@@ -146,6 +159,86 @@ def bind(jit=None, **ops) -> types.SimpleNamespace:
     return rebind(globals(), TEMPLATE, OPS, ops, jit)
 
 
+# ---------------------------------------------------------------------- the step's formulas
+@kernel
+def resync(k, flags, t0, hk, h_rot):
+    """(refresh, exact) of step k, whose ``Schedule.flags`` are ``flags``, start t0 and
+    length hk: whether its signals switch at t0 (re-evaluate them), and whether its trig
+    tables are recomputed (at a switch, every SYNC_EVERY steps, and where the step length
+    departs from the one ``h_rot`` the rotations use) rather than rotated."""
+    refresh = k == 0 or flags & REFRESH
+    # the grid's rounding moves a step length by an ulp or two of t
+    same_step = abs(hk - h_rot) <= 8.0 * EPS * (abs(t0) + hk)
+    return refresh, refresh or k % SYNC_EVERY == 0 or not same_step
+
+
+@kernel
+def next_sync(k, last):
+    """The step of the next scheduled synchronisation after step k (at most ``last``, the
+    grid's last point)."""
+    return min(k + SYNC_EVERY - k % SYNC_EVERY, last)
+
+
+@kernel
+def sync_length(t_sync, t0, k_sync, k):
+    """The step length the rotations use from step k (at t0) on: the mean step up to the
+    next synchronisation, step k_sync at t_sync."""
+    return (t_sync - t0) / (k_sync - k)
+
+
+@kernel
+def rk4_stage(st):
+    """(c, j) of RK4 stage st: its state is y + c h k_{st-1} at time t0 + c h, the step's
+    time slot j."""
+    c = 0.0 if st == 0 else (1.0 if st == 3 else 0.5)
+    return c, 0 if st == 0 else (2 if st == 3 else 1)
+
+
+@kernel
+def rk4_update(y, h, k1, k2, k3, k4):
+    """The classical RK4 update of y over a step h from its four stage rates."""
+    return y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@kernel
+def diverged(x):
+    """Whether a state entry blew up: not finite, or beyond DIVERGENCE_LIMIT."""
+    return not (abs(x) < DIVERGENCE_LIMIT)
+
+
+@kernel
+def divergence_joint(blown, tau):
+    """The joint a divergence is reported on: the first whose command ``tau`` is not finite
+    (a law that produced NaN or inf), else that of state entry ``blown``."""
+    n = tau.size
+    joint = blown % n
+    for i in range(n - 1, -1, -1):
+        if not np.isfinite(tau[i]):
+            joint = i
+    return joint
+
+
+@kernel
+def first_violation(counters, fcarry, step, joint, x1, rho):
+    """Remember the first step at which a joint was found outside the funnel."""
+    if counters[C_FIRST_STEP] < 0:
+        counters[C_FIRST_STEP] = step
+        counters[C_FIRST_JOINT] = joint
+        fcarry[F_FIRST_X1] = x1
+        fcarry[F_FIRST_RHO] = rho
+
+
+@kernel
+def event(counters, fcarry, status, step, joint, x1, rho):
+    """Stop the run with ``status`` at ``step`` on ``joint`` (its error and funnel)."""
+    counters[C_STATUS] = status
+    counters[C_EVENT_STEP] = step
+    counters[C_EVENT_JOINT] = joint
+    fcarry[F_EVENT_X1] = x1
+    fcarry[F_EVENT_RHO] = rho
+
+
+# ---------------------------------------------------------------------- the step
 @kernel
 def _time_signals(t, t_act, sig, trig, slots, j):
     """Everything that depends on time alone, into ``slots[j]`` (once per distinct time);
@@ -153,11 +246,11 @@ def _time_signals(t, t_act, sig, trig, slots, j):
     sl = slots[j]
     ref_trig, dist_trig, loe_trig, add_trig = trig
     signals.value_and_derivatives_at_stage(sig.reference, ref_trig, j, t, t_act,
-                                           sl[_QR], sl[_VR], sl[_AR])
-    signals.value_at_stage(sig.disturbance, dist_trig, j, t, t_act, sl[_D])
-    signals.value_at_stage(sig.effectiveness, loe_trig, j, t, t_act, sl[_L])
-    signals.value_at_stage(sig.additive, add_trig, j, t, t_act, sl[_TBAR])
-    funnel.rho_and_rate(sig.funnel, t, sl[_RHO], sl[_DRHO])
+                                           sl[S_QR], sl[S_VR], sl[S_AR])
+    signals.value_at_stage(sig.disturbance, dist_trig, j, t, t_act, sl[S_D])
+    signals.value_at_stage(sig.effectiveness, loe_trig, j, t, t_act, sl[S_L])
+    signals.value_at_stage(sig.additive, add_trig, j, t, t_act, sl[S_TBAR])
+    funnel.rho_and_rate(sig.funnel, t, sl[S_RHO], sl[S_DRHO])
 
 
 @kernel
@@ -190,14 +283,14 @@ def law_bundles(t, q, v, tau, work):
 def _load_slot(slots, j, vec):
     """The reference, its rates and the funnel of time slot ``j`` into ``vec``."""
     for i in range(vec.shape[1]):
-        vec[V_QR, i] = slots[j, _QR, i]
-        vec[V_VR, i] = slots[j, _VR, i]
-        vec[V_AR, i] = slots[j, _AR, i]
-        vec[V_RHO, i] = slots[j, _RHO, i]
-        vec[V_DRHO, i] = slots[j, _DRHO, i]
+        vec[V_QR, i] = slots[j, S_QR, i]
+        vec[V_VR, i] = slots[j, S_VR, i]
+        vec[V_AR, i] = slots[j, S_AR, i]
+        vec[V_RHO, i] = slots[j, S_RHO, i]
+        vec[V_DRHO, i] = slots[j, S_DRHO, i]
 
 
-def _law_terms(nominal, ctrl, q, v, vec, mat):
+def law_terms(nominal, ctrl, q, v, vec, mat):
     """The nominal terms beyond H0 and b0 that the law declared it needs."""
     if ctrl.needs & NEEDS_CORIOLIS:
         coriolis(nominal, q, v, mat[M_C0])
@@ -205,8 +298,8 @@ def _law_terms(nominal, ctrl, q, v, vec, mat):
         gravity(nominal, q, vec[V_G0])
 
 
-def _stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel,
-           tau_limit, held, work):
+def stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel,
+          tau_limit, held, work):
     """stages[st] = f(t, y) for y = [q, v, s], with the time signals ``slots[j]``.
 
     No view or temporary is created per stage but the law's input and output bundles
@@ -237,7 +330,7 @@ def _stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel
         dynamics(plants.actual, q, v, h, b)
     else:
         dynamics_pair(plants.actual, plants.nominal, q, v, h, b, h0, b0)
-        _law_terms(plants.nominal, ctrl, q, v, vec, mat)
+        law_terms(plants.nominal, ctrl, q, v, vec, mat)
         inp, out, scratch = law_bundles(t, q, v, tau_n, work)
         law(ctrl.kind, ctrl.gains, inp, s, out, scratch)
         for i in range(m):
@@ -245,7 +338,7 @@ def _stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel
 
     for i in range(n):
         cmd = min(max(tau_n[i], -tau_limit[i]), tau_limit[i])
-        rhs[i] = slots[j, _L, i] * cmd + slots[j, _TBAR, i] + slots[j, _D, i] - b[i]
+        rhs[i] = slots[j, S_L, i] * cmd + slots[j, S_TBAR, i] + slots[j, S_D, i] - b[i]
     cholesky_solve(h, rhs, mat[M_CHOL], qdd)
     for i in range(n):
         stages[st, i] = v[i]
@@ -254,10 +347,10 @@ def _stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel
     return outside
 
 
-def _record(plants, rows, rec_k, q, v, s, sampled, held, work):
+def record(plants, rows, rec_k, q, v, s, sampled, held, work):
     """Row ``rec_k`` of the record, from what stage 0 of the step left in the buffers.
 
-    Kept out of ``_stage`` so that the stage is compiled once, not once with and once
+    Kept out of ``stage`` so that the stage is compiled once, not once with and once
     without recording (the copy then crowds the instruction cache)."""
     vec, mat = work.vec, work.mat
     law_signals = work.law_signals
@@ -289,7 +382,7 @@ def _record(plants, rows, rec_k, q, v, s, sampled, held, work):
         rows[rec_k, state_at + i] = s[i]
 
 
-def _sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
+def sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
     """One controller sample on the measured state (noise, quantization), from slot 0.
     ``s`` is the view of the controller state in ``y``: it first takes the forward-Euler
     step of the last sample's rate (kept in ``work.ds``, zero before the first sample), so
@@ -319,7 +412,7 @@ def _sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
             if abs(qm[i] - qr[i]) >= rho[i]:
                 return i
     dynamics(plants.nominal, qm, vm, h0, b0)
-    _law_terms(plants.nominal, ctrl, qm, vm, vec, mat)
+    law_terms(plants.nominal, ctrl, qm, vm, vec, mat)
     inp, out, scratch = law_bundles(t, qm, vm, cmd, work)
     law_routine(ctrl.kind, ctrl.gains, inp, s, out, scratch)
     for i in range(n):
@@ -331,25 +424,6 @@ def _sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
         for r in range(law_signals.shape[0]):
             held[H_SIGNALS + r, i] = law_signals[r, i]
     return -1
-
-
-@kernel
-def _first_violation(counters, fcarry, step, joint, x1, rho):
-    """Remember the first step at which a joint was found outside the funnel."""
-    if counters[C_FIRST_STEP] < 0:
-        counters[C_FIRST_STEP] = step
-        counters[C_FIRST_JOINT] = joint
-        fcarry[F_FIRST_X1] = x1
-        fcarry[F_FIRST_RHO] = rho
-
-
-@kernel
-def _event(counters, fcarry, status, step, joint, x1, rho):
-    counters[C_STATUS] = status
-    counters[C_EVENT_STEP] = step
-    counters[C_EVENT_JOINT] = joint
-    fcarry[F_EVENT_X1] = x1
-    fcarry[F_EVENT_RHO] = rho
 
 
 def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
@@ -374,14 +448,11 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
     for k in range(k_begin, k_end):
         t0 = t_grid[k]
         hk = t_grid[k + 1] - t0
-        tm = t0 + 0.5 * hk
-        refresh = k == 0 or step_flags[k] & REFRESH
-        # the grid's rounding moves a step length by an ulp or two of t
-        same_step = abs(hk - fcarry[F_SYNC_H]) <= 8.0 * EPS * (abs(t0) + hk)
-        exact = refresh or k % SYNC_EVERY == 0 or not same_step
+        tm = signals.stage_time(t0, hk, 1)         # the midpoint: the signals' activity time
+        refresh, exact = resync(k, step_flags[k], t0, hk, fcarry[F_SYNC_H])
         if exact:
-            k_next = min(k + SYNC_EVERY - k % SYNC_EVERY, t_grid.size - 1)
-            fcarry[F_SYNC_H] = (t_grid[k_next] - t0) / (k_next - k)
+            k_next = next_sync(k, t_grid.size - 1)
+            fcarry[F_SYNC_H] = sync_length(t_grid[k_next], t0, k_next, k)
         _step_trig(sig, trig, exact, t0, hk, fcarry[F_SYNC_H])
         first = 0
         if not refresh:
@@ -390,54 +461,46 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
                 for i in range(n):
                     slots[0, r, i] = slots[2, r, i]
         for jj in range(first, n_slots):
-            _time_signals(t0 + 0.5 * jj * hk, tm, sig, trig, slots, jj)
+            _time_signals(signals.stage_time(t0, hk, jj), tm, sig, trig, slots, jj)
         if sampled and step_flags[k] & SAMPLE:
             j = counters[C_SAMPLE]
-            bad = _sample(plants, ctrl, t0, y, slots, sched, j, held, work, y_s)
+            bad = sample(plants, ctrl, t0, y, slots, sched, j, held, work, y_s)
             counters[C_SAMPLE] = j + 1
             if bad >= 0:                   # the measured error is outside: the law is undefined
-                _first_violation(counters, fcarry, k, bad, qm[bad] - qr[bad], rho[bad])
-                _event(counters, fcarry, LEFT_FUNNEL, k, bad, qm[bad] - qr[bad], rho[bad])
+                first_violation(counters, fcarry, k, bad, qm[bad] - qr[bad], rho[bad])
+                event(counters, fcarry, LEFT_FUNNEL, k, bad, qm[bad] - qr[bad], rho[bad])
                 return
-        record = k % every == 0
+        recording = k % every == 0
         rec_k = k // every
         for st in range(n_stages):
+            c, j = rk4_stage(st)
             if st == 0:
                 for i in range(size):
                     yt[i] = y[i]
                 ts = t0
             else:
-                c = 1.0 if st == 3 else 0.5
                 for i in range(size):
                     yt[i] = y[i] + c * hk * stages[st - 1, i]
                 ts = t0 + c * hk
-            j = 0 if st == 0 else (2 if st == 3 else 1)
             # every step start is checked (first violation); the other stages only when
             # leaving the funnel stops the run
-            bad = _stage(plants, ctrl, ts, yq, yv, ys, stages, st, sampled, slots, j,
-                         st == 0 or ctrl.uses_funnel, tau_limit, held, work)
+            bad = stage(plants, ctrl, ts, yq, yv, ys, stages, st, sampled, slots, j,
+                        st == 0 or ctrl.uses_funnel, tau_limit, held, work)
             if bad >= 0:
                 x1 = yt[bad] - qr[bad]
-                _first_violation(counters, fcarry, k, bad, x1, rho[bad])
+                first_violation(counters, fcarry, k, bad, x1, rho[bad])
                 if ctrl.uses_funnel:
-                    _event(counters, fcarry, LEFT_FUNNEL, k, bad, x1, rho[bad])
+                    event(counters, fcarry, LEFT_FUNNEL, k, bad, x1, rho[bad])
                     return
-            if record and st == 0:
-                _record(plants, rec.rows, rec_k, yq, yv, ys, sampled, held, work)
+            if recording and st == 0:
+                record(plants, rec.rows, rec_k, yq, yv, ys, sampled, held, work)
         blown = -1
         for i in range(size):
-            y[i] += hk / 6.0 * (stages[0, i] + 2.0 * stages[1, i] + 2.0 * stages[2, i]
-                                + stages[3, i])
+            y[i] = rk4_update(y[i], hk, stages[0, i], stages[1, i], stages[2, i], stages[3, i])
         for i in range(size):
-            if not (abs(y[i]) < DIVERGENCE_LIMIT) and blown < 0:
+            if diverged(y[i]) and blown < 0:
                 blown = i
         if blown >= 0:
-            # the joint: the first whose command is not finite (a law that produced NaN or
-            # inf), else that of the first state entry that blew up
-            joint = blown % n
-            tau_n = vec[V_TAU]
-            for i in range(n - 1, -1, -1):
-                if not np.isfinite(tau_n[i]):
-                    joint = i
-            _event(counters, fcarry, DIVERGED, k, joint, np.nan, np.nan)
+            event(counters, fcarry, DIVERGED, k, divergence_joint(blown, vec[V_TAU]), np.nan,
+                  np.nan)
             return
