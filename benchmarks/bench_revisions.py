@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 import manipctl
+from manipctl.cache import cache_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -63,7 +64,7 @@ def main():
 
     rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", args.baseline],
                          check=True, capture_output=True, text=True).stdout.strip()
-    home = manipctl.engine.cache_dir() / "baselines" / rev
+    home = cache_dir() / "baselines" / rev
     if not (home / "manipctl_base").is_dir():
         with tempfile.TemporaryDirectory(prefix=f"baseline-{rev}-") as tmp:
             extract(rev, Path(tmp))

@@ -260,10 +260,6 @@ def test_no_import_cycle_between_files(tree):
     assert tree.cycles() == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17: batch, sampled, policy, mujoco_loop, "
-                   "kernels.policy and kernels.batch_loop take private names of simulation, "
-                   "engine, kernels.loop and kernels.signals, made public by the branches "
-                   "still to land")
 def test_no_private_name_across_modules(tree):
     assert tree.private == []
 
