@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import manipctl
+from manipctl.kernels import step as kstep
 from manipctl.scenario import components as comp
 from manipctl.simulation import prepare, time_grid
 
@@ -73,7 +74,6 @@ def test_trig_recurrence_stays_at_libm_accuracy_between_synchronisations(paper):
     evaluations: their values stay within 1e-13 of libm's, the 50 Hz disturbance included.
     (Early in the run: later, libm's own argument w t carries an ulp of w t, 5e-13 at
     t = 10 s for the 50 Hz term, which dominates the comparison.)"""
-    from manipctl.kernels import loop as kloop
     from manipctl.kernels import signals as ks
 
     rows = paper.signal_tables(2)["disturbance"]
@@ -83,7 +83,7 @@ def test_trig_recurrence_stays_at_libm_accuracy_between_synchronisations(paper):
     sine = rows[:, ks.KIND] == ks.SINE
     assert sine.sum() >= 3
     worst = 0.0
-    for k in range(1, 4 * kloop.SYNC_EVERY):
+    for k in range(1, 4 * kstep.SYNC_EVERY):
         ks.trig_advance(rows, trig)
         exact = np.zeros_like(trig)
         ks.trig_exact(rows, t0 + k * h, h, h, exact)
@@ -125,10 +125,9 @@ def test_grid_contains_breakpoints_and_nests():
 
 
 def test_grid_flags_refresh_at_switches(paper):
-    from manipctl.kernels import loop as kloop
 
     inp = prepare(paper)
-    flagged = inp.grid[:-1][(inp.step_flags & kloop.REFRESH) > 0]
+    flagged = inp.grid[:-1][(inp.step_flags & kstep.REFRESH) > 0]
     assert flagged.tolist() == pytest.approx([0.8, 1.0])
 
 
@@ -145,14 +144,13 @@ def test_component_validation():
 
 def test_every_joints_T_s_is_a_grid_point(paper):
     """The finite-time funnel kinks at each joint's own T_s: each is a step boundary."""
-    from manipctl.kernels import loop as kloop
 
     s = paper.with_overrides(["ppf.T_s=[0.7, 1.3]", "sim.horizon=2.0"])
     assert s.breakpoints() == pytest.approx([0.7, 0.8, 1.0, 1.3])
     inp = prepare(s)
     for t_s in (0.7, 1.3):
         assert np.min(np.abs(inp.grid - t_s)) == 0.0
-    flagged = inp.grid[:-1][(inp.step_flags & kloop.REFRESH) > 0]
+    flagged = inp.grid[:-1][(inp.step_flags & kstep.REFRESH) > 0]
     assert flagged.tolist() == pytest.approx([0.7, 0.8, 1.0, 1.3])
     exponential = paper.with_overrides(["ppf.kind='exponential'", "ppf.T_s=[0.7, 1.3]"])
     assert exponential.breakpoints() == pytest.approx([0.8, 1.0])

@@ -10,8 +10,8 @@ import pytest
 
 import manipctl
 from manipctl import engine
-from manipctl.kernels import loop as kloop
 from manipctl.kernels import signals as ks
+from manipctl.kernels import step as kstep
 from manipctl.scenario import load
 from manipctl.simulation import prepare
 from manipctl.simulation.policy import LeftFunnel, Policy
@@ -30,7 +30,7 @@ def python_zoh_loop(scenario, policy):
     n = inputs.actual.dof
     sig = inputs.signals
     h_mat, bias = np.zeros((n, n)), np.zeros(n)
-    sampled = inputs.step_flags & kloop.SAMPLE
+    sampled = inputs.step_flags & kstep.SAMPLE
 
     def signal(rows, t, t_act):
         out = np.zeros(n)

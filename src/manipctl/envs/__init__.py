@@ -45,7 +45,7 @@ torque ``tau``. ``result()`` is the episode so far as a ``SimulationResult``.
 
 Layer: ``manipctl.envs``, beside ``studies`` and ``verification`` (independent of both);
 imports the simulation layer (``simulation``, ``sampled``, ``policy``, ``mujoco_loop``),
-``scenario``, ``extras`` and ``kernels.loop``. Used by gymnasium's registry and users; nothing
+``scenario``, ``extras`` and ``kernels.step``. Used by gymnasium's registry and users; nothing
 of manipctl imports it.
 """
 
@@ -57,7 +57,7 @@ from ..extras import require
 
 gymnasium = require("gym", "gymnasium")
 
-from ..kernels import loop as kloop  # noqa: E402
+from ..kernels import step as kstep  # noqa: E402
 from ..scenario import Scenario, load  # noqa: E402
 from ..simulation import STATUS  # noqa: E402
 from ..simulation.policy import Policy  # noqa: E402
@@ -130,7 +130,7 @@ class TrackingEnv(gymnasium.Env):
             raise ValueError(f"action: expected shape ({self.plant.n},) (got {a.shape})")
         a = np.clip(a, self.action_space.low, self.action_space.high)
         plant, j = self.plant, self._j
-        if j >= plant.n_samples or plant.status != kloop.OK:
+        if j >= plant.n_samples or plant.status != kstep.OK:
             raise RuntimeError("step after the episode ended: call reset()")
         if self.base is None:
             plant.hold(a)
@@ -141,9 +141,9 @@ class TrackingEnv(gymnasium.Env):
             plant.advance(j)
         self._j = j + 1
         status = plant.status
-        terminated = status != kloop.OK
+        terminated = status != kstep.OK
         truncated = not terminated and self._j >= plant.n_samples
-        tau = plant.carry.held[kloop.H_APPLIED].copy()
+        tau = plant.carry.held[kstep.H_APPLIED].copy()
         t = plant.time
         measured = plant.measure(self._j) if not (terminated or truncated) else None
         obs = self._observe(t, *(measured or plant.true_state()))

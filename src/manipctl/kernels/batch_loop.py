@@ -17,7 +17,7 @@ strides derived from B let it prove that lanes never touch each other's rows.
 What does not depend on the law is written with the lanes innermost and compiled once for
 every engine (``jit.batch_routine``): the time signals (``kernels.batch_signals.time_lanes``)
 and, here, the RK4 update (``update_lanes``). Neither restates a formula: each lane loop
-calls the scalar kernels of the single-run loop (``loop.rk4_update``, ``loop.diverged``;
+calls the scalar kernels of the single-run loop (``step.rk4_update``, ``step.diverged``;
 the signal terms and funnels of ``signals`` and ``funnel``), with ``vmath``'s sin, cos and
 exp in place of libm's so that LLVM can vectorize the loop.
 
@@ -56,30 +56,24 @@ from collections import namedtuple
 
 import numpy as np
 
-from . import bundles, loop
+from . import bundles, loop, step
 from .batch_signals import T_ROWS, time_lanes
 from .jit import batch_routine, kernel, rebind
 from .lanes import lane1, lane2, lane3
-from .loop import (
+from .loop import N_MAT, N_SIGNAL_ROWS, N_VEC, V_QM, V_QR, V_RHO, V_TAU
+from .signals import TRIG_WIDTH
+from .step import (
     C_SAMPLE,
     C_STATUS,
     DIVERGED,
     LEFT_FUNNEL,
     N_COUNTERS,
     N_FCARRY,
-    N_MAT,
-    N_SIGNAL_ROWS,
-    N_VEC,
     OK,
     SAMPLE,
-    V_QM,
-    V_QR,
-    V_RHO,
-    V_TAU,
     event,
     first_violation,
 )
-from .signals import TRIG_WIDTH
 
 # ---------------------------------------------------------------------- bundles
 #: The plants of a batch: the actual and nominal arms' headers (shared: one plant kind per
@@ -134,10 +128,10 @@ def update_lanes(sched, carry, work, k):
         for b in range(lanes):
             live = carry.counters[C_STATUS, b] == OK and k < sched.steps[b]
             hk = t[k + 1, b] - t[k, b]
-            yn = loop.rk4_update(y[i, b], hk, stages[i, b], stages[size + i, b],
+            yn = step.rk4_update(y[i, b], hk, stages[i, b], stages[size + i, b],
                                  stages[2 * size + i, b], stages[3 * size + i, b])
             y[i, b] = yn if live else y[i, b]
-            flags[b] = i if flags[b] < 0 and loop.diverged(yn) else flags[b]
+            flags[b] = i if flags[b] < 0 and step.diverged(yn) else flags[b]
     n_bad = 0
     for b in range(lanes):
         live = carry.counters[C_STATUS, b] == OK and k < sched.steps[b]
@@ -296,7 +290,7 @@ def stage_lanes(plants, ctrl, sched, carry, work, k, st, check_funnel):
     returns how many running lanes have one."""
     y, yt, stages, flags = carry.y, work.yt, work.stages, work.flags
     lanes = y.shape[1]
-    c, j = loop.rk4_stage(st)
+    c, j = step.rk4_stage(st)
     prev = (st - 1 if st > 0 else 0) * SIZE
     n_out = 0
     for b in range(lanes):
@@ -355,7 +349,7 @@ def _divergence_events(sched, carry, work, k, lanes):
     for b in range(lanes):
         if flags[b] < 0 or not _live(counters, sched.steps, k, b):
             continue
-        joint = loop.divergence_joint(flags[b], lane1(work.vec, V_TAU * N, b, lanes, N))
+        joint = step.divergence_joint(flags[b], lane1(work.vec, V_TAU * N, b, lanes, N))
         event(lane1(counters, 0, b, lanes, N_COUNTERS), lane1(fcarry, 0, b, lanes, N_FCARRY),
               DIVERGED, k, joint, np.nan, np.nan)
 

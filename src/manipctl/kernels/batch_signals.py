@@ -4,7 +4,7 @@ funnels at the three stage times of its step, into its slots (``time_lanes``).
 The buffers are those of ``kernels.batch_loop`` (structures of arrays, the lane last). What
 ``kernels.loop.advance`` does at a step's start is done here for every lane, with the lanes
 innermost and compiled once for every batch engine (``jit.batch_routine``); the formulas are
-the single-run loop's own scalar kernels, called in the lane loops: ``loop.resync`` and its
+the single-run loop's own scalar kernels, called in the lane loops: ``step.resync`` and its
 two companions (the step times), ``signals.rotate``, ``phase``, ``half_angle`` (the trig
 tables), the terms ``signals.*_term`` and the funnels ``funnel.finite_time``,
 ``exponential``, with ``vmath``'s sin, cos and exp in place of libm's (LLVM vectorizes
@@ -15,10 +15,11 @@ Imports: ``kernels`` (funnel, jit, loop, signals, vmath) only. Used by
 ``kernels.batch_loop`` (its ``advance`` and its ``workspace``).
 """
 
-from . import funnel, loop, signals, vmath
+from . import funnel, signals, step, vmath
 from .jit import batch_routine, kernel
-from .loop import F_SYNC_H, N_SIGNAL_ROWS, S_D, S_L, S_QR, S_RHO, S_TBAR
+from .loop import N_SIGNAL_ROWS, S_D, S_L, S_QR, S_RHO, S_TBAR
 from .signals import ROT_COS, ROT_SIN, ROW_WIDTH, TRIG_WIDTH
+from .step import F_SYNC_H
 
 # Work.times rows: the step's start, length, midpoint (the signals' activity time), whether
 # its trig tables are recomputed (1.0) or rotated, whether its signals switch (REFRESH)
@@ -37,7 +38,7 @@ def _step_times(sched, fcarry, times, k):
     for b in range(lanes):
         t0 = t_grid[k, b]
         hk = t_grid[k + 1, b] - t0
-        refresh, exact = loop.resync(k, sched.flags[k, b], t0, hk, fcarry[F_SYNC_H, b])
+        refresh, exact = step.resync(k, sched.flags[k, b], t0, hk, fcarry[F_SYNC_H, b])
         times[T_T0, b] = t0
         times[T_H, b] = hk
         times[T_TM, b] = signals.stage_time(t0, hk, 1)
@@ -47,9 +48,9 @@ def _step_times(sched, fcarry, times, k):
         n_refresh += 1 if refresh else 0
     if n_exact:
         for b in range(lanes):
-            k_next = loop.next_sync(k, sched.steps[b])
+            k_next = step.next_sync(k, sched.steps[b])
             if times[T_EXACT, b] != 0.0 and k_next > k:
-                fcarry[F_SYNC_H, b] = loop.sync_length(t_grid[k_next, b], times[T_T0, b],
+                fcarry[F_SYNC_H, b] = step.sync_length(t_grid[k_next, b], times[T_T0, b],
                                                        k_next, k)
     return n_exact, n_refresh
 

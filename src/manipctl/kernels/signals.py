@@ -145,7 +145,7 @@ def trig_advance(rows, trig):
     the other two times follow by the angle-addition formulas (two rotations by w h_rot / 2).
 
     Each rotation adds about an ulp of error, so the caller re-synchronises with
-    ``trig_exact`` every few dozen steps (see ``loop.SYNC_EVERY``)."""
+    ``trig_exact`` every few dozen steps (see ``step.SYNC_EVERY``)."""
     for r in range(rows.shape[0]):
         kind = int(rows[r, KIND])
         if kind == END:

@@ -45,6 +45,7 @@ from ..errors import ConfigError
 from ..kernels import batch_loop as kbatch
 from ..kernels import bundles, signals
 from ..kernels import loop as kloop
+from ..kernels import step as kstep
 from ..kernels.signals import CHANNEL, KIND
 from ..scenario.budget import available_memory
 from .inputs import KernelInputs, inputs_for
@@ -146,15 +147,15 @@ class Batch:
             "delay": np.array([x.delay for x in src], np.int64),
             "tau_limit": _stack([x.tau_limit for x in src]),
             "y": _stack([x.y0 for x in src]),
-            "held": np.zeros(((kloop.H_SIGNALS + self.k) * n, lanes)),
-            "counters": np.zeros((kloop.N_COUNTERS, lanes), np.int64),
-            "fcarry": np.full((kloop.N_FCARRY, lanes), np.nan),
+            "held": np.zeros(((kstep.H_SIGNALS + self.k) * n, lanes)),
+            "counters": np.zeros((kstep.N_COUNTERS, lanes), np.int64),
+            "fcarry": np.full((kstep.N_FCARRY, lanes), np.nan),
             "rows": np.zeros((-(-k_max // every) * self.width, lanes)),
         }
         for name in TABLES:
             a[name] = _stack([x.signals[name] for x in src])
-        a["counters"][kloop.C_FIRST_STEP] = -1
-        a["counters"][kloop.C_EVENT_STEP] = -1
+        a["counters"][kstep.C_FIRST_STEP] = -1
+        a["counters"][kstep.C_EVENT_STEP] = -1
         work = kbatch.workspace(n, self.m, self.k, c.scratch,
                                 [first.signals[t].shape[0] for t in TABLES], lanes)
         a.update({f"work_{f}": v for f, v in work._asdict().items() if f != "trig"})
@@ -188,7 +189,7 @@ class Batch:
 
     def _finished(self, k: int) -> np.ndarray:
         a = self.arrays
-        return (a["counters"][kloop.C_STATUS] != kloop.OK) | (a["steps"] <= k)
+        return (a["counters"][kstep.C_STATUS] != kstep.OK) | (a["steps"] <= k)
 
     def _compact(self, keep: np.ndarray) -> None:
         """Keep the lanes ``keep`` (running, real), padded with copies of them."""

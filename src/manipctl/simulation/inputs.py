@@ -21,7 +21,7 @@ import numpy as np
 from .. import controllers, plants
 from ..errors import ConfigError
 from ..kernels import bundles
-from ..kernels import loop as kloop
+from ..kernels import step as kstep
 from ..plants.kinds import kind_of
 from ..scenario import Scenario
 from ..scenario.budget import Budget, check_budget
@@ -161,10 +161,10 @@ def inputs_for(scenario: Scenario, controller=None, *, refine: int = 1,
         samples = samples[samples < scenario.sim.horizon]
     grid = time_grid(scenario.sim.horizon, step, sorted(set(switches) | set(samples[1:])),
                      refine)
-    step_flags = np.where(np.isin(grid[:-1], switches), kloop.REFRESH, 0).astype(np.int64)
+    step_flags = np.where(np.isin(grid[:-1], switches), kstep.REFRESH, 0).astype(np.int64)
     if sample_period > 0:
         sample_flag = np.isin(grid[:-1], samples)       # the sample instants are grid points
-        step_flags |= np.where(sample_flag, kloop.SAMPLE, 0)
+        step_flags |= np.where(sample_flag, kstep.SAMPLE, 0)
         rng = np.random.default_rng(cfg.seed)
         scale = np.concatenate([np.full(n, cfg.noise_q_std), np.full(n, cfg.noise_dq_std)])
         noise = rng.standard_normal((int(sample_flag.sum()), 2 * n)) * scale

@@ -23,22 +23,23 @@ from .. import engine
 from ..errors import ConfigError
 from ..kernels import bundles, funnel, signals
 from ..kernels import loop as kloop
+from ..kernels import step as kstep
 from ..plants.kinds import KINDS
 from ..result import SimulationResult
 from ..scenario import Scenario
 from .inputs import KernelInputs
 
-STATUS = {kloop.OK: "ok", kloop.LEFT_FUNNEL: "left_funnel", kloop.DIVERGED: "diverged"}
+STATUS = {kstep.OK: "ok", kstep.LEFT_FUNNEL: "left_funnel", kstep.DIVERGED: "diverged"}
 
 
 def new_carry(y0: np.ndarray, n: int, k: int) -> bundles.Carry:
     """A fresh ``Carry`` for a run starting at y0 (k law signals): what the kernel keeps
     from one call to the next."""
-    carry = bundles.Carry(y=y0.copy(), held=np.zeros((kloop.H_SIGNALS + k, n)),
-                          counters=np.zeros(kloop.N_COUNTERS, dtype=np.int64),
-                          fcarry=np.full(kloop.N_FCARRY, np.nan))
-    carry.counters[kloop.C_FIRST_STEP] = -1
-    carry.counters[kloop.C_EVENT_STEP] = -1
+    carry = bundles.Carry(y=y0.copy(), held=np.zeros((kstep.H_SIGNALS + k, n)),
+                          counters=np.zeros(kstep.N_COUNTERS, dtype=np.int64),
+                          fcarry=np.full(kstep.N_FCARRY, np.nan))
+    carry.counters[kstep.C_FIRST_STEP] = -1
+    carry.counters[kstep.C_EVENT_STEP] = -1
     return carry
 
 
@@ -165,7 +166,7 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
         advance(np.int64(k0), np.int64(k1))
         if progress:
             progress(float(k1) / n_steps)
-        if carry.counters[kloop.C_STATUS] != kloop.OK:
+        if carry.counters[kstep.C_STATUS] != kstep.OK:
             break
     wall = time.perf_counter() - start
     return result_of(scenario, inputs, carry, rows, wall)
@@ -182,8 +183,8 @@ def result_of(scenario, inputs: KernelInputs, carry, rows, wall: float,
     n_steps = inputs.grid.size - 1
     every = inputs.every
     signals_at, state_at, _ = kloop.record_layout(n, len(ctrl.signals), inputs.state_size)
-    code = int(counters[kloop.C_STATUS])
-    done = n_steps if code == kloop.OK else int(counters[kloop.C_EVENT_STEP])
+    code = int(counters[kstep.C_STATUS])
+    done = n_steps if code == kstep.OK else int(counters[kstep.C_EVENT_STEP])
     kept = (done + every - 1) // every
     rec = rows[:kept]
     t = inputs.grid[:-1][::every][:kept]
@@ -200,12 +201,12 @@ def result_of(scenario, inputs: KernelInputs, carry, rows, wall: float,
                 "step": step, "joint": joint + 1 if joint >= 0 else None,
                 "x1": _num(fcarry[x1_key]), "rho": _num(fcarry[rho_key])}
 
-    first = event(kloop.C_FIRST_STEP, kloop.C_FIRST_JOINT, kloop.F_FIRST_X1,
-                  kloop.F_FIRST_RHO)
-    if code != kloop.OK:
+    first = event(kstep.C_FIRST_STEP, kstep.C_FIRST_JOINT, kstep.F_FIRST_X1,
+                  kstep.F_FIRST_RHO)
+    if code != kstep.OK:
         status = STATUS[code]
-        stop = event(kloop.C_EVENT_STEP, kloop.C_EVENT_JOINT, kloop.F_EVENT_X1,
-                     kloop.F_EVENT_RHO)
+        stop = event(kstep.C_EVENT_STEP, kstep.C_EVENT_JOINT, kstep.F_EVENT_X1,
+                     kstep.F_EVENT_RHO)
     elif first is not None:             # a law defined outside the funnel ran on
         status, stop = "left_funnel", None
     else:
@@ -220,7 +221,7 @@ def result_of(scenario, inputs: KernelInputs, carry, rows, wall: float,
         # a diverged run's state is that after the step that blew up; one stopped at the
         # funnel, that of the step's start (the step was not taken)
         final_state=carry.y.copy(),
-        final_time=float(inputs.grid[done + 1 if code == kloop.DIVERGED else done]),
+        final_time=float(inputs.grid[done + 1 if code == kstep.DIVERGED else done]),
         event=(first if status == "left_funnel" and stop is None else stop),
         stopped_at=stop, first_violation=first,
         steps=n_steps, steps_done=done, dt=float(np.max(np.diff(inputs.grid))),

@@ -42,6 +42,7 @@ from ..extras import require
 from ..kernels import funnel as kfunnel
 from ..kernels import loop as kloop
 from ..kernels import signals as ksignals
+from ..kernels import step as kstep
 from ..plants import mujoco_plant
 from .inputs import prepare
 from .loop import PLANT_OPS
@@ -130,7 +131,7 @@ class MujocoPlant(SampledPlant):
         dist, loe, add, qr, rho = buf[_D], buf[_L], buf[_TBAR], buf[_QD], buf[_RHO]
         limit = self.inputs.tau_limit
         ref, table = self.inputs.signals["reference"], self.inputs.funnel
-        command = c.held[kloop.H_APPLIED]
+        command = c.held[kstep.H_APPLIED]
         for k in range(k0, k1):
             t = float(grid[k])
             tm = t + 0.5 * h
@@ -141,10 +142,10 @@ class MujocoPlant(SampledPlant):
             outside = np.nonzero(np.abs(q - qr) >= rho)[0]
             if outside.size:
                 i = int(outside[0])
-                kloop.first_violation.py_func(c.counters, c.fcarry, k, i, q[i] - qr[i],
+                kstep.first_violation.py_func(c.counters, c.fcarry, k, i, q[i] - qr[i],
                                                rho[i])
                 if self.stops:
-                    kloop.event.py_func(c.counters, c.fcarry, kloop.LEFT_FUNNEL, k, i,
+                    kstep.event.py_func(c.counters, c.fcarry, kstep.LEFT_FUNNEL, k, i,
                                          q[i] - qr[i], rho[i])
                     return
             for rows, out in zip(self._tables, (dist, loe, add), strict=True):
@@ -155,11 +156,11 @@ class MujocoPlant(SampledPlant):
                 self._record(k // self.every, y, q, v, d.qacc[dof], command)
             # MuJoCo resets the data (time 0) on a bad position, velocity or acceleration
             reset = abs(d.time - (t + h)) > 0.5 * h
-            if reset or not (np.abs(d.qpos).max() < kloop.DIVERGENCE_LIMIT
-                             and np.abs(d.qvel).max() < kloop.DIVERGENCE_LIMIT):
+            if reset or not (np.abs(d.qpos).max() < kstep.DIVERGENCE_LIMIT
+                             and np.abs(d.qvel).max() < kstep.DIVERGENCE_LIMIT):
                 bad = np.nonzero(~np.isfinite(command))[0]
                 joint = int(bad[0]) if bad.size else int(np.argmax(np.abs(v)))
-                kloop.event.py_func(c.counters, c.fcarry, kloop.DIVERGED, k, joint,
+                kstep.event.py_func(c.counters, c.fcarry, kstep.DIVERGED, k, joint,
                                      np.nan, np.nan)
                 return
         y[:n], y[n:2 * n] = d.qpos[qpos], d.qvel[dof]
@@ -177,7 +178,7 @@ class MujocoPlant(SampledPlant):
                               (kloop.R_W, w), (kloop.R_RHO, buf[_RHO])):
             row[block * n:(block + 1) * n] = values
         held = self.carry.held
-        row[self.signals_at:self.state_at] = held[kloop.H_SIGNALS:].ravel()
+        row[self.signals_at:self.state_at] = held[kstep.H_SIGNALS:].ravel()
         row[self.state_at:] = y[2 * n:]
 
 

@@ -52,6 +52,7 @@ from ..kernels import funnel as kfunnel
 from ..kernels import loop as kloop
 from ..kernels import policy as kpolicy
 from ..kernels import signals as ksignals
+from ..kernels import step as kstep
 from .inputs import prepare
 from .loop import bind_python, law_arguments
 
@@ -96,7 +97,7 @@ class Policy:
         self._y = np.zeros(2 * n + m)
         self._s0 = law.state_at_start(n)
         self._ds = work.ds                  # the last sample's rate: the next call's step
-        self._held = np.zeros((kloop.H_SIGNALS + k, n))
+        self._held = np.zeros((kstep.H_SIGNALS + k, n))
         self._slots = work.slots
         self._reference = inputs.signals["reference"]
         self._funnel = inputs.funnel
@@ -159,7 +160,7 @@ class Policy:
         code = self._step(t, q, dq, *self._args)
         if code != -1:
             self._fail(code, t, q, dq)
-        return self._held[kloop.H_APPLIED].copy()
+        return self._held[kstep.H_APPLIED].copy()
 
     def _vector(self, x, name: str) -> np.ndarray:
         try:
@@ -197,7 +198,7 @@ class Policy:
     def signals(self) -> dict[str, np.ndarray]:
         """The law's recorded signals (``Controller.signals``, e.g. xi) at the last call."""
         held = self._held
-        return {name: held[kloop.H_SIGNALS + i].copy()
+        return {name: held[kstep.H_SIGNALS + i].copy()
                 for i, name in enumerate(self.controller.signals)}
 
     def funnel(self, t: float) -> tuple[np.ndarray, np.ndarray]:

@@ -35,6 +35,7 @@ import numpy as np
 from .. import engine
 from ..kernels import bundles
 from ..kernels import loop as kloop
+from ..kernels import step as kstep
 from .inputs import prepare
 from .loop import new_carry, new_workspace, result_of
 from .policy import LeftFunnel, funnel_at, reference_at
@@ -71,11 +72,11 @@ class SampledPlant:
 
     @property
     def status(self) -> int:
-        return int(self.carry.counters[kloop.C_STATUS])
+        return int(self.carry.counters[kstep.C_STATUS])
 
     @property
     def running(self) -> bool:
-        return self.status == kloop.OK and self.samples_done < self.n_samples
+        return self.status == kstep.OK and self.samples_done < self.n_samples
 
     def sample_time(self, j: int) -> float:
         return float(self.inputs.grid[self.sample_steps[j]])
@@ -84,8 +85,8 @@ class SampledPlant:
     def time(self) -> float:
         """The time of the arm's state now: the next sample's, the horizon, or where the
         run stopped."""
-        if self.status != kloop.OK:
-            return float(self.inputs.grid[self.carry.counters[kloop.C_EVENT_STEP]])
+        if self.status != kstep.OK:
+            return float(self.inputs.grid[self.carry.counters[kstep.C_EVENT_STEP]])
         return float(self.inputs.grid[self.sample_steps[self.samples_done]])
 
     def reference(self, t: float):
@@ -117,22 +118,22 @@ class SampledPlant:
         and record the law's ``signals`` (k x n) and ``state`` with it."""
         held = self.carry.held
         if self.inputs.delay > 0:
-            held[kloop.H_APPLIED] = held[kloop.H_PENDING]
-            held[kloop.H_PENDING] = command
+            held[kstep.H_APPLIED] = held[kstep.H_PENDING]
+            held[kstep.H_PENDING] = command
         else:
-            held[kloop.H_APPLIED] = command
+            held[kstep.H_APPLIED] = command
         if signals is not None and self.k:
-            held[kloop.H_SIGNALS:] = signals
+            held[kstep.H_SIGNALS:] = signals
         if state is not None:
             self.carry.y[2 * self.n:] = state
 
     def left_funnel(self, j: int, err: LeftFunnel) -> None:
         """The measured error at sample j left the funnel (the policy raised): the run
-        stops there, as the compiled loop's ``_sample`` stops it."""
+        stops there, as the compiled loop's ``sample`` stops it."""
         c = self.carry
         step, joint = int(self.sample_steps[j]), err.joint - 1
-        kloop.first_violation.py_func(c.counters, c.fcarry, step, joint, err.x1, err.rho)
-        kloop.event.py_func(c.counters, c.fcarry, kloop.LEFT_FUNNEL, step, joint, err.x1,
+        kstep.first_violation.py_func(c.counters, c.fcarry, step, joint, err.x1, err.rho)
+        kstep.event.py_func(c.counters, c.fcarry, kstep.LEFT_FUNNEL, step, joint, err.x1,
                              err.rho)
 
     def advance(self, j: int) -> None:
@@ -161,8 +162,8 @@ class CompiledPlant(SampledPlant):
             raise ValueError("control.rate_hz: a plant stepped between samples needs a "
                              "sample rate")
         flags = inputs.step_flags
-        sample_steps = np.nonzero(flags & kloop.SAMPLE)[0]
-        inputs = replace(inputs, step_flags=flags & ~np.int64(kloop.SAMPLE))
+        sample_steps = np.nonzero(flags & kstep.SAMPLE)[0]
+        inputs = replace(inputs, step_flags=flags & ~np.int64(kstep.SAMPLE))
         law = inputs.controller
         stops = law.uses_funnel if stops is None else stops
         super().__init__(scenario, inputs, sample_steps, inputs.every, stops)
@@ -214,5 +215,5 @@ def drive(plant: SampledPlant, policy, progress=None) -> None:
         plant.advance(j)
         if progress is not None and (j + 1) % tick == 0:
             progress((j + 1) / plant.n_samples)
-        if plant.status != kloop.OK:
+        if plant.status != kstep.OK:
             break
