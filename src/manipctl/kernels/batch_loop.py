@@ -26,7 +26,7 @@ exp in place of libm's so that LLVM can vectorize the loop.
 and plant) and the step (``bind_step``: ``advance``, which calls the lane loops); both read
 the engine's constants ``CONSTANTS`` (N joints, the law's M states, K signals, S
 scratch rows, NG gain rows, whether it stops at the funnel, the nominal terms it needs,
-sampled-data or continuous control); ``manipctl.batch`` generates the module that binds
+sampled-data or continuous control); ``manipctl.engine`` generates the module that binds
 them for one engine.
 
 Lanes
@@ -47,7 +47,7 @@ copies of real lanes, so that no lane runs in the vectorized loops' scalar remai
 ``stop_below`` lanes are running: the driver then compacts the batch and calls again.
 
 Imports: numpy and ``kernels`` (batch_signals, bundles, jit, lanes, loop, signals) only.
-Used by the batch engines ``manipctl.batch`` generates (``bind_lanes``, ``bind_step``, the
+Used by the batch engines ``manipctl.engine`` generates (``bind_lanes``, ``bind_step``, the
 stand-ins ``no_*``) and its driver (the bundles, ``workspace``).
 """
 

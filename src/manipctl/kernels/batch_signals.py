@@ -9,7 +9,7 @@ two companions (the step times), ``signals.rotate``, ``phase``, ``half_angle`` (
 tables), the terms ``signals.*_term`` and the funnels ``funnel.finite_time``,
 ``exponential``, with ``vmath``'s sin, cos and exp in place of libm's (LLVM vectorizes
 them). The kind of each term and of each joint's funnel is the same in every lane of a batch
-(``manipctl.batch.shape_key``): the loops dispatch once per term, not per lane.
+(``manipctl.simulation.batch.shape_key``): the loops dispatch once per term, not per lane.
 
 Imports: ``kernels`` (funnel, jit, loop, signals, vmath) only. Used by
 ``kernels.batch_loop`` (its ``advance`` and its ``workspace``).
@@ -114,7 +114,7 @@ def _table_slot(rows, trig, times, j, sums, slots, at, derivatives, only_refresh
     and second derivatives of ``value_and_derivatives_at_stage``) at stage time j of every
     lane's step into ``slots`` rows ``at`` (and the next two blocks of N rows);
     ``only_refresh``: only for the lanes whose signals switch. The kind of a term is the same
-    in every lane (``manipctl.batch.shape_key``): the dispatch is once per term, the lane
+    in every lane (``manipctl.simulation.batch.shape_key``): the dispatch is once per term, the lane
     loops call the term's formula (``signals``)."""
     lanes = rows.shape[1]
     n = sums.shape[0] // 3

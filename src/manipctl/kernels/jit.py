@@ -14,8 +14,8 @@ its own either (its code is that of ``loop.py``, shared by every engine).
 reference counting (NRT): it must not allocate (the caller passes every buffer), and in
 exchange the arrays and views that its inlined building blocks pass around cost no atomic
 increments and decrements, which otherwise took about half the closed loop's time.
-``batch_entry``: the entry point of a lock-step batch engine (``manipctl.batch``), compiled
-so that LLVM vectorizes its loops over lanes (see below); ``batch_routine`` the same for a
+``batch_entry``: the entry point of a lock-step batch engine (``manipctl.simulation.batch``),
+compiled so that LLVM vectorizes its loops over lanes (see below); ``batch_routine`` the same for a
 law-independent part of it, compiled once for every engine.
 ``kernel`` (the package's own, see ``kernel``), ``routine``, ``entry_no_refcount`` and
 ``batch_entry`` are cached on disk (``template`` is not);
@@ -25,7 +25,7 @@ engines, which inline everything, are named by a digest of every source instead)
 
 Imports: numba only. Used by every module of ``kernels``, the control laws
 (``manipctl.controllers``, ``manipctl.lawkit``), the plant kinds and the engines that
-``manipctl.engine`` and ``manipctl.batch`` generate.
+``manipctl.engine`` generates.
 """
 
 import types

@@ -1,4 +1,4 @@
-"""One controller sample outside the closed loop: what ``manipctl.policy`` calls.
+"""One controller sample outside the closed loop: what ``manipctl.simulation.policy`` calls.
 
 The sample itself is the loop's own (``loop.sample``: the sampled-data path, bound to an
 engine's law like the rest of the template): measured state in, nominal terms, the law,
@@ -11,9 +11,12 @@ a namedtuple to unbox per call:
              noise, no quantization, no delay: the caller measured the state)
 ``load``     t, q, q' into the state vector and slot 0 (reference and funnel at t);
              returns -1, or -2 - i when entry i of [q, q'] is not finite
+``step``     one policy sample from those flat arrays: a template like ``loop``'s, whose
+             ``sample`` ``bind`` sets (an engine's, compiled; or a Python law's, interpreted)
 
 Imports: numpy and ``kernels`` (bundles, funnel, jit, loop, signals) only. Used by the
-engines ``manipctl.engine`` generates (their ``policy_step``).
+engines ``manipctl.engine`` generates (their ``policy_step``) and, bound in Python, by
+``manipctl.simulation.policy`` for a Python law.
 """
 
 import numpy as np

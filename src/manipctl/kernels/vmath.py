@@ -25,7 +25,7 @@ FMA contraction (``FASTMATH``): re-association would break the reductions' exact
 
 ``NUMPY`` and ``MATH`` stand in for the modules ``numpy`` and ``math`` (every attribute the
 module's own, but exp, log, sin, cos and arctan/atan these kernels), and ``SUBSTITUTES``
-maps the functions themselves: ``manipctl.batch`` rebuilds a law and the kernels it calls
+maps the functions themselves: ``manipctl.engine.vectorize`` rebuilds a law and the kernels it calls
 with them, so a law written with ``np.exp`` gains without being edited.
 """
 

@@ -20,7 +20,7 @@ the collision meshes are stripped, so the arm never touches itself or anything e
 ``MujocoArm.acceleration(q, v, tau)`` is q'' from ``mj_forward`` with ``qfrc_applied = tau``.
 
 Imports ``errors``, ``extras`` (MuJoCo), ``plants.urdf``, ``plants.kinds`` (the kind of a
-model) and the chain kernels' layout; used by ``mujoco_loop`` (MuJoCo as the simulator) and
+model) and the chain kernels' layout; used by ``simulation.mujoco`` (MuJoCo as the simulator) and
 ``verification.crosscheck``.
 """
 
