@@ -177,7 +177,7 @@ def test_bad_batch_sizes_are_one_line_errors_and_write_nothing(tmp_path, value, 
 
 
 def test_the_memory_check_names_what_fits(monkeypatch):
-    monkeypatch.setattr(batch, "memory_available", lambda: 10 * 2**30)
+    monkeypatch.setattr(batch, "available_memory", lambda: 10 * 2**30)
     batch.check_fits(100, 2**20, 2)                   # 200 MiB of 10 GiB: fine
     with pytest.raises(ConfigError, match=r"--batch 8000: .* at most 4096 fit"):
         batch.check_fits(8000, 2**20, 2)

@@ -168,20 +168,24 @@ def batch(controller, kind, n: int, sampled: bool, title: str) -> str:
               + ")",
               "_lanes = _batch_loop.bind_lanes(template, stage=_run.stage, record=_run.record,",
               f"                                sample=_run.sample, {constants})",
+              # module-level names: compiled code reads a function from a global, not from
+              # a namespace's attribute
+              "_stage_lanes, _record_lanes, _sample_lanes = (_lanes.stage_lanes, "
+              "_lanes.record_lanes,",
+              "                                              _lanes.sample_lanes)",
               "", "",
               "@batch_routine",
               "def stage_lanes(plants, ctrl, sched, carry, work, k, st, check_funnel):",
-              "    return _lanes.stage_lanes(plants, ctrl, sched, carry, work, k, st, "
-              "check_funnel)",
+              "    return _stage_lanes(plants, ctrl, sched, carry, work, k, st, check_funnel)",
               "", "",
               "@batch_routine",
               "def record_lanes(plants, sched, carry, rec, work, k):",
-              "    _lanes.record_lanes(plants, sched, carry, rec, work, k)",
+              "    _record_lanes(plants, sched, carry, rec, work, k)",
               "", ""]
     if sampled:
         lines += ["@batch_routine",
                   "def sample_lanes(plants, ctrl, sched, carry, work, k):",
-                  "    _lanes.sample_lanes(plants, ctrl, sched, carry, work, k)", "", ""]
+                  "    _sample_lanes(plants, ctrl, sched, carry, work, k)", "", ""]
     lines += ["_advance = _batch_loop.bind_step(",
               "    template, stage_lanes=stage_lanes, record_lanes=record_lanes,",
               f"    sample_lanes={'sample_lanes' if sampled else '_batch_loop.no_law'}, "
