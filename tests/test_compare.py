@@ -357,7 +357,7 @@ def test_tune_shows_the_design_rule_when_nothing_is_feasible(monkeypatch):
         def __init__(self, r):
             self.metrics = {**r.metrics, "max_abs_torque": [1e-3, 1e-3]}
 
-    monkeypatch.setattr(tn, "simulate", lambda sc, name: Tiny(real(sc, name)))
+    monkeypatch.setattr(tn, "simulate", lambda sc, name, **kw: Tiny(real(sc, name, **kw)))
     sc = load("paper", ["sim.horizon=0.3"])
     (t,) = tn.tune(sc, ["ctc"], budget=3, jobs=1)
     assert t.origin == "design rule (0 of 3 feasible)" and not t.feasible
