@@ -45,12 +45,12 @@ def counted(monkeypatch):
     return calls
 
 
-@pytest.mark.parametrize("name", ["paper", "panda"])
-def test_manipctl_run_prepares_its_run_once(counted, tmp_path, name):
-    if name == "panda":
+@pytest.mark.parametrize("args", [["paper"], ["paper", "-c", "ctc"], ["panda"]])
+def test_manipctl_run_prepares_its_run_once(counted, tmp_path, args):
+    if args[0] == "panda":
         pytest.importorskip("pinocchio")        # a URDF arm: its metadata is written too
     with pytest.raises(SystemExit) as done:
-        main(["run", name, "--set", "sim.horizon=0.01", "--no-figures", "--out",
+        main(["run", *args, "--set", "sim.horizon=0.01", "--no-figures", "--out",
               str(tmp_path / "run")], standalone_mode=True)
     assert done.value.code == 0
     # every law's gains are resolved once: the run's, and the others' for the scenario.toml

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numba import njit
 
-from manipctl.kernels import blocks, vmath
+from manipctl.kernels import blocks, jit, vmath
 
 N = 200_000
 RNG = np.random.default_rng(14)
@@ -40,7 +40,7 @@ SPECIAL = {"exp": [*_EDGES, np.inf, -np.inf, -800.0, 710.0, 1e308, -1e308],
            "atan": [*_EDGES, np.inf, -np.inf, 1e300, -1e300]}
 
 
-@njit(error_model="numpy", fastmath=set(vmath.FASTMATH))
+@njit(error_model="numpy", fastmath=set(jit.FASTMATH))
 def apply(f, x, out):
     for i in range(x.size):
         out[i] = f(x[i])
@@ -120,7 +120,7 @@ def test_a_perturbed_coefficient_fails_the_check(name, constant):
 def test_power_and_sig_are_the_blocks_formula_within_its_bound():
     """x^p = exp(p log x): within 2^-46 relative of glibc's exp(p log x) for x >= 1e-12
     (an ulp of log x, times p, amplified by exp), and 0 at 0; sig keeps the sign."""
-    @njit(error_model="numpy", fastmath=set(vmath.FASTMATH))
+    @njit(error_model="numpy", fastmath=set(jit.FASTMATH))
     def powers(f, x, p, out):
         for i in range(x.size):
             out[i] = f(x[i], p)
@@ -139,7 +139,7 @@ def test_power_and_sig_are_the_blocks_formula_within_its_bound():
 
 
 def test_a_lane_loop_of_the_kernels_is_vector_code_without_calls():
-    @njit(error_model="numpy", fastmath=set(vmath.FASTMATH))
+    @njit(error_model="numpy", fastmath=set(jit.FASTMATH))
     def lanes(x, out):
         for b in range(x.size):
             s, c = vmath.sincos(x[b])

@@ -5,7 +5,7 @@ more imports it through ``require``, which turns a missing module into one line 
 ``pip install`` that brings it (the CLI prints it and exits with status 2).
 
 Layer: foundation; imports only ``errors``. Used by the modules that need an extra
-(``plants.urdf``, ``plants.mujoco_plant``, ``figures_arm``, ``mujoco_loop``, ``envs``,
+(``plants.urdf``, ``plants.mujoco_plant``, ``figures_arm``, ``simulation.mujoco``, ``envs``,
 ``studies.executor``, ``verification``).
 """
 

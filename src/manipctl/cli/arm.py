@@ -52,7 +52,7 @@ def load_series(run: Path, n: int, controller: str | None):
 def arm_command(rundir, times, animate, video, fps, speed, controller):
     """Draw the arm of the run in RUNDIR (written by `manipctl run` on a URDF scenario):
     figures/arm_pose.png, and an animation on request."""
-    from .. import figures_arm, io, plants
+    from .. import figures_arm, io
     from ..output import prepare_output_file
     from ..scenario import load
 
@@ -73,7 +73,7 @@ def arm_command(rundir, times, animate, video, fps, speed, controller):
                           f"'{sc.plant.model}')")
     if fps < 1 or speed <= 0:
         raise ConfigError("--fps must be >= 1 and --speed > 0")
-    _, nominal = plants.build(sc.plant)
+    _, nominal = sc.models()
     try:
         chosen = None if times is None else [float(x) for x in times.split(",") if x.strip()]
     except ValueError:

@@ -95,9 +95,9 @@ def run_with_progress(scenario, controller=None, inputs=None):
     return result
 
 
-def pick_controller(names, laws, scenario):
+def pick_controller(names, laws) -> str | None:
     """The one controller of ``run``: -c NAME, else the law of --law (when the files define
-    one), else the scenario's ``control.controller``."""
+    one), else None (the scenario's ``control.controller``)."""
     if len(names) > 1:
         raise ConfigError(f"--controller: run takes one controller (got {', '.join(names)}); "
                           "compare runs several")
@@ -107,7 +107,7 @@ def pick_controller(names, laws, scenario):
         raise ConfigError(f"--law: the files define {len(laws)} laws "
                           f"({', '.join(c.name for c in laws)}): pick one with -c NAME or "
                           "FILE.py:NAME")
-    return laws[0].name if laws else scenario.control.controller
+    return laws[0].name if laws else None
 
 
 @click.command("run")
@@ -134,10 +134,10 @@ def run_command(scenario, names, laws, out, overrides, record_every, csv, check_
     names = controller_names(names)
     if record_every is not None:
         overrides = (*overrides, f"sim.record_every={record_every}")
-    sc = load(scenario, overrides)
-    name = pick_controller(names, loaded, sc)
-    if name != sc.control.controller:       # the written scenario.toml replays this run
-        sc = sc.with_overrides([f'control.controller="{name}"'])
+    name = pick_controller(names, loaded)
+    if name is not None:                    # the written scenario.toml replays this run
+        overrides = (*overrides, f'control.controller="{name}"')
+    sc = load(scenario, overrides)          # once: its plants and tables are made here
     if check_convergence and sc.plant.engine != "manipctl":
         raise ConfigError(f"--check-convergence: halves manipctl's own step; the "
                           f"{sc.plant.engine} engine steps at its model's own timestep")

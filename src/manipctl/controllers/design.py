@@ -39,6 +39,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kernels import funnel, signals
+from ..plants import dynamics
+
 #: spacing (s) of the time samples of the scenario's signals
 SIGNAL_STEP = 5e-4
 #: points per joint of the configuration grid (n <= 3 joints), else random configurations
@@ -142,8 +145,6 @@ def _directions(n: int) -> np.ndarray:
 
 
 def _model_terms(actual, nominal) -> dict:
-    from ..plants import dynamics
-
     n = actual.dof
     dG = dH = dC = 0.0
     lo, hi = math.inf, 0.0
@@ -183,11 +184,7 @@ def setting(scenario) -> Setting:
 
 
 def _setting(scenario) -> Setting:
-    from .. import plants
-    from ..kernels import funnel, signals
-    from ..plants import dynamics
-
-    actual, nominal = plants.build(scenario.plant)
+    actual, nominal = scenario.models()
     n = actual.dof
     tables = scenario.signal_tables(n)
     ftable = scenario.funnel_table(n)

@@ -59,6 +59,7 @@ import numpy as np
 from ..config import require
 from ..kernels.blocks import errors
 from ..kernels.jit import kernel
+from ..plants import dynamics
 from .base import Controller, Gains
 
 
@@ -124,8 +125,6 @@ def design_rule(scenario) -> dict:
 def skew_consistent(model, q: np.ndarray, v: np.ndarray, h: float = 1e-6) -> bool:
     """Whether H' - 2 C(q, q') is skew-symmetric at the states (q_k, v_k) (the source's
     (38)), H' = dH/dq q' by central differences: |N + N^T| <= 1e-6 (|H'| + 2 |C|)."""
-    from ..plants import dynamics
-
     for qk, vk in zip(q, v, strict=True):
         h_dot = (dynamics.mass_matrix(model, qk + h * vk)
                  - dynamics.mass_matrix(model, qk - h * vk)) / (2 * h)
@@ -140,11 +139,8 @@ def skew_consistent(model, q: np.ndarray, v: np.ndarray, h: float = 1e-6) -> boo
 def chen_terms(result) -> dict:
     """The source's dissipation terms along ``result`` (module docstring), at the record
     instants: |z*|^2, |d|^2, the slack |s/gamma - gamma d|^2 and V."""
-    from .. import plants
-    from ..plants import dynamics
-
     g = result.gains
-    nominal = plants.build(result.scenario.plant)[1]
+    nominal = result.models[1] if result.models else result.scenario.models()[1]
     e, de = result.e, result.de
     h0 = dynamics.mass_matrices(nominal, result.q)
     s = g.t11 * (de + g.q2 / g.q1 * e)
@@ -180,11 +176,10 @@ def chen_metrics(result) -> dict:
     lhs = z_int + 2.0 * vt - 2.0 * v0
     rhs = gamma_sq * d_int - slack
     scale = max(abs(gamma_sq * d_int), abs(lhs), 1e-300)
-    from .. import plants
 
     picks = np.linspace(0, t.size - 1, 20).astype(int)
-    skew = skew_consistent(plants.build(result.scenario.plant)[1], result.q[picks],
-                           result.dq[picks])
+    nominal = result.models[1] if result.models else result.scenario.models()[1]
+    skew = skew_consistent(nominal, result.q[picks], result.dq[picks])
     return {
         "performance_vector": "z* = [Q^(1/2) x~; R^(1/2) u*] (eq. 20), d = M0 T11 M0^-1 delta",
         "gamma": gamma,

@@ -52,21 +52,25 @@ def announce(eng) -> contextlib.AbstractContextManager:
 _FIRST_CALLS = threading.RLock()
 
 
-def first_call(eng, call, *, law_args=None, on_compile: OnCompile | None = None) -> None:
+def first_call(eng, call, *, law=None, law_args=None,
+               on_compile: OnCompile | None = None) -> None:
     """Call ``call`` (the engine's first call in this process: zero steps). When that
     compiles, it is announced through ``on_compile`` (default ``announce``), timed and
-    recorded; a batch engine compiles with the vector width forced. A user's laws are tried
-    on their own first (seconds: ``check_law`` on ``law_args``), so that one that does not
-    compile or writes out of bounds is one line, before any announcement."""
+    recorded; a batch engine compiles with the vector width forced. A user's law ``law``
+    (the one the caller runs) is tried on its own first (seconds: ``check_law`` on
+    ``law_args()``, a function: the trial's arguments are made only then), so that a law
+    that does not compile or writes out of bounds is one line, before any announcement."""
     from numba.core.errors import NumbaError
 
+    if not eng.needs_compiling():          # compiled here or on disk: no lock, no trial
+        call()
+        return
     with _FIRST_CALLS:
-        fresh = eng.needs_compiling()
+        fresh = eng.needs_compiling()      # another thread may have compiled it meanwhile
         start = time.perf_counter()
         try:
-            if fresh and eng.family != "builtin" and law_args is not None:
-                for c in eng.controllers:
-                    check_law(c, law_args)
+            if fresh and eng.family != "builtin" and law is not None and law_args is not None:
+                check_law(law, law_args())
             shown = (on_compile or announce)(eng) if fresh else contextlib.nullcontext()
             width = VECTOR_WIDTH if fresh and getattr(eng, "vectorized", False) else 0
             with shown, vector_width(width):
@@ -74,7 +78,7 @@ def first_call(eng, call, *, law_args=None, on_compile: OnCompile | None = None)
         except NumbaError as err:
             if eng.family == "builtin":
                 raise
-            raise CompileError(compile_reason(err, eng.controllers[0])) from err
+            raise CompileError(compile_reason(err, law or eng.controllers[0])) from err
         if fresh:
             eng.record_compile_time(time.perf_counter() - start)
 

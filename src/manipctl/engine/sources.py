@@ -103,12 +103,14 @@ def fingerprint(fn) -> bytes:
 
 @functools.cache
 def kernel_sources() -> bytes:
-    """A digest of the compiled building blocks (``manipctl/kernels``) and of this package,
-    the generator of every engine module."""
+    """A digest of the compiled building blocks (``manipctl/kernels``), the plant kinds'
+    kernels (``manipctl/plants/kernels``) and this package, the generator of every engine
+    module."""
     root = Path(__file__).parent.parent
     digest = hashlib.sha256()
     for path in [*sorted(Path(__file__).parent.glob("*.py")),
-                 *sorted((root / "kernels").rglob("*.py"))]:
+                 *sorted((root / "kernels").rglob("*.py")),
+                 *sorted((root / "plants" / "kernels").rglob("*.py"))]:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.digest()

@@ -14,7 +14,7 @@ One environment step is one control period T = 1 / rate_hz (``rate_hz``, else th
 scenario's ``control.rate_hz``) with the action held (ZOH). The plant is manipctl's own
 compiled loop advanced one period at a time (``sampled.CompiledPlant``: the kernel's
 sampled-data path, its state kept in the Carry and Work buffers between steps), or MuJoCo
-when the scenario sets ``plant.engine = "mujoco"`` (``mujoco_loop.MujocoPlant``); the
+when the scenario sets ``plant.engine = "mujoco"`` (``simulation.mujoco.MujocoPlant``); the
 scenario's disturbances, faults, measurement noise, quantization, delay and saturation all
 act as in ``manipctl.simulate``.
 
@@ -44,7 +44,7 @@ horizon truncates it. ``info``: t, status ("ok", "left_funnel", "diverged"), the
 torque ``tau``. ``result()`` is the episode so far as a ``SimulationResult``.
 
 Layer: ``manipctl.envs``, beside ``studies`` and ``verification`` (independent of both);
-imports the simulation layer (``simulation``, ``sampled``, ``policy``, ``mujoco_loop``),
+imports the simulation layer (``simulation`` and its ``sampled``, ``policy``, ``mujoco``),
 ``scenario``, ``extras`` and ``kernels.step``. Used by gymnasium's registry and users; nothing
 of manipctl imports it.
 """

@@ -14,8 +14,9 @@ signals   windowed sinusoids/steps/ramps summed per channel (reference, disturba
 funnel    prescribed performance functions, eq. (10) of the letter, and their rates
 linalg    small dense Cholesky solves
 blocks    the building blocks of control laws (sig, powers, switching, computed torque)
-loop      the fixed-step RK4 closed loop (continuous or sampled-data control), a template,
-          and the step's formulas (re-synchronisation, RK4 update, divergence, events)
+step      what a run carries from step to step and the step's formulas (re-synchronisation,
+          RK4 update, divergence, events)
+loop      the fixed-step RK4 closed loop (continuous or sampled-data control), a template
 policy    one controller sample outside the loop (the engines' ``policy_step``)
 vmath     branch-free exp, log, sin, cos, atan that LLVM vectorizes
 lanes     lane views: one run of a batch's structure-of-arrays buffers
@@ -24,7 +25,7 @@ batch_loop     the lock-step batch of closed loops, a template
 
 A formula is written once, as a scalar kernel, and called by the single-run loop and the
 batch alike (the signal terms in ``signals``, the funnels in ``funnel``, the step in
-``loop``); where the two differ it is only in the math library (libm's or vmath's), which
+``step``); where the two differ it is only in the math library (libm's or vmath's), which
 the caller applies or passes in.
 
 The plant kinds' compiled dynamics live with the plants (``manipctl.plants.kernels``), which
@@ -38,10 +39,11 @@ import hashlib as _hashlib
 from pathlib import Path as _Path
 
 
-def purge_stale_cache(root: _Path) -> None:
+def purge_stale_cache(root: _Path, *inlined: _Path) -> None:
     """Drop numba's cached machine code of the compiled functions in the package folder
-    ``root`` when any source in it changed (this package's, and ``manipctl.plants.kernels``'s
-    for the plant kinds).
+    ``root`` when any source in it, or in the folders ``inlined`` whose kernels its
+    functions inline, changed (this package's; ``manipctl.plants.kernels``'s, which inlines
+    this one's, for the plant kinds).
 
     Numba keys a cached function on its own file's timestamp, not on the modules it
     inlines; without this guard an edited building block would be ignored. (The engines
@@ -50,9 +52,10 @@ def purge_stale_cache(root: _Path) -> None:
     from numba.core import caching, config
 
     digest = _hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        digest.update(path.relative_to(root).as_posix().encode())
-        digest.update(path.read_bytes())
+    for folder in (root, *inlined):
+        for path in sorted(folder.rglob("*.py")):
+            digest.update(path.relative_to(folder).as_posix().encode())
+            digest.update(path.read_bytes())
     # numba caches in __pycache__ next to the source, or under $NUMBA_CACHE_DIR in a folder
     # named after the source's folder (its locator's rule)
     folders = [root / "__pycache__"]

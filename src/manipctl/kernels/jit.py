@@ -55,6 +55,11 @@ def kernel(fn):
 
 
 template = njit(inline="always", error_model="numpy")
+#: FMA contraction, and nothing else of fast math (re-association would change the math):
+#: the vectorizable math of ``kernels.vmath`` and the batch entry are compiled with it
+FASTMATH = frozenset({"contract"})
+#: ``kernel`` with FMA contraction: the building blocks of ``kernels.vmath``
+vector_kernel = njit(inline="always", error_model="numpy", fastmath=set(FASTMATH))
 routine = njit(**OPTIONS)
 entry_no_refcount = njit(_nrt=False, **OPTIONS)
 
@@ -67,7 +72,7 @@ entry_no_refcount = njit(_nrt=False, **OPTIONS)
 #   limit of such checks it leaves the loop scalar. The batch driver allocates every buffer
 #   itself (no two arguments share memory), which is what the flag asserts;
 # - numpy's error model (a division checked for zero is a branch the loop cannot vectorize)
-#   and FMA contraction only (``vmath.FASTMATH``; re-association would change the math);
+#   and FMA contraction only (``FASTMATH``; re-association would change the math);
 # - no reference counting (``_nrt=False``): the lane views' increments are calls.
 
 
@@ -96,7 +101,7 @@ class NoAliasCompiler(CompilerBase):
         return [pm]
 
 
-batch_entry = njit(_nrt=False, fastmath={"contract"}, pipeline_class=NoAliasCompiler,
+batch_entry = njit(_nrt=False, fastmath=set(FASTMATH), pipeline_class=NoAliasCompiler,
                    **OPTIONS)
 #: a part of the batch loop that is the same for every law (the time signals, the RK4
 #: update): compiled once as its own function and cached, for every batch engine

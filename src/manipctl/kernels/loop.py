@@ -32,7 +32,7 @@ disturbance of eq. (2)), rho, then the law's k recorded signals, then its m stat
 
 The step's bookkeeping and formulas (the carry's layout, the step flags, the re-sync of the
 trig tables, the RK4 update, the divergence test, the events) are ``kernels.step``'s, shared
-with the lock-step batch loop and re-exported here for the drivers; the signal terms and the
+with the lock-step batch loop (the drivers import them from there); the signal terms and the
 funnel are those of ``kernels.signals`` and ``kernels.funnel``.
 
 Imports: numpy and ``kernels`` (bundles, funnel, jit, linalg, signals, step) only. Used by the

@@ -21,7 +21,7 @@ rounding trick, no float-to-int conversion) and sums Taylor to r^13; log is fdli
 (s = f / (2 + f), its Lg1..Lg7), the mantissa split by subtracting the bits of sqrt(1/2);
 sin/cos are fdlibm's reduction and kernels, the quadrant applied as factors; atan is
 fdlibm's (four reduction intervals, chosen by selects, one division). Fast-math: only
-FMA contraction (``FASTMATH``): re-association would break the reductions' exactness.
+FMA contraction (``jit.FASTMATH``): re-association would break the reductions' exactness.
 
 ``NUMPY`` and ``MATH`` stand in for the modules ``numpy`` and ``math`` (every attribute the
 module's own, but exp, log, sin, cos and arctan/atan these kernels), and ``SUBSTITUTES``
@@ -34,12 +34,10 @@ from types import ModuleType
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import types
 from numba.extending import intrinsic
 
-#: the fast-math flags of the vectorized code: FMA contraction only
-FASTMATH = frozenset({"contract"})
-_kernel = njit(inline="always", error_model="numpy", fastmath=set(FASTMATH))
+from .jit import vector_kernel
 
 
 @intrinsic
@@ -76,7 +74,7 @@ E2, E3, E4, E5, E6, E7, E8, E9, E10, E11, E12, E13 = (1.0 / _math.factorial(k)
                                                       for k in range(2, 14))
 
 
-@_kernel
+@vector_kernel
 def exp(x):
     """e^x, branch-free; 0 below -708.39, inf above 709.78, NaN stays NaN."""
     xc = min(max(x, EXP_LOW), EXP_HIGH)
@@ -118,7 +116,7 @@ TINY = 2.2250738585072014e-308        # the smallest normal double
 TWO54 = 18014398509481984.0
 
 
-@_kernel
+@vector_kernel
 def log(x):
     """ln x; -inf at 0, NaN below 0, inf at inf; subnormal x are scaled by 2^54 first."""
     sub = x < TINY
@@ -145,13 +143,13 @@ def log(x):
     return x if x != x else y
 
 
-@_kernel
+@vector_kernel
 def power(x, p):
     """x^p = exp(p log x) for x >= 0 and p > 0; 0 at x = 0 (``kernels.blocks.power``)."""
     return exp(p * log(x)) if x > 0.0 else 0.0
 
 
-@_kernel
+@vector_kernel
 def sig(x, p):
     """|x|^p sgn(x) (``kernels.blocks.sig``)."""
     return np.copysign(power(abs(x), p), x) if x != 0.0 else 0.0
@@ -175,7 +173,7 @@ C4, C5, C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, \
 SIN_TINY = 2.0 ** -27                 # below: sin x = x (and the sign of -0 is kept)
 
 
-@_kernel
+@vector_kernel
 def sincos(x):
     """(sin x, cos x), branch-free, for |x| <= 1e5."""
     t = x * INV_PIO2 + MAGIC
@@ -208,12 +206,12 @@ def sincos(x):
     return (x if abs(x) < SIN_TINY else s), sign_c * (sr if odd else cr)
 
 
-@_kernel
+@vector_kernel
 def sin(x):
     return sincos(x)[0]
 
 
-@_kernel
+@vector_kernel
 def cos(x):
     """(A sin and a cos of the same x, both inlined, share one reduction after LLVM's CSE.)"""
     return sincos(x)[1]
@@ -235,7 +233,7 @@ HI0, HI1, HI2, HI3 = ATAN_HI
 LO0, LO1, LO2, LO3 = ATAN_LO
 
 
-@_kernel
+@vector_kernel
 def atan(x):
     """arctan x, branch-free (NaN stays NaN, +-pi/2 at +-inf)."""
     a = abs(x)

@@ -19,9 +19,9 @@ position gain is ||d tau_n / d q||_2 (N m/rad), the largest local stiffness.
 Computation: central differences of f over +-h with h = rho_T / 10 (rad, and rad/s for the
 velocity; at most a quarter of the funnel margin for a law that stops at the funnel, halved
 while a difference is not finite), f evaluated by the law itself (its engine's compiled
-``law_routine``, or the Python function of a Python law) and the engine's nominal plant
-routines, at the records every ``SPACING`` s, the last one and the instant of the peak
-torque. ``omega_max`` is the largest omega(t) there: a sampled maximum, not a bound between
+``law_routine``, or the Python function of a Python law) and the nominal arm's own plant
+kind (``plants.kinds``), at the records every ``SPACING`` s, the last one and the instant of
+the peak torque. ``omega_max`` is the largest omega(t) there: a sampled maximum, not a bound between
 the samples. The finite h is what makes the measure defined for every law: a fractional
 power with exponent p < 1 (sig^p of the sliding laws, whose derivative is unbounded at 0) or
 a sign function has no derivative at zero, and its secant slope over +-h, of order h^(p-1),
@@ -40,6 +40,7 @@ import numpy as np
 from .. import controllers, engine, simulation
 from ..kernels import funnel, signals
 from ..kernels.bundles import LawInput, LawOutput, Scratch
+from ..plants.kinds import kind_of
 
 SPACING = 0.02
 #: the secant's half-width, as a fraction of the funnel's final width rho_T
@@ -58,7 +59,8 @@ class LawAt:
         n, m = inputs.actual.dof, inputs.state_size
         self.n = n
         self.uses_funnel = ctrl.uses_funnel
-        self.mod = engine.builtin().module          # the plant routines
+        # the plant routines: the nominal arm's own kind (no engine of other laws)
+        self.plant = kind_of(inputs.nominal)
         if ctrl.compiled:
             eng = engine.for_controller(ctrl)
             kind = np.int64(eng.kind_of(ctrl))
@@ -91,11 +93,11 @@ class LawAt:
 
     def __call__(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(tau_n, H0^-1 (tau_n - C0 q' - G0)) at (q, q')."""
-        self.mod.dynamics(self.nominal, q, v, self.h0, self.b0)
+        self.plant.mass_matrix_and_bias(self.nominal, q, v, self.h0, self.b0)
         if self.coriolis:
-            self.mod.coriolis_matrix(self.nominal, q, v, self.c0)
+            self.plant.coriolis_matrix(self.nominal, q, v, self.c0)
         if self.gravity:
-            self.mod.gravity(self.nominal, q, self.g0)
+            self.plant.gravity(self.nominal, q, self.g0)
         self.call(self.inputs.gains,
                   LawInput(self.t, q, v, self.qr, self.vr, self.ar, self.rho, self.drho,
                            self.h0, self.b0, self.c0, self.g0),

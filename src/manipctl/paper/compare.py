@@ -155,7 +155,7 @@ def with_gains(scenario: Scenario, name: str, **values) -> Scenario:
     """``scenario`` with some gains of controller ``name`` replaced (validated)."""
     ctrl = controllers.get(name)
     gains = ctrl.make_gains({**scenario.gains(name).values(), **values})
-    return replace(scenario, controllers={**scenario.controllers, name: gains})
+    return scenario.with_controllers({**scenario.controllers, name: gains})
 
 
 def gamma_study(scenario: Scenario, gammas=GAMMAS, controller: str = "ftnhc-ppc",

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import tomllib
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -87,8 +87,8 @@ class Scenario:
         return self.models()[0].dof
 
     def configured(self, name: str):
-        """Controller ``name`` with its validated gains (the scenario's, else its defaults,
-        else its design rule's), resolved once."""
+        """Controller ``name`` with its validated gains (the scenario's
+        ``[controllers.NAME]`` table, else its defaults), resolved once."""
         return self._once(("configured", name), lambda: controllers.resolve(name, self))
 
     def gains(self, name: str):
@@ -96,8 +96,9 @@ class Scenario:
         return self.configured(name).gains
 
     def funnel_table(self, n: int) -> np.ndarray:
-        """The kernel table of the funnel, n joints (made once)."""
-        return self._once(("funnel", n), lambda: self._funnel_table(n))
+        """The kernel table of the funnel, n joints: made once, each caller given its own
+        copy (a table is a few rows: a caller that writes into it changes nothing else)."""
+        return self._once(("funnel", n), lambda: self._funnel_table(n)).copy()
 
     def _funnel_table(self, n: int) -> np.ndarray:
         from ..kernels import funnel as kf
@@ -122,8 +123,19 @@ class Scenario:
         return float(np.max(comp.per_joint(self.ppf.T_s, len(self.initial.q), "ppf.T_s")))
 
     def signal_tables(self, n: int) -> dict[str, np.ndarray]:
-        """Kernel tables of the reference, disturbance, L(t) and tau_bar(t) (made once)."""
-        return dict(self._once(("signals", n), lambda: self._signal_tables(n)))
+        """Kernel tables of the reference, disturbance, L(t) and tau_bar(t): made once, each
+        caller given its own copies (``funnel_table``)."""
+        made = self._once(("signals", n), lambda: self._signal_tables(n))
+        return {key: table.copy() for key, table in made.items()}
+
+    def with_controllers(self, tables: dict) -> Scenario:
+        """This scenario with other ``[controllers]`` tables (validated gains by name): the
+        plant and the signals are the same, so what was derived from them (the plant models,
+        the kernel tables) is shared, not made again."""
+        other = replace(self, controllers=tables)
+        other._derived.update({k: v for k, v in self._derived.items()
+                               if not (isinstance(k, tuple) and k[0] == "configured")})
+        return other
 
     def _signal_tables(self, n: int) -> dict[str, np.ndarray]:
         one = comp.Constant(value=1.0).rows(n, "faults.effectiveness")     # L = 1 + ...

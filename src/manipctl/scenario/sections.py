@@ -36,7 +36,7 @@ class PlantConfig:
 
     ``engine`` integrates the actual arm: "manipctl" (the compiled RK4 loop) or "mujoco"
     (``mujoco.mj_step`` on the URDF compiled by MuJoCo, with its own integrator, timestep,
-    damping, armature and friction: ``manipctl.mujoco_loop``; URDF arms only, and the
+    damping, armature and friction: ``manipctl.simulation.mujoco``; URDF arms only, and the
     controller sampled at control.rate_hz)."""
 
     model: str = "printed"

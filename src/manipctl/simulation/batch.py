@@ -49,7 +49,7 @@ from ..kernels import step as kstep
 from ..kernels.signals import CHANNEL, KIND
 from ..scenario.budget import available_memory
 from .inputs import KernelInputs, inputs_for
-from .loop import result_of, run
+from .loop import law_arguments, new_workspace, result_of, run
 from .runs import simulate
 
 #: the batch of a study when the command line does not say (measured: benchmarks/
@@ -202,7 +202,10 @@ class Batch:
     def run(self, on_compile=None) -> tuple[list[Lane], float]:
         """Every lane to its end: (one ``Lane`` per run, in order; the loop's wall time).
         ``on_compile``: see ``engine.first_call``."""
-        engine.first_call(self.eng, lambda: self._call(0, 0, -1), on_compile=on_compile)
+        first = self.inputs[0]               # a user's law tried on its own first
+        engine.first_call(self.eng, lambda: self._call(0, 0, -1), law=first.controller,
+                          law_args=lambda: law_arguments(first, new_workspace(first)),
+                          on_compile=on_compile)
         out: list[Lane | None] = [None] * len(self.inputs)
         k, wall = 0, 0.0
         rows_shape = (-1, self.width)

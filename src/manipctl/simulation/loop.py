@@ -24,7 +24,7 @@ from ..errors import ConfigError
 from ..kernels import bundles, funnel, signals
 from ..kernels import loop as kloop
 from ..kernels import step as kstep
-from ..plants.kinds import KINDS
+from ..plants.kinds import kind_of
 from ..result import SimulationResult
 from ..scenario import Scenario
 from .inputs import KernelInputs
@@ -52,20 +52,16 @@ def new_workspace(inputs: KernelInputs) -> kloop.Work:
 
 
 # ---------------------------------------------------------------------- plant routines
-def _kind(plant):
-    return KINDS[int(plant.header[0])]
-
-
 def _dynamics(plant, q, v, h, b):
-    _kind(plant).mass_matrix_and_bias(plant, q, v, h, b)
+    kind_of(plant).mass_matrix_and_bias(plant, q, v, h, b)
 
 
 def _coriolis(plant, q, v, out):
-    _kind(plant).coriolis_matrix(plant, q, v, out)
+    kind_of(plant).coriolis_matrix(plant, q, v, out)
 
 
 def _gravity(plant, q, out):
-    _kind(plant).gravity(plant, q, out)
+    kind_of(plant).gravity(plant, q, out)
 
 
 def _pair(a, b, q, v, ha, ba, hb, bb):
@@ -144,7 +140,8 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
             eng.run(plants_b, ctrl_b, sig_b, sched_b, carry, record, work, k0, k1)
 
         engine.first_call(eng, lambda: advance(0, 0),    # loads (or compiles) the kernel
-                          law_args=law_arguments(inputs, work), on_compile=on_compile)
+                          law=ctrl, law_args=lambda: law_arguments(inputs, work),
+                          on_compile=on_compile)
     else:
         plants_b, ctrl_b, sig_b, sched_b = inputs.bundles(0)
         loop = python_loop(ctrl)

@@ -36,7 +36,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from .. import plants
 from ..errors import ConfigError
 from ..extras import require
 from ..kernels import funnel as kfunnel
@@ -56,7 +55,7 @@ _D, _L, _TBAR, _QD, _VD, _AD, _RHO, _DRHO = range(8)
 
 def model(scenario):
     """The scenario's actual arm as a native MuJoCo model (``mujoco_plant.MujocoArm``)."""
-    return mujoco_plant.build(plants.build(scenario.plant)[0], native=True)
+    return mujoco_plant.build(scenario.models()[0], native=True)
 
 
 class MujocoPlant(SampledPlant):

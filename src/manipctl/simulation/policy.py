@@ -118,7 +118,8 @@ class Policy:
         # law that does not compile is one line; a compilation is announced)
         warm_up = lambda: self(0.0, inputs.y0[:n], inputs.y0[n:2 * n])  # noqa: E731
         if eng is not None:
-            engine.first_call(eng, warm_up, law_args=law_arguments(inputs, work),
+            engine.first_call(eng, warm_up, law=law,
+                              law_args=lambda: law_arguments(inputs, work),
                               on_compile=on_compile)
         else:
             warm_up()
@@ -234,11 +235,12 @@ def _python_step(law):
     return kpolicy.bind(None, sample=bind_python(law).sample).step
 
 
-def policy(scenario, controller=None, rate_hz: float | None = None) -> Policy:
+def policy(scenario, controller=None, rate_hz: float | None = None, *,
+           on_compile: engine.OnCompile | None = None) -> Policy:
     """The scenario's law (or ``controller``: a name, a ``Controller`` or a configured
     one) as a stateful ``Policy``: ``tau = policy(t, q, dq)`` at ``rate_hz`` (default:
     the scenario's ``control.rate_hz``)."""
-    return Policy(scenario, controller, rate_hz)
+    return Policy(scenario, controller, rate_hz, on_compile=on_compile)
 
 
 __all__ = ["LeftFunnel", "Policy", "policy"]

@@ -1,6 +1,6 @@
 """``simulate``: one run of any law on any plant engine, prepared once and handed to its
 driver: the compiled or interpreted loop (``simulation.loop.run``) or MuJoCo
-(``simulation.mujoco``, imported when a scenario asks for it).
+(``simulation.mujoco``: MuJoCo itself is imported only when a scenario asks for it).
 
 Layer: simulation (imports ``engine``, ``result``, ``scenario`` and the drivers beside it).
 Used by ``simulation.convergence``, the facade and the layers above.
@@ -13,6 +13,7 @@ from collections.abc import Callable
 from .. import engine
 from ..result import SimulationResult
 from ..scenario import Scenario
+from . import mujoco
 from .inputs import KernelInputs, check_arguments, inputs_for
 from .loop import run
 
@@ -37,9 +38,11 @@ def simulate(scenario: Scenario, controller=None, *, refine: int = 1,
     """
     check_arguments("simulate", scenario, refine=refine, dt=dt, record_every=record_every,
                     chunks=chunks, progress=progress)
+    if inputs is not None and (controller is not None or refine != 1 or dt is not None
+                               or record_every is not None):
+        raise TypeError("simulate: inputs= were prepared with their own controller, refine, "
+                        "dt and record_every: give those to inputs_for, not here")
     if scenario.plant.engine == "mujoco":
-        from . import mujoco  # the optional extra (and its import), only when asked for
-
         return mujoco.simulate(scenario, controller, refine=refine, dt=dt,
                                record_every=record_every, progress=progress,
                                on_compile=on_compile, inputs=inputs)

@@ -156,7 +156,8 @@ class CompiledPlant(SampledPlant):
     held (the kernel's sampled-data path; its own samples removed from the schedule)."""
 
     def __init__(self, scenario, controller=None, *, stops: bool | None = None,
-                 record_every: int | None = None):
+                 record_every: int | None = None, on_compile=None):
+        """``on_compile``: see ``engine.first_call``."""
         inputs = prepare(scenario, controller, record_every=record_every, record=True)
         if inputs.sample_period <= 0:
             raise ValueError("control.rate_hz: a plant stepped between samples needs a "
@@ -173,6 +174,8 @@ class CompiledPlant(SampledPlant):
         plants_b, ctrl_b, sig_b, sched_b = inputs.bundles(0)
         ctrl_b = ctrl_b._replace(uses_funnel=self.stops)
         self._bundles = (plants_b, ctrl_b, sig_b, sched_b)
+        engine.first_call(self._engine, lambda: self._integrate(0, 0),   # loads or compiles
+                          on_compile=on_compile)
 
     def reset(self) -> None:
         super().reset()

@@ -44,7 +44,7 @@ class StudySpec:
     seed: int = 0
     record_every: int = 20
     laws: tuple[str, ...] = ()         # the source of every law loaded by --law (shipped)
-    batch: int = 0                     # runs per lock-step batch (manipctl.batch); 0: one by one
+    batch: int = 0                     # runs per lock-step batch (simulation.batch); 0: one by one
 
     # ------------------------------------------------------------------ laws
     def load_laws(self) -> None:

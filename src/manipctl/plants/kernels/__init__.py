@@ -18,12 +18,13 @@ else of manipctl. Used by: the builders, ``plants.kinds`` (the list), ``plants.d
 and, through ``plants.kinds.KINDS``, the engine generator.
 
 Like ``manipctl.kernels``, this package drops numba's cached code of its functions when any
-of its sources changed (numba keys a cached function on its own file only, and ``chain``
-inlines ``spatial``).
+of its sources, or of ``manipctl.kernels`` whose building blocks they inline, changed (numba
+keys a cached function on its own file only, and ``chain`` inlines ``spatial``).
 """
 
 from pathlib import Path as _Path
 
+from ... import kernels as _kernels
 from ...kernels import purge_stale_cache
 
-purge_stale_cache(_Path(__file__).parent)
+purge_stale_cache(_Path(__file__).parent, _Path(_kernels.__file__).parent)
