@@ -6,7 +6,9 @@ issue "Layers without circles" counted 4 budget checks, 3 resolutions and 2 plan
 from __future__ import annotations
 
 import collections
+import contextlib
 
+import numpy as np
 import pytest
 
 from manipctl import controllers, plants
@@ -72,3 +74,66 @@ def test_the_count_sees_a_second_preparation(counted):
     assert counted["signal tables"] == 1 and counted[("resolve", "ftnhc-ppc")] == 1
     simulate(sc, "ctc")
     assert counted["run budget"] == 3 and counted[("resolve", "ctc")] == 1
+
+
+def test_what_a_scenario_made_once_is_each_callers_own():
+    """The tables are made once, but a caller that writes into its copy changes no later
+    run; a scenario that differs in its gains only shares the plant models."""
+    sc = scenario.load("paper", ["sim.horizon=0.01"])
+    rho0 = sc.rho(0.0).copy()
+    sc.funnel_table(2)[:, 1] = 99.0
+    sc.signal_tables(2)["reference"][:] = 0.0
+    assert np.array_equal(sc.rho(0.0), rho0)
+    assert sc.signal_tables(2)["reference"].any()
+    gains = sc.gains("ctc")
+    other = sc.with_controllers({**sc.controllers, "ctc": gains.__class__(kp=9.0)})
+    assert other.models() is sc.models() and other.gains("ctc").kp == 9.0
+    assert sc.gains("ctc") == gains                  # its own resolution, not the other's
+
+
+def test_simulate_refuses_arguments_its_prepared_inputs_would_ignore():
+    sc = scenario.load("paper", ["sim.horizon=0.01"])
+    prepared = inputs.inputs_for(sc)
+    from manipctl import simulate
+
+    assert simulate(sc, inputs=prepared).steps == 100
+    with pytest.raises(TypeError, match="inputs= were prepared with their own controller"):
+        simulate(sc, "ctc", inputs=prepared)
+    with pytest.raises(TypeError, match="inputs= were prepared"):
+        simulate(sc, refine=2, inputs=prepared)
+
+
+def test_a_first_call_tries_only_the_law_that_runs(monkeypatch):
+    """An engine shared by the laws of one file: its first call tries the law being run on
+    that law's arguments (a neighbour with other gains would fail on them), and a
+    compilation error names that law."""
+    from manipctl import engine
+    from manipctl.engine import compiling
+
+    tried = []
+    monkeypatch.setattr(compiling, "check_law", lambda law, args: tried.append((law, args)))
+
+    class Fake:
+        family, controllers, title = "law-first", ("first", "second"), "two laws"
+        compiled = False
+
+        def needs_compiling(self):
+            return not self.compiled
+
+        def compile_estimate(self):
+            return 1.0
+
+        def record_compile_time(self, seconds):
+            pass
+
+    eng = Fake()
+
+    def call():
+        eng.compiled = True
+
+    made = []
+    engine.first_call(eng, call, law="second", law_args=lambda: made.append(1) or "args",
+                      on_compile=lambda e: contextlib.nullcontext())
+    assert tried == [("second", "args")] and made == [1]
+    engine.first_call(eng, call, law="second", law_args=lambda: made.append(1))
+    assert made == [1], "a compiled engine makes no trial arguments"
