@@ -10,6 +10,7 @@ that it can be replayed exactly.
 from __future__ import annotations
 
 import os
+import threading
 import tomllib
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
@@ -45,6 +46,8 @@ SECTIONS = {
     "metrics": MetricsConfig,
 }
 SIGNALS = ("reference", "disturbance")
+#: one derivation at a time (re-entrant: resolving a law may build the plant models)
+_DERIVING = threading.RLock()
 TOP_LEVEL = ("name", "description", *SECTIONS, *SIGNALS, "faults", "controllers", "montecarlo")
 
 
@@ -74,9 +77,10 @@ class Scenario:
 
     # ------------------------------------------------------------------ derived data
     def _once(self, key, make):
-        if key not in self._derived:
-            self._derived[key] = make()
-        return self._derived[key]
+        with _DERIVING:                  # the comparison's threads share a scenario
+            if key not in self._derived:
+                self._derived[key] = make()
+            return self._derived[key]
 
     def models(self):
         """(actual, nominal) ``PlantModel``s of the scenario's plant, built once."""
