@@ -184,7 +184,7 @@ def test_an_unwritable_cache_is_one_line(tmp_path, monkeypatch):
     from manipctl.controllers import plugins
 
     with pytest.raises(ConfigError, match="cannot copy it into the cache"):
-        plugins.module_from_source(b"X = 1\n", "my_law.py")
+        plugins.module_from_source(b"X = 1  # a module no other test imports\n", "my_law.py")
     with pytest.raises(ManipctlError, match="cannot write the compiled-code cache"):
         engine.load_module("manipctl_engine", "law-never",
                            engine.generate.single([controllers.BUILTIN[-1].law], kinds.KINDS,

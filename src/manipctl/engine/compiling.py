@@ -76,9 +76,10 @@ def first_call(eng, call, *, law=None, law_args=None,
             with shown, vector_width(width):
                 call()
         except NumbaError as err:
-            if eng.family == "builtin":
+            law = law or next(iter(eng.controllers), None)
+            if eng.family == "builtin" or law is None:     # manipctl's own code: a bug
                 raise
-            raise CompileError(compile_reason(err, law or eng.controllers[0])) from err
+            raise CompileError(compile_reason(err, law)) from err
         if fresh:
             eng.record_compile_time(time.perf_counter() - start)
 

@@ -93,6 +93,7 @@ class InterpretedLoop:
     family: str = "interpreted"
     title: str = "the kernels of the interpreted loop"
     vectorized: bool = False
+    controllers: tuple = ()          # no law of its own: a Python law is not compiled
 
     @property
     def marker(self) -> Path:

@@ -13,7 +13,6 @@ Layer: simulation (imports ``engine``, ``controllers``, ``plants``, ``result``, 
 
 from __future__ import annotations
 
-import contextlib
 import time
 from collections.abc import Callable
 
@@ -145,14 +144,11 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
     else:
         plants_b, ctrl_b, sig_b, sched_b = inputs.bundles(0)
         loop = python_loop(ctrl)
-        warmup = engine.InterpretedLoop()
-        fresh = warmup.needs_compiling()
-        started = time.perf_counter()
-        shown = (on_compile or engine.announce)(warmup) if fresh else contextlib.nullcontext()
-        with shown:
-            engine.check_law(ctrl, law_arguments(inputs, work))   # compiles what it calls
-        if fresh:
-            warmup.record_compile_time(time.perf_counter() - started)
+        # the law tried on the initial state, which compiles the kernels it calls from
+        # Python (announced the first time on this machine)
+        engine.first_call(engine.InterpretedLoop(),
+                          lambda: engine.check_law(ctrl, law_arguments(inputs, work)),
+                          on_compile=on_compile)
 
         def advance(k0, k1):
             loop(plants_b, ctrl_b, sig_b, sched_b, carry, record, work, k0, k1)
