@@ -4,7 +4,7 @@
 run's budget and lays out the grid, the signal tables, the funnel and the measurement
 noise as arrays (``KernelInputs``): each driver (the compiled and interpreted loops, the
 policy, the sampled-data plants, the batch) starts from them, and what they hold (the
-models, the law, the budget) travels with the run up to its result.
+models, the law) travels with the run up to its result.
 
 Layer: simulation (imports ``controllers``, ``plants``, ``scenario``, ``errors`` and
 ``kernels``). Used by the other drivers of ``simulation``.
@@ -24,7 +24,7 @@ from ..kernels import bundles
 from ..kernels import step as kstep
 from ..plants.kinds import kind_of
 from ..scenario import Scenario
-from ..scenario.budget import Budget, check_budget
+from ..scenario.budget import check_budget
 from ..scenario.components import per_joint
 
 
@@ -99,7 +99,6 @@ class KernelInputs:
     tau_limit: np.ndarray
     y0: np.ndarray
     every: int                        # the record interval in steps
-    budget: Budget                    # what the run takes (checked before allocating)
 
     @property
     def controller(self) -> controllers.Controller:
@@ -144,8 +143,8 @@ def inputs_for(scenario: Scenario, controller=None, *, refine: int = 1,
     else:
         law = controllers.resolve(controller, scenario)
     every = record_every or scenario.sim.record_every * refine
-    budget = check_budget(scenario, law, refine=refine, dt=dt, record_every=every,
-                          record=record, every_key=every_key)
+    check_budget(scenario, law, refine=refine, dt=dt, record_every=every,
+                 record=record, every_key=every_key)
     actual, nominal = scenario.models()
     kind_of(actual), kind_of(nominal)          # a kind outside plants.kinds.KINDS: an error
     n = actual.dof
@@ -190,5 +189,4 @@ def inputs_for(scenario: Scenario, controller=None, *, refine: int = 1,
         funnel=scenario.funnel_table(n), signals=scenario.signal_tables(n),
         grid=grid, step_flags=step_flags, sample_period=sample_period,
         noise=np.ascontiguousarray(noise), quantization=quantization,
-        delay=int(cfg.delay_samples), tau_limit=tau_limit, y0=y0, every=every,
-        budget=budget)
+        delay=int(cfg.delay_samples), tau_limit=tau_limit, y0=y0, every=every)
