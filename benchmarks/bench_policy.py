@@ -35,7 +35,7 @@ def assembled(scenario):
     """A sample of the letter's law from the separate routines (way 2)."""
     inputs = prepare(scenario)
     law = inputs.controller
-    eng = engine.for_controller(law)
+    eng = engine.for_controller(law, inputs.actual)
     mod, kind = eng.module, np.int64(eng.kind_of(law))
     n, m = inputs.actual.dof, inputs.state_size
     nominal = inputs.nominal.bundle()

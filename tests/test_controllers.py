@@ -45,15 +45,16 @@ def nominal_runs():
 
 
 def test_builtin_list_is_the_registry_and_the_engine_kinds():
-    """One list: the built-in names are unique, registered in list order, and each law's
-    kind in the engine is its position in the list."""
+    """One list: the built-in names are unique, registered in list order, and each law
+    has an entry of its own (its own module and address)."""
     from manipctl import engine
 
     names = [c.name for c in controllers.BUILTIN]
     assert len(set(names)) == len(names)
     assert controllers.names()[:len(names)] == names
-    eng = engine.builtin()
-    assert [eng.kind_of(c) for c in controllers.BUILTIN] == list(range(len(names)))
+    parts = [engine.law_part(c) for c in controllers.BUILTIN]
+    assert len({p.module.__name__ for p in parts}) == len(names)
+    assert len({p.family for p in parts}) == len(names)
     for name in NEW:
         c = controllers.get(name)
         assert c.source and c.equations

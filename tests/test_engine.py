@@ -17,7 +17,7 @@ import pytest
 
 from manipctl import controllers, engine
 from manipctl.controllers.base import Controller, Gains
-from manipctl.errors import ConfigError, ManipctlError
+from manipctl.errors import ConfigError
 from manipctl.kernels import loop
 from manipctl.plants import kinds
 from manipctl.plants.model import PlantModel
@@ -25,21 +25,21 @@ from manipctl.plants.model import PlantModel
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_the_builtin_engine_imports_law_i_as_kind_i():
-    """The generated source, read back: kind i's branch calls the law of BUILTIN[i], and
-    every plant kind of the list has its own branch; no `else` stands for a kind."""
-    source = Path(engine.builtin().module.__file__).read_text()
-    assert len(re.findall(r" as _law\d+$", source, re.M)) == len(controllers.BUILTIN)
-    for i, c in enumerate(controllers.BUILTIN):
-        module, name = re.search(rf"from (\S+) import (\w+) as _law{i}\b", source).groups()
-        assert (module, name) == (c.law.py_func.__module__, c.law.py_func.__name__)
-        assert f"if kind == {i}:" in source or f"elif kind == {i}:" in source
-    law = source[source.index("def law("):source.index("def law_routine(")]
-    assert "else:" not in law
-    dynamics = source[source.index("def _dynamics("):source.index("def dynamics(")]
-    assert [f"kind == {i}" in dynamics for i in range(len(kinds.KINDS))] == \
-        [True] * len(kinds.KINDS)
-    assert "else:" not in dynamics
+def test_a_loop_is_one_plant_kind_and_no_law_and_an_entry_is_one_law():
+    """The generated sources, read back: the loop of kind i imports that kind's functions
+    and no law (it calls a law through its address); a law's entry imports that law and
+    nothing of a plant."""
+    for i, kind in enumerate(kinds.KINDS):
+        source = Path(engine.kind_loop(i).__file__).read_text()
+        imported = {m for m in re.findall(r"^from (\S+) import \w+ as _", source, re.M)
+                    if not m.startswith("manipctl.kernels")}      # the loop's own kernels
+        assert imported == {kind.mass_matrix.py_func.__module__}
+        assert "_law" not in source and "_abi.call(address" in source
+    for c in controllers.BUILTIN:
+        source = Path(engine.law_part(c).module.__file__).read_text()
+        assert re.findall(r"^from (\S+) import (\w+) as _law$", source, re.M) == [
+            (c.law.py_func.__module__, c.law.py_func.__name__)]
+        assert "plants" not in source
 
 
 def test_an_unknown_plant_kind_is_an_error_not_another_kind():
@@ -55,28 +55,38 @@ def test_an_unknown_plant_kind_is_an_error_not_another_kind():
         dynamics.mass_matrix(model, np.zeros(2))
 
 
-def test_a_user_law_leaves_the_builtin_engine_alone(tmp_path):
-    """In fresh processes: the built-in engine's module is the same with and without a
-    law file loaded (its name is its digest), and it loads without compiling."""
+def test_a_user_law_compiles_its_entry_and_leaves_the_loop_alone(tmp_path):
+    """In fresh processes: the loop of the two-link kind is the same module with and
+    without a law file loaded (its name is its digest) and loads without compiling; the
+    law's own entry is the one part left to compile, and compiled once it is cached."""
     import manipctl
 
     manipctl.simulate(manipctl.load_scenario("paper", ["sim.horizon=0.001"]))  # compiled
+    law_file = tmp_path / "fresh_law.py"
+    law_file.write_text((ROOT / "examples/laws/ctc_user.py").read_text()
+                        + f"\n# {time.time_ns()}: a file no other test compiled\n")
     script = textwrap.dedent(f"""
         import sys
         import manipctl
         from manipctl import engine
+        models = manipctl.load_scenario("paper").models()
+        fresh = []
         if sys.argv[1] == "law":
-            (law,) = manipctl.load_laws({str(ROOT / "examples/laws/ctc_user.py")!r})
-            engine.for_controller(law)
-        eng = engine.builtin()
-        print(eng.module.__name__, eng.needs_compiling())
+            (law,) = manipctl.load_laws({str(law_file)!r})
+            eng = engine.for_controller(law, models[0])
+            fresh = [p.family for p in eng.parts if p.needs_compiling()]
+            manipctl.simulate(manipctl.load_scenario("paper", ["sim.horizon=0.001"]), law)
+        loop = engine.for_controller(manipctl.controllers.get("ctc"), models[0]).parts[1]
+        print(loop.module.__name__, loop.needs_compiling(), ",".join(fresh) or "-")
     """)
     names = []
-    for arg in ("plain", "law"):
+    for arg in ("plain", "law", "law"):
         out = subprocess.run([sys.executable, "-c", script, arg], capture_output=True,
                              text=True, check=True, env=os.environ)
         names.append(out.stdout.split())
-    assert names[0] == names[1] and names[0][1] == "False"
+    assert names[0][:2] == names[1][:2] == names[2][:2] and names[0][1] == "False"
+    assert names[1][2].startswith("law-") and "loop" not in names[1][2]
+    assert names[2][2] == "-", "the law's entry compiled once is loaded from the cache"
 
 
 def test_the_fingerprint_follows_helpers_and_frozen_globals(tmp_path, monkeypatch):
@@ -177,18 +187,129 @@ def test_a_nested_law_is_refused_when_its_engine_is_built():
         engine.import_line("_law0", nested)
 
 
-def test_an_unwritable_cache_is_one_line(tmp_path, monkeypatch):
+def test_an_unwritable_cache_is_one_warning_and_compiles_in_memory(tmp_path, monkeypatch,
+                                                                  capfd):
+    """A cache folder that cannot be written (here a file in its place) is one warning
+    line; the law file's copy and the engine modules go to a temporary folder of the
+    process, and a law's entry compiles there and runs."""
     blocked = tmp_path / "file"
     blocked.write_text("not a folder")
     monkeypatch.setenv("MANIPCTL_CACHE_DIR", str(blocked))
     from manipctl.controllers import plugins
 
-    with pytest.raises(ConfigError, match="cannot copy it into the cache"):
-        plugins.module_from_source(b"X = 1  # a module no other test imports\n", "my_law.py")
-    with pytest.raises(ManipctlError, match="cannot write the compiled-code cache"):
-        engine.load_module("manipctl_engine", "law-never",
-                           engine.generate.single([controllers.BUILTIN[-1].law], kinds.KINDS,
-                                                  "t"))
+    module = plugins.module_from_source(b"X = 1  # a module no other test imports\n",
+                                        "my_law.py")
+    assert module.X == 1 and not str(module.__file__).startswith(str(blocked))
+    entry = engine.load_module("manipctl", "law-in-memory",
+                               engine.generate.law_entry(controllers.get("ctc").law, "t"))
+    assert not str(entry.__file__).startswith(str(blocked))
+    from manipctl.kernels import law_abi
+
+    assert law_abi.address(entry.entry) > 0
+    warnings = [ln for ln in capfd.readouterr().err.splitlines() if "warning" in ln]
+    assert len(warnings) == 2, warnings           # one per folder: the laws' and the cache
+    assert all("cannot write the cache" in w and "compiling in memory" in w for w in warnings)
+    assert not blocked.is_dir()
+
+
+def test_a_writable_cache_gives_no_warning(tmp_path, capfd):
+    from manipctl.cache import writable_dir
+
+    assert writable_dir(tmp_path / "new" / "cache") == tmp_path / "new" / "cache"
+    assert "warning" not in capfd.readouterr().err
+
+
+def test_a_damaged_cache_entry_is_discarded_and_rebuilt_never_loaded(tmp_path):
+    """A law's entry compiled and cached, its machine code then damaged on disk: the next
+    process says so in one line, compiles it again and gets the same run; the one after
+    loads the rebuilt entry silently."""
+    law_file = tmp_path / "damaged_law.py"
+    law_file.write_text((ROOT / "examples/laws/ctc_user.py").read_text()
+                        + f"\n# {time.time_ns()}: a file no other test compiled\n")
+    script = textwrap.dedent(f"""
+        import sys
+        import manipctl
+        from manipctl import engine
+        (law,) = manipctl.load_laws({str(law_file)!r})
+        r = manipctl.simulate(manipctl.load_scenario("paper", ["sim.horizon=0.01"]), law)
+        fn = engine.law_part(law).function
+        print(repr(float(r.q[-1, 0])), fn._cache._cache_path, fn._cache._cache_file._index_name)
+    """)
+
+    def run():
+        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                             check=True, env=os.environ)
+        return out.stdout.split(), out.stderr
+
+    (first, folder, index), _ = run()
+    data = [p for p in Path(folder).glob(index.replace(".nbi", "") + "*.nbc")]
+    assert data, "the entry's compiled code is on disk"
+    for path in data:
+        path.write_bytes(b"not what numba wrote")
+    (second, *_), err = run()
+    assert second == first
+    assert len([ln for ln in err.splitlines() if "discarded a damaged cache entry" in ln]) == 1
+    (third, *_), err = run()
+    assert third == first and "damaged" not in err and "compiling" not in err
+
+
+def test_parts_compiled_side_by_side_are_announced_once_and_loaded_after(tmp_path, paper):
+    """``compile_all``: the parts a comparison needs (here two new laws' entries; the
+    loop is cached) compile in worker processes, announced once; this process then loads
+    them from the cache without compiling, and each part's time is recorded."""
+    import contextlib
+
+    from manipctl.simulation import compile_all
+
+    text = (ROOT / "examples/laws/ctc_user.py").read_text()
+    laws = []
+    for i in range(2):
+        path = tmp_path / f"side_by_side_{i}.py"
+        path.write_text(text.replace('"ctc-user"', f'"ctc-side-{i}"')
+                        + f"\n# {time.time_ns()}\n")
+        laws += controllers.load_laws(str(path))
+    jobs = []
+
+    @contextlib.contextmanager
+    def hook(job):
+        jobs.append(job)
+        yield
+
+    parts = [engine.law_part(c) for c in laws]
+    assert all(p.needs_compiling() for p in parts)
+    compile_all(paper, [*laws, "ctc"], on_compile=hook, workers=2)
+    assert len(jobs) == 1 and {p.family for p in jobs[0].parts} >= {p.family for p in parts}
+    assert jobs[0].workers == 2 and "on 2 cores" in jobs[0].title
+    assert not any(p.needs_compiling() for p in parts)
+    assert all(not p.function.signatures for p in parts), "compiled by the workers"
+    times = engine.compile_times()
+    assert all(times[p.family] > 0 for p in parts)
+    compile_all(paper, laws, on_compile=hook)
+    assert len(jobs) == 1, "nothing left to compile: no announcement"
+
+
+def test_an_estimate_is_measured_for_its_shape_or_says_it_is_a_first_guess(tmp_path,
+                                                                           monkeypatch):
+    monkeypatch.setenv("MANIPCTL_CACHE_DIR", str(tmp_path))
+    assert engine.compile_estimate("law-mine") == (1.5, False)     # nothing measured here
+    engine.record_compile_time("law-other", 0.8)
+    assert engine.compile_estimate("law-mine") == (0.8, False)     # another law: a guess
+    engine.record_compile_time("law-mine", 0.6)
+    assert engine.compile_estimate("law-mine") == (0.6, True)
+    assert engine.compile_estimate("loop-twolink") == (25.0, False)
+    from types import SimpleNamespace
+
+    def job(*estimates, workers=1):
+        return engine.Compilation(tuple(
+            SimpleNamespace(title=f"the law 'l{i}'", family=f"law-l{i}",
+                            compile_estimate=lambda e=e: e) for i, e in enumerate(estimates)),
+            workers=workers)
+
+    assert job((2.0, False)).estimate_text() == "about 2 s: a first guess"
+    assert job((2.0, True)).estimate_text() == "about 2 s, as measured here"
+    assert job((2.0, True), (1.0, False)).estimate_text().endswith("a first guess")
+    assert job((20.0, True), (4.0, True), (4.0, True), workers=2).seconds == 20.0
+    assert job((6.0, True), (6.0, True), (6.0, True), workers=2).seconds == 9.0
 
 
 def test_two_threads_first_calling_one_engine_announce_its_compilation_once(monkeypatch):
@@ -206,10 +327,18 @@ def test_two_threads_first_calling_one_engine_announce_its_compilation_once(monk
         yield
 
     class Fake:
-        family, controllers, compiled = "builtin", (), False
+        family, title, controllers, compiled, vectorized = "loop-x", "x", (), False, False
+        signature = None
+
+        @property
+        def parts(self):
+            return (self,)
 
         def needs_compiling(self):
             return not self.compiled
+
+        def compile_estimate(self):
+            return 1.0, True
 
         def record_compile_time(self, seconds):
             recorded.append(seconds)

@@ -25,7 +25,7 @@ def python_zoh_loop(scenario, policy):
     scenario's grid, d(t), L(t), tau_bar(t) at the stage times (the step's midpoint as
     activity time), the policy called at each sample instant, its command held."""
     inputs = prepare(scenario)
-    mod = engine.builtin().module
+    mod = engine.plant_loop(inputs.actual).module
     plant = inputs.actual.bundle()
     n = inputs.actual.dof
     sig = inputs.signals

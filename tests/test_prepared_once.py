@@ -104,9 +104,8 @@ def test_simulate_refuses_arguments_its_prepared_inputs_would_ignore():
 
 
 def test_a_first_call_tries_only_the_law_that_runs(monkeypatch):
-    """An engine shared by the laws of one file: its first call tries the law being run on
-    that law's arguments (a neighbour with other gains would fail on them), and a
-    compilation error names that law."""
+    """An engine's first call tries the law being run on that law's arguments (a
+    neighbour with other gains would fail on them), and only while something compiles."""
     from manipctl import engine
     from manipctl.engine import compiling
 
@@ -115,13 +114,17 @@ def test_a_first_call_tries_only_the_law_that_runs(monkeypatch):
 
     class Fake:
         family, controllers, title = "law-first", ("first", "second"), "two laws"
-        compiled = False
+        compiled, vectorized, signature = False, False, None
+
+        @property
+        def parts(self):
+            return (self,)
 
         def needs_compiling(self):
             return not self.compiled
 
         def compile_estimate(self):
-            return 1.0
+            return 1.0, True
 
         def record_compile_time(self, seconds):
             pass

@@ -146,12 +146,16 @@ def test_a_law_that_produces_nan_is_reported_as_diverged(paper, law_file):
     assert r.metrics["status"] == "diverged" and np.all(np.isfinite(r.q))
 
 
-def test_the_laws_of_a_file_share_an_engine_by_content(law_file):
-    """The laws of one file compile into one engine of their own; a copy of the file
-    elsewhere is the same module (content-addressed), an edited one another."""
+def test_each_law_of_a_file_has_its_own_entry_and_shares_the_loop(law_file, paper):
+    """Each law of a file compiles into an entry of its own, which the loop of the arm's
+    kind calls (the same loop as the built-in laws'); a copy of the file elsewhere is the
+    same module (content-addressed), an edited one another."""
     laws = controllers.load_laws(str(law_file))
-    engines = {engine.for_controller(c).module.__name__ for c in laws}
-    assert len(engines) == 1 and engine.builtin().module.__name__ not in engines
+    actual = paper.models()[0]
+    entries = {engine.law_part(c).module.__name__ for c in laws}
+    loops = {engine.for_controller(c, actual).module.__name__
+             for c in [*laws, controllers.get("ctc")]}
+    assert len(entries) == len(laws) and len(loops) == 1
     copy = law_file.parent / "copy" / "same.py"
     copy.parent.mkdir(exist_ok=True)
     copy.write_text(law_file.read_text())

@@ -19,6 +19,7 @@ from typing import NoReturn
 import click
 
 from ..errors import ManipctlError
+from . import progress
 from .tables import console
 
 
@@ -70,12 +71,14 @@ class Group(click.Group):
 @click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="manipctl")
 @click.option("--debug", is_flag=True,
-              help="On an error, also print its full cause (e.g. numba's compile message).")
+              help="On an error, also print its full cause (e.g. numba's compile message); "
+                   "after a compilation, the time of each part.")
 @click.pass_context
 def main(ctx, debug):
     """Robust trajectory tracking for robot manipulators (finite-time nonlinear
     H-infinity control with prescribed performance, and its baselines)."""
     ctx.meta["manipctl.debug"] = debug
+    progress.DEBUG = debug
 
 
 def _register():

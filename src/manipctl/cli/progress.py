@@ -3,8 +3,8 @@ plain lines in a log) and the announcement of an engine's first compilation
 (``compile_status``: a bar that fills with the expected time, or a line before and after).
 
 Layer: ``manipctl.cli`` (the top); imports rich and nothing of manipctl: ``compile_status``
-is a plain function of the engine being compiled (its ``title`` and ``compile_estimate()``)
-returning a context manager, handed to the simulation layer by ``cli/__init__.py``. Used by
+is a plain function of what is being compiled (its ``title`` and estimate) returning
+a context manager, handed to the simulation layer by ``cli/__init__.py``. Used by
 the command modules.
 """
 
@@ -20,22 +20,51 @@ from rich.progress import BarColumn, ProgressColumn, TextColumn, TimeElapsedColu
 from rich.progress import Progress as Bar
 from rich.text import Text
 
+#: set by ``manipctl --debug``: ``compile_status`` then prints what each part took
+DEBUG = False
+#: the seconds this process spent inside ``compile_status`` (a count's elapsed time and
+#: ETA leave them out: compiling is not stepping)
+_compiling = {"seconds": 0.0}
+_compiling_lock = threading.Lock()
+
+
+def compile_seconds() -> float:
+    """The seconds this process has spent compiling so far (``compile_status``)."""
+    with _compiling_lock:
+        return _compiling["seconds"]
+
 
 @contextlib.contextmanager
-def compile_status(eng):
-    """Around a call that compiles an engine: on a terminal a bar that fills with the
-    expected time, elsewhere one line before and one after (for logs and CI)."""
-    estimate = eng.compile_estimate()
-    what = (f"compiling the closed loop for {eng.title} (once, about {estimate:.0f} s; "
-            "later runs load it from the cache)")
+def compile_status(job):
+    """Around a call that compiles (``job``: the engine's ``Compilation``, its ``title``,
+    ``seconds`` and ``estimate_text()``): on a terminal a bar that fills with the expected
+    time, elsewhere one line before and one after (for logs and CI). With ``DEBUG`` the
+    line after gives each part's time."""
+    estimate = job.seconds
+    what = (f"compiling {job.title} (once, {job.estimate_text()}; later runs load it from "
+            "the cache)")
     err = Console(stderr=True, highlight=False)
     start = time.perf_counter()
-    if not err.is_terminal:
-        print(f"manipctl: {what}", file=sys.stderr, flush=True)
-        yield
-        print(f"manipctl: compiled in {time.perf_counter() - start:.0f} s", file=sys.stderr,
-              flush=True)
-        return
+
+    def done_line():
+        line = f"compiled {job.title} in {time.perf_counter() - start:.1f} s"
+        return line + (f" ({job.times_text()})" if DEBUG and job.times_text() else "")
+
+    try:
+        if not err.is_terminal:
+            print(f"manipctl: {what}", file=sys.stderr, flush=True)
+            yield
+            print(f"manipctl: {done_line()}", file=sys.stderr, flush=True)
+            return
+        yield from _compile_bar(err, what, estimate, start)
+        err.print(done_line(), markup=False, soft_wrap=True)
+    finally:
+        with _compiling_lock:
+            _compiling["seconds"] += time.perf_counter() - start
+
+
+def _compile_bar(err, what, estimate, start):
+    """The bar of ``compile_status`` on a terminal (a generator: yields once)."""
     # the sentence on a line of its own (in a bar's text column a narrow terminal cut it)
     err.print(what, markup=False, soft_wrap=True)
     done = threading.Event()
@@ -54,8 +83,6 @@ def compile_status(eng):
         finally:
             done.set()
             ticker.join()
-    err.print(f"compiled the closed loop for {eng.title} in "
-              f"{time.perf_counter() - start:.0f} s")
 
 
 # ---------------------------------------------------------------------- progress
@@ -87,10 +114,17 @@ class Progress:
         self._printed = 0                 # the count of the last plain line
         self._first: tuple[float, int] | None = None  # (when, count) at the first item done
         self._start = time.perf_counter()
+        self._compiled_before = compile_seconds()
+
+    @property
+    def compiling(self) -> float:
+        """The seconds spent compiling since the count began."""
+        return compile_seconds() - self._compiled_before
 
     @property
     def elapsed(self) -> float:
-        return time.perf_counter() - self._start
+        """The seconds since the count began, but those spent compiling."""
+        return time.perf_counter() - self._start - self.compiling
 
     def eta(self) -> float | None:
         """Seconds left at the rate of the items finished after the first one, so that the
@@ -141,6 +175,8 @@ class Progress:
             note = f" [{self.text}]" if self.text else ""
         else:                                # the last line: the note is over
             tail, note = f" in {self.elapsed:.1f} s", ""
+            if self.compiling >= 0.05:
+                tail += f" (and {self.compiling:.1f} s compiling before)"
         counted = "done" if self.done is None else self._counted()
         print(f"manipctl: {self.description}: {counted}{tail}{note}",
               file=sys.stderr, flush=True)

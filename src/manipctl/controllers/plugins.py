@@ -27,7 +27,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from ..cache import cache_dir
+from ..cache import cache_dir, writable_dir
 from ..errors import ConfigError, ManipctlError
 from ..io import write_bytes
 from .base import Controller
@@ -37,7 +37,7 @@ ORIGINS: dict[str, Path] = {}
 
 
 def _copy_directory() -> Path:
-    return cache_dir() / "laws"
+    return writable_dir(cache_dir() / "laws")
 
 
 def module_from_file(path: str | Path):
@@ -110,12 +110,18 @@ def is_installed(controller) -> bool:
 
 def source_of(controller) -> bytes | None:
     """The source text of a law loaded by ``--law`` (what a study ships to its workers)."""
-    module = sys.modules.get(getattr(getattr(controller.law, "py_func", controller.law),
-                                     "__module__", ""))
+    shipped = shipped_with(controller.law)
+    return shipped[0] if shipped else None
+
+
+def shipped_with(fn) -> tuple[bytes, Path] | None:
+    """(source text, the user's file) of the ``--law`` module that defines the function
+    ``fn`` (what another process imports with ``module_from_source``), else None."""
+    module = sys.modules.get(getattr(getattr(fn, "py_func", fn), "__module__", "") or "")
     path = getattr(module, "__file__", None)
     if module is None or module.__name__ not in ORIGINS or not path:
         return None
-    return Path(path).read_bytes()
+    return Path(path).read_bytes(), ORIGINS[module.__name__]
 
 
 def _where(err: BaseException, path: Path) -> str:

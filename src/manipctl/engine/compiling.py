@@ -20,11 +20,13 @@ import threading
 import time
 import traceback
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..cache import cache_dir
+from ..controllers import BUILTIN
 from ..controllers.plugins import origin_of
 from ..errors import ConfigError, ManipctlError
 from .sources import source_file
@@ -38,50 +40,132 @@ class CompileError(ManipctlError):
     """A law's kernel does not compile: names the user's file and line."""
 
 
-def announce(eng) -> contextlib.AbstractContextManager:
-    """Say, once, that the engine is being compiled (stderr), with the expected time."""
-    print(f"manipctl: compiling the closed loop for {eng.title} (once, about "
-          f"{eng.compile_estimate():.0f} s; cached in {cache_dir()})",
-          file=sys.stderr, flush=True)
+@dataclass
+class Compilation:
+    """What a first call compiles: the parts (``engines.Part``) that have no compiled code
+    yet, what they are expected to take together (``seconds``; ``measured``: every part's
+    figure was measured on this machine for a part of that shape, else it is a first
+    guess) and, once done, what each took (``times``: family -> seconds)."""
+
+    parts: tuple
+    times: dict = field(default_factory=dict)
+    workers: int = 1                 # processes compiling side by side (engine.parallel)
+
+    @property
+    def title(self) -> str:
+        titles = [p.title for p in self.parts]
+        laws = [t for t in titles if t.startswith("the law ")]
+        if len(titles) > 3 and len(laws) > 1:     # a comparison's laws: counted, not listed
+            titles = [t for t in titles if not t.startswith("the law ")] + [f"{len(laws)} laws"]
+        text = titles[0] if len(titles) == 1 else ", ".join(titles[:-1]) + " and " + titles[-1]
+        return text + (f" on {self.workers} cores" if self.workers > 1 else "")
+
+    @property
+    def seconds(self) -> float:
+        """The expected wall time: the parts' sum, shared by the workers (never less than
+        the longest part)."""
+        each = [p.compile_estimate()[0] for p in self.parts]
+        return max(max(each, default=0.0), sum(each) / self.workers)
+
+    @property
+    def measured(self) -> bool:
+        return all(p.compile_estimate()[1] for p in self.parts)
+
+    def estimate_text(self) -> str:
+        """"about 25 s, as measured here" or "about 25 s: a first guess"."""
+        how = "as measured here" if self.measured else "a first guess"
+        return f"about {self.seconds:.0f} s{', ' if self.measured else ': '}{how}"
+
+    def times_text(self) -> str:
+        """Each part's compile time: "the law 'x' 0.8 s, the closed loop of ... 24.1 s"."""
+        return ", ".join(f"{p.title} {self.times[p.family]:.1f} s" for p in self.parts
+                         if p.family in self.times)
+
+
+def announce(job: Compilation) -> contextlib.AbstractContextManager:
+    """Say, once, what is being compiled (stderr), with the expected time."""
+    print(f"manipctl: compiling {job.title} (once, {job.estimate_text()}; cached in "
+          f"{cache_dir()})", file=sys.stderr, flush=True)
     return contextlib.nullcontext()
 
 
 #: one first call at a time in a process: a second thread that needs the same engine (the
 #: comparison runs its own runs beside its studies) waits, then finds it compiled, so the
 #: compilation is announced, timed and recorded once (numba would compile it once anyway)
-_FIRST_CALLS = threading.RLock()
+FIRST_CALLS = threading.RLock()
+
+
+def _builtin(law) -> bool:
+    return any(c is law for c in BUILTIN)
 
 
 def first_call(eng, call, *, law=None, law_args=None,
                on_compile: OnCompile | None = None) -> None:
-    """Call ``call`` (the engine's first call in this process: zero steps). When that
-    compiles, it is announced through ``on_compile`` (default ``announce``), timed and
-    recorded; a batch engine compiles with the vector width forced. A user's law ``law``
-    (the one the caller runs) is tried on its own first (seconds: ``check_law`` on
-    ``law_args()``, a function: the trial's arguments are made only then), so that a law
-    that does not compile or writes out of bounds is one line, before any announcement."""
+    """Call ``call`` (the engine's first call in this process: zero steps). When parts of
+    ``eng`` have no compiled code yet, that is announced through ``on_compile`` (default
+    ``announce``, given the ``Compilation``), each part is timed and recorded: a law's
+    entry compiled first (its signature is known), then the rest by ``call``; a batch
+    engine compiles with the vector width forced. A user's law ``law`` (the one the caller
+    runs) is tried on its own first (``check_law`` on ``law_args()``, a function: the
+    trial's arguments are made only then), so that a law that does not compile or writes
+    out of bounds is one line, before any announcement."""
     from numba.core.errors import NumbaError
 
     if not eng.needs_compiling():          # compiled here or on disk: no lock, no trial
-        call()
-        return
-    with _FIRST_CALLS:
-        fresh = eng.needs_compiling()      # another thread may have compiled it meanwhile
-        start = time.perf_counter()
+        if _loaded(eng, call):
+            return
+    with FIRST_CALLS:
+        job = Compilation(tuple(p for p in eng.parts if p.needs_compiling()))
         try:
-            if fresh and eng.family != "builtin" and law is not None and law_args is not None:
+            if job.parts and law is not None and law_args is not None and not _builtin(law):
                 check_law(law, law_args())
-            shown = (on_compile or announce)(eng) if fresh else contextlib.nullcontext()
-            width = VECTOR_WIDTH if fresh and getattr(eng, "vectorized", False) else 0
+            shown = (on_compile or announce)(job) if job.parts else contextlib.nullcontext()
+            width = VECTOR_WIDTH if job.parts and eng.vectorized else 0
             with shown, vector_width(width):
-                call()
+                for part in job.parts:
+                    if part.signature is not None:
+                        job.times[part.family] = _timed(part.compile)
+                rest = [p for p in job.parts if p.signature is None]
+                seconds = _timed(lambda: _loaded(eng, call) or call())
+                for part in rest:
+                    job.times[part.family] = seconds
         except NumbaError as err:
             law = law or next(iter(eng.controllers), None)
-            if eng.family == "builtin" or law is None:     # manipctl's own code: a bug
+            if law is None or _builtin(law):          # manipctl's own code: a bug
                 raise
             raise CompileError(compile_reason(err, law)) from err
-        if fresh:
-            eng.record_compile_time(time.perf_counter() - start)
+        for part in job.parts:
+            if part.family in job.times:
+                part.record_compile_time(job.times[part.family])
+
+
+def _loaded(eng, call) -> bool:
+    """Call ``call`` (a first call: it loads what is compiled on disk); True when it
+    succeeded. A cache entry that fails to load (a truncated or corrupt file: anything but
+    numba's compile errors and manipctl's own, as a zero-step call computes nothing) is
+    discarded with one warning line, never loaded again; False: the caller compiles."""
+    from numba.core.errors import NumbaError
+
+    try:
+        call()
+        return True
+    except (NumbaError, ManipctlError):
+        raise
+    except Exception as err:  # noqa: BLE001 - whatever a damaged file makes numba raise
+        for part in eng.parts:
+            cache = getattr(getattr(part, "function", None), "_cache", None)
+            if cache is not None:
+                cache.flush()         # its index emptied: the next call compiles, saves
+        print(f"manipctl: warning: discarded a damaged cache entry of {eng.title} "
+              f"({type(err).__name__}: {str(err)[:80]}); compiling it again",
+              file=sys.stderr, flush=True)
+        return False
+
+
+def _timed(fn) -> float:
+    start = time.perf_counter()
+    fn()
+    return time.perf_counter() - start
 
 
 def where(err: BaseException, law) -> str:

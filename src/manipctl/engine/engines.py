@@ -1,18 +1,18 @@
-"""The engines: loaded engine modules with the lists they were generated from.
+"""The engines: loaded engine modules, the compiled parts a run needs, and their compile times.
 
-- ``builtin()``: the single-run engine of every law that ships with manipctl
-  (``controllers.BUILTIN``) over every plant kind (``plants.kinds.KINDS``): one disk-cached
-  kernel that a new scenario, plant or gain set reuses without compiling;
-- ``for_controller(c)``: the engine that runs ``c``: the built-in one, or, for a law from
-  elsewhere (``--law FILE``, an entry point, a Python session), one of its own, generated for
-  the laws of its module, so that the built-in engine never recompiles because a user law
-  appeared;
-- ``batch_engine(c, kind, n, sampled)``: the lock-step batch engine of one law on one plant
-  kind with n joints;
-- ``InterpretedLoop``: what a plain Python law's interpreted loop compiles on first use.
+A single run needs two compiled parts (``Part``):
 
-Each knows whether its first call compiles, what that is expected to take (measured on this
-machine: ``compile_estimate``) and records what it took.
+- the **loop of its plant kind** (``kind_loop(kind)``: ``run`` and ``policy_step`` of one
+  kind of ``plants.kinds.KINDS``), compiled once for every law;
+- its **law's entry** (``law_part(controller)``), the law's kernel compiled on its own in
+  about a second: a new law, or an edit of one, compiles that and nothing else.
+
+``for_controller(c, kind)`` is the ``Engine`` of the pair; ``batch_engine(c, kind, n,
+sampled)`` the lock-step batch engine of one law on one plant kind with n joints (one part,
+the law inlined and vectorized with the loop); ``InterpretedLoop`` what a plain Python law's
+interpreted loop compiles on first use. Each part knows whether its first call compiles,
+what that is expected to take (``compile_estimate``: measured on this machine for a part of
+the same shape, else a first guess, and it says which) and records what it took.
 
 Layer: engine (imports ``cache``, ``controllers``, ``plants``, ``kernels`` and the engine
 modules below it). Used by ``simulation`` and the layers above.
@@ -24,65 +24,120 @@ import functools
 import hashlib
 import json
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from types import ModuleType
 
-from .. import controllers
 from ..cache import cache_dir
-from ..controllers import plugins
 from ..errors import ManipctlError
 from ..io import write_bytes
-from ..plants.kinds import KINDS
+from ..kernels import law_abi
+from ..plants.kinds import KINDS, kind_of
 from . import generate
 from .modules import load_module
-from .sources import kernel_sources, python_function
+from .sources import kernel_sources
 
-#: what a first compilation costs on the 2-core development machine (s), until measured here
-COMPILE_ESTIMATE_S = {"builtin": 130.0, "law": 40.0, "interpreted": 30.0, "batch": 40.0}
+#: what a first compilation costs on the 2-core development machine (s), by the first word
+#: of a part's family, until a part of that shape is measured here
+FIRST_GUESS_S = {"loop": 25.0, "policy": 8.0, "law": 1.5, "interpreted": 30.0,
+                 "batch": 40.0}
+
+
+# ---------------------------------------------------------------------- compile times
+def compile_times() -> dict:
+    """The compile times measured on this machine, by family ("loop-twolink", ...)."""
+    try:
+        times = json.loads((cache_dir() / "compile-times.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    return times if isinstance(times, dict) else {}
+
+
+def compile_estimate(family: str) -> tuple[float, bool]:
+    """(seconds, measured): what the first compilation of the part ``family`` is expected
+    to take, as measured here for that part, else a first guess (the last part of its kind
+    measured here, else the development machine's figure)."""
+    times = compile_times()
+    if isinstance(times.get(family), (int, float)):
+        return float(times[family]), True
+    key = family.split("-")[0]
+    same_kind = [v for k, v in times.items()
+                 if k.split("-")[0] == key and isinstance(v, (int, float))]
+    return (float(same_kind[-1]) if same_kind else FIRST_GUESS_S.get(key, 60.0)), False
+
+
+def record_compile_time(family: str, seconds: float) -> None:
+    times = compile_times()
+    times.pop(family, None)                  # last in order: the newest of its kind
+    times[family] = round(seconds, 2)
+    try:
+        write_bytes(cache_dir() / "compile-times.json", json.dumps(times).encode())
+    except OSError:
+        pass
+
+
+# ---------------------------------------------------------------------- parts
+@dataclass(frozen=True)
+class Part:
+    """One compiled function of a generated module: ``module.<name>``, compiled for
+    ``signature`` when it has one (a law's entry), else at its first call."""
+
+    family: str                      # "loop-twolink", "law-ftnhc-ppc", "batch-...", ...
+    title: str                       # what it is, e.g. "the two-link arm's closed loop"
+    module: ModuleType
+    name: str = "run"
+    signature: object = None
+
+    @property
+    def function(self):
+        return getattr(self.module, self.name)
+
+    def needs_compiling(self) -> bool:
+        """Whether the function has no compiled code here or on disk yet."""
+        fn = self.function
+        if fn.signatures:
+            return False
+        index = getattr(getattr(fn._cache, "_cache_file", None), "_index_path", None)
+        return not (index and os.path.exists(index))
+
+    def compile(self, signature=None) -> None:
+        """Compile (or load) the function for its signature, or for ``signature`` (the
+        argument types of a first call)."""
+        self.function.compile(self.signature or signature)
+
+    def compile_estimate(self) -> tuple[float, bool]:
+        return compile_estimate(self.family)
+
+    def record_compile_time(self, seconds: float) -> None:
+        record_compile_time(self.family, seconds)
 
 
 @dataclass(frozen=True)
 class Engine:
-    """A loaded engine module and the lists it was generated from."""
+    """What a run calls: ``run`` (or another function of ``module``), with the parts that
+    must be compiled first."""
 
-    family: str                   # "builtin", "law-<name>" or "batch-<...>"
-    title: str                    # what it runs, e.g. "the built-in controllers"
+    family: str
+    title: str
     module: ModuleType
-    controllers: tuple            # Controller records, in kind order
-    kinds: tuple                  # PlantKind records, in plant-kind order
+    parts: tuple                 # Part records: the law's entry first, then the loop
+    controllers: tuple = ()      # the Controller records it runs
+    vectorized: bool = False     # a batch engine (compiled with the loop vectorizer forced)
 
     @property
     def run(self):
         return self.module.run
 
-    def kind_of(self, controller) -> int:
-        """The kind number of ``controller`` in this engine (by identity of its law)."""
-        for i, c in enumerate(self.controllers):
-            if c.name == controller.name and c.law is controller.law:
-                return i
-        raise ManipctlError(f"controller '{controller.name}' is not in the {self.family} "
-                            "engine")
-
-    @property
-    def vectorized(self) -> bool:
-        """Whether this is a batch engine (compiled with the loop vectorizer forced)."""
-        return self.family.startswith("batch")
-
     def needs_compiling(self) -> bool:
-        """Whether ``run`` has no compiled code on disk yet (its first call compiles)."""
-        run = self.module.run
-        if run.signatures:
-            return False
-        index = getattr(getattr(run._cache, "_cache_file", None), "_index_path", None)
-        return not (index and os.path.exists(index))
+        return any(p.needs_compiling() for p in self.parts)
 
-    def compile_estimate(self) -> float:
-        return compile_estimate(self.family)
-
-    def record_compile_time(self, seconds: float) -> None:
-        record_compile_time(self.family, seconds)
+    def kind_of(self, controller) -> int:
+        """``Law.kind`` for ``controller`` in this engine: its entry's address (the batch
+        engine, which inlines its one law, ignores it)."""
+        if not any(c is controller for c in self.controllers):
+            raise ManipctlError(f"controller '{controller.name}' is not in {self.title}")
+        law = next((p for p in self.parts if p.signature is not None), None)
+        return law_abi.address(law.function) if law is not None else 0
 
 
 @dataclass(frozen=True)
@@ -94,6 +149,11 @@ class InterpretedLoop:
     title: str = "the kernels of the interpreted loop"
     vectorized: bool = False
     controllers: tuple = ()          # no law of its own: a Python law is not compiled
+    signature: object = None         # compiled by its first call
+
+    @property
+    def parts(self) -> tuple:
+        return (self,)
 
     @property
     def marker(self) -> Path:
@@ -102,7 +162,7 @@ class InterpretedLoop:
     def needs_compiling(self) -> bool:
         return not self.marker.exists()
 
-    def compile_estimate(self) -> float:
+    def compile_estimate(self) -> tuple[float, bool]:
         return compile_estimate(self.family)
 
     def record_compile_time(self, seconds: float) -> None:
@@ -113,81 +173,79 @@ class InterpretedLoop:
             pass
 
 
-# ---------------------------------------------------------------------- compile times
-def _family_key(family: str) -> str:
-    return family.split("-")[0]
-
-
-def compile_times() -> dict:
-    """The compile times measured on this machine, by family key ("builtin", "law", ...)."""
-    try:
-        return json.loads((cache_dir() / "compile-times.json").read_text())
-    except (OSError, ValueError):
-        return {}
-
-
-def compile_estimate(family: str) -> float:
-    """Seconds the first compilation of ``family`` is expected to take: as measured here
-    the last time, else the development machine's figure."""
-    key = _family_key(family)
-    return float(compile_times().get(key) or COMPILE_ESTIMATE_S.get(key, 60.0))
-
-
-def record_compile_time(family: str, seconds: float) -> None:
-    times = compile_times()
-    times[_family_key(family)] = round(seconds, 1)
-    try:
-        write_bytes(cache_dir() / "compile-times.json", json.dumps(times).encode())
-    except OSError:
-        pass
-
-
 # ---------------------------------------------------------------------- single-run
-def _load(family: str, laws, kinds, title: str) -> ModuleType:
-    depends = [*laws, *(f for k in kinds for f in generate.plant_functions(k))]
-    return load_module("manipctl_engine", family, generate.single(laws, kinds, title),
-                       depends)
+def _kind_index(kind) -> int:
+    """The number of a plant kind: an index into ``KINDS``, a ``PlantModel`` or a header."""
+    if isinstance(kind, int) and not isinstance(kind, bool):
+        if not 0 <= kind < len(KINDS):
+            raise ManipctlError(f"plant kind {kind}: not one of the {len(KINDS)} kinds")
+        return kind
+    return KINDS.index(kind_of(kind))
 
 
 @functools.cache
-def builtin() -> Engine:
-    """The engine of the built-in controllers (``controllers.BUILTIN``)."""
-    laws = [c.law for c in controllers.BUILTIN]
-    module = _load("builtin", laws, KINDS, "the built-in controllers")
-    return Engine("builtin", "the built-in controllers", module, tuple(controllers.BUILTIN),
-                  KINDS)
+def kind_loop(kind: int) -> ModuleType:
+    """The loop module of plant kind number ``kind`` (generated and imported once per
+    process; compiled on its first call and cached on disk by content)."""
+    pk = KINDS[kind]
+    title = f"the {pk.name} arm"
+    return load_module("manipctl", f"loop-{pk.name}", generate.kind_loop(pk, title),
+                       generate.plant_functions(pk))
 
 
-_ENGINES: dict = {}
+_LAW_PARTS: dict = {}
 
 
-def _module_laws(controller) -> tuple:
-    """The registered compiled laws of the module of ``controller``'s law, in definition
-    order, with ``controller`` itself: they share an engine, so a file of several laws
-    compiles once (a law of the file that was not picked, ``FILE.py:NAME``, is not
-    compiled: a broken neighbour does not block it)."""
-    module = sys.modules.get(python_function(controller.law).__module__)
-    known = set(controllers.registry().values())
-    found = [c for c in plugins.laws_in(module).values() if c.compiled and c in known
-             ] if module else []
-    found = list(dict.fromkeys(found))
-    return tuple(found) if controller in found else (controller,)
+def law_part(controller) -> Part:
+    """The entry of the compiled law of ``controller`` (generated once per process and law
+    function; compiled for ``kernels.law_abi.SIGNATURE``, cached on disk by the content of
+    everything the law reaches: an edited law is a new entry, never a stale one)."""
+    key = id(controller.law)
+    if key not in _LAW_PARTS:
+        title = f"the law '{controller.name}'"
+        family = f"law-{controller.name}"
+        module = load_module("manipctl", family, generate.law_entry(controller.law, title),
+                             [controller.law])
+        # the record keeps the law function alive: its id stays its key
+        _LAW_PARTS[key] = (Part(family, title, module, "entry", law_abi.SIGNATURE),
+                           controller.law)
+    return _LAW_PARTS[key][0]
 
 
-def for_controller(controller) -> Engine:
-    """The engine that runs ``controller``: the built-in one for a built-in law, else one
-    generated for the laws of its module (compiled once, cached on disk by content)."""
-    if any(c is controller for c in controllers.BUILTIN):
-        return builtin()
-    group = _module_laws(controller)
-    key = tuple(id(c.law) for c in group)
-    if key not in _ENGINES:
-        names = ", ".join(f"'{c.name}'" for c in group)
-        title = f"the law{'s' if len(group) > 1 else ''} {names}"
-        family = f"law-{group[0].name}"
-        module = _load(family, [c.law for c in group], KINDS, title)
-        _ENGINES[key] = Engine(family, title, module, group, KINDS)
-    return _ENGINES[key]
+def for_controller(controller, kind, function: str = "run") -> Engine:
+    """The engine that runs the compiled law ``controller`` on plants of ``kind`` (a
+    ``PlantModel``, a header or a kind number): its entry and the kind's loop, whose
+    ``function`` (``run``, or ``policy_step``) the caller calls."""
+    k = _kind_index(kind)
+    module = kind_loop(k)
+    # the policy's entry is a part of another shape than the loop: its own family
+    shape, what = (("loop", "the closed loop") if function == "run" else
+                   ("policy", "the policy sample"))
+    loop = Part(f"{shape}-{KINDS[k].name}", f"{what} of the {KINDS[k].name} arm", module,
+                function)
+    law = law_part(controller)
+    return Engine(f"{law.family}+{loop.family}", f"{loop.title} with {law.title}", module,
+                  (law, loop), (controller,))
+
+
+@functools.cache
+def _no_law() -> Part:
+    return Part("law-none", "the loop's stand-in law", law_abi, "no_law", law_abi.SIGNATURE)
+
+
+def plant_loop(kind) -> Engine:
+    """The loop of ``kind`` with a law that commands nothing: a plant stepped between the
+    samples of a policy that runs outside the loop (``simulation.sampled``)."""
+    k = _kind_index(kind)
+    module = kind_loop(k)
+    loop = Part(f"loop-{KINDS[k].name}", f"the closed loop of the {KINDS[k].name} arm",
+                module)
+    return Engine(f"plant+{loop.family}", loop.title, module, (_no_law(), loop), ())
+
+
+def stand_in_address() -> int:
+    """``Law.kind`` for ``plant_loop``'s engine (its law commands nothing)."""
+    return law_abi.address(law_abi.no_law)
 
 
 # ---------------------------------------------------------------------- batch
@@ -208,6 +266,8 @@ def batch_engine(controller, kind_index: int, n: int, sampled: bool = False) -> 
         family = f"batch-{controller.name}-{kind.name}-{n}-{mode}"
         source = generate.batch(controller, kind, n, sampled, title)
         depends = [controller.law, *generate.plant_functions(kind)]
-        module = load_module("manipctl_batch", family, source, depends)
-        _BATCH_ENGINES[key] = Engine(family, title, module, (controller,), (kind,))
-    return _BATCH_ENGINES[key]
+        module = load_module("manipctl", family, source, depends)
+        _BATCH_ENGINES[key] = (Engine(family, title, module,
+                                      (Part(family, title, module),), (controller,),
+                                      vectorized=True), controller.law)
+    return _BATCH_ENGINES[key][0]

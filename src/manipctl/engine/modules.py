@@ -22,15 +22,15 @@ from types import ModuleType
 
 import numba
 
-from ..cache import cache_dir
+from ..cache import writable_dir
 from ..errors import ManipctlError
 from ..io import write_bytes
 from .sources import fingerprint, kernel_sources
 
 #: bump when the generated sources change shape
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3
 #: the file-name prefixes of the generated modules (what ``prune`` looks at)
-PREFIXES = ("manipctl_engine", "manipctl_batch")
+PREFIXES = ("manipctl_loop", "manipctl_law", "manipctl_batch", "manipctl_engine")
 #: an engine module not loaded for this long is removed (with its compiled code)
 STALE_AFTER_S = 30 * 24 * 3600
 
@@ -55,7 +55,7 @@ def load_module(prefix: str, family: str, source: str, depends=(),
     name = module_name(prefix, family, source, depends, salt)
     if name in sys.modules:
         return sys.modules[name]
-    directory = cache_dir()
+    directory = writable_dir()
     path = directory / f"{name}.py"
     try:
         if not path.is_file() or path.read_text() != source:
@@ -63,7 +63,7 @@ def load_module(prefix: str, family: str, source: str, depends=(),
         # the module is in use: not stale (see prune). Its own file is never touched:
         # numba keys its cached code on the source file's time stamp
         path.with_suffix(".used").touch()
-    except OSError as err:
+    except OSError as err:               # the cache filled up since it was checked
         raise ManipctlError(f"{directory}: cannot write the compiled-code cache ({err}); "
                             "set MANIPCTL_CACHE_DIR to a writable folder") from None
     spec = importlib.util.spec_from_file_location(name, path)
@@ -92,9 +92,10 @@ def prune(directory: Path, loaded) -> None:
         pass
     try:
         stamp.touch()
+        compiled = getattr(loaded, "run", None) or getattr(loaded, "entry", None)
         cached = {Path(d) for d in (directory / "__pycache__",
-                                    getattr(getattr(loaded.run, "_cache", None),
-                                            "_cache_path", None)) if d}
+                                    getattr(getattr(compiled, "_cache", None), "_cache_path",
+                                            None)) if d}
         for old in [p for prefix in PREFIXES for p in directory.glob(f"{prefix}_*.py")]:
             marker = old.with_suffix(".used")
             used = (marker if marker.exists() else old).stat().st_mtime

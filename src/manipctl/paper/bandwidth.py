@@ -62,7 +62,7 @@ class LawAt:
         # the plant routines: the nominal arm's own kind (no engine of other laws)
         self.plant = kind_of(inputs.nominal)
         if ctrl.compiled:
-            eng = engine.for_controller(ctrl)
+            eng = engine.for_controller(ctrl, inputs.actual)
             kind = np.int64(eng.kind_of(ctrl))
             routine = eng.module.law_routine
             self.call = lambda *args: routine(kind, *args)

@@ -32,7 +32,7 @@ from .. import controllers
 from ..config import as_table
 from ..metrics import after, weights
 from ..scenario import Scenario
-from ..simulation import simulate
+from ..simulation import compile_all, simulate
 from .ranking import OBJECTIVES, layer_of, pareto
 
 #: The gammas of the Figs. 9-10 study (the gain condition on k0 does not involve gamma).
@@ -273,6 +273,9 @@ def run_study(scenario: Scenario, names=None, gammas=GAMMAS, check_convergence: 
     from . import robustness
 
     names = [controllers.resolve(c, scenario).name for c in (names or controllers.names())]
+    # every part the runs need (the arm's loop, each law's entry), compiled side by side
+    # before the first run, announced once
+    compile_all(scenario, names, on_compile)
 
     def here():
         entries, t1 = timed(compare, scenario, names, progress, on_compile=on_compile)

@@ -22,12 +22,12 @@ from ..scenario.budget import MAX_STEPS, Budget, available_memory, check_budget,
 from .batch import simulate_many
 from .convergence import ConvergenceReport, convergence_check
 from .inputs import KernelInputs, check_arguments, inputs_for, prepare, time_grid
-from .loop import STATUS, law_arguments, python_loop, result_of, run
+from .loop import STATUS, compile_all, law_arguments, python_loop, result_of, run
 from .policy import LeftFunnel, Policy
 from .runs import simulate
 
 __all__ = ["MAX_STEPS", "STATUS", "Budget", "ConvergenceReport", "KernelInputs", "LeftFunnel",
-           "Policy", "available_memory", "check_arguments", "check_budget",
+           "Policy", "available_memory", "check_arguments", "check_budget", "compile_all",
            "convergence_check", "grid_steps", "inputs_for", "law_arguments",
            "prepare", "python_loop", "result_of", "run", "simulate", "simulate_many",
            "time_grid"]

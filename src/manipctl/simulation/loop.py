@@ -16,6 +16,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+import numba
 import numpy as np
 
 from .. import engine
@@ -121,24 +122,20 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
     """Run the prepared ``inputs`` of ``scenario`` (``inputs_for``) through the compiled
     loop of their law's engine, or the interpreted loop of a Python law."""
     ctrl = inputs.controller
-    every = inputs.every
-    n, k = inputs.actual.dof, len(ctrl.signals)
     n_steps = inputs.grid.size - 1
-    n_rec = (n_steps + every - 1) // every
-    width = kloop.record_layout(n, k, inputs.state_size)[2]
-    rows = np.empty((max(n_rec, 1), width))      # the kernel writes every row kept
-    carry = new_carry(inputs.y0, n, k)
-    work = new_workspace(inputs)
-    record = bundles.Record(rows, np.int64(every))
+    _, _, _, _, carry, record, work = buffers = loop_arguments(inputs, 0)
+    rows = record.rows
 
     if ctrl.compiled:
-        eng = engine.for_controller(ctrl)
-        plants_b, ctrl_b, sig_b, sched_b = inputs.bundles(eng.kind_of(ctrl))
+        eng = engine.for_controller(ctrl, inputs.actual)
+        bound = []
 
         def advance(k0, k1):
-            eng.run(plants_b, ctrl_b, sig_b, sched_b, carry, record, work, k0, k1)
+            if not bound:              # the law's address: its entry is compiled by now
+                bound.extend(inputs.bundles(eng.kind_of(ctrl)))
+            eng.run(*bound, *buffers[4:], k0, k1)
 
-        engine.first_call(eng, lambda: advance(0, 0),    # loads (or compiles) the kernel
+        engine.first_call(eng, lambda: advance(np.int64(0), np.int64(0)),  # loads or compiles
                           law=ctrl, law_args=lambda: law_arguments(inputs, work),
                           on_compile=on_compile)
     else:
@@ -163,6 +160,45 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
             break
     wall = time.perf_counter() - start
     return result_of(scenario, inputs, carry, rows, wall)
+
+
+def loop_arguments(inputs: KernelInputs, address: int) -> tuple:
+    """The compiled loop's arguments for a run of ``inputs`` but the step range: the fixed
+    bundles (the law at ``address``: ``Engine.kind_of``), and a fresh carry, record and
+    workspace."""
+    ctrl = inputs.controller
+    every = inputs.every
+    n, k = inputs.actual.dof, len(ctrl.signals)
+    n_steps = inputs.grid.size - 1
+    n_rec = (n_steps + every - 1) // every
+    width = kloop.record_layout(n, k, inputs.state_size)[2]
+    rows = np.empty((max(n_rec, 1), width))      # the kernel writes every row kept
+    return (*inputs.bundles(address), new_carry(inputs.y0, n, k),
+            bundles.Record(rows, np.int64(every)), new_workspace(inputs))
+
+
+def compile_all(scenario: Scenario, laws, on_compile: engine.OnCompile | None = None,
+                workers: int | None = None) -> None:
+    """Compile, side by side on the machine's cores and announced once, what runs of the
+    compiled ``laws`` (names or ``Controller`` records) on ``scenario``'s arm need: the loop
+    of its plant kind and each law's entry (``engine.parallel``). Python laws need
+    nothing; what is compiled already is loaded later."""
+    from ..engine.parallel import compile_parts
+    from .inputs import inputs_for
+
+    resolved = [scenario.configured(c) if isinstance(c, str) else c for c in laws]
+    compiled = [c.controller if hasattr(c, "controller") else c for c in resolved]
+    compiled = [c for c in compiled if c.compiled]
+    if not compiled:
+        return
+    inputs = inputs_for(scenario, compiled[0], record=False)
+    parts = []
+    for law in compiled:
+        law_part, loop = engine.for_controller(law, inputs.actual).parts
+        parts.append((law_part, None))
+    args = (*loop_arguments(inputs, 0), np.int64(0), np.int64(0))
+    parts.insert(0, (loop, tuple(numba.typeof(a) for a in args)))
+    compile_parts(parts, on_compile, workers)
 
 
 def result_of(scenario, inputs: KernelInputs, carry, rows, wall: float,

@@ -102,21 +102,21 @@ class Policy:
         self._reference = inputs.signals["reference"]
         self._funnel = inputs.funnel
         nominal = inputs.nominal.bundle()
-        eng = engine.for_controller(law) if law.compiled else None
-        if eng is not None:
-            kind, step = eng.kind_of(law), eng.module.policy_step
-        else:
-            kind, step = 0, _python_step(law)
+        eng = (engine.for_controller(law, inputs.actual, "policy_step") if law.compiled
+               else None)
         flags = np.zeros(kpolicy.N_FLAGS, dtype=np.int64)
-        flags[[kpolicy.F_KIND, kpolicy.F_STOPS, kpolicy.F_NEEDS]] = (
-            kind, law.uses_funnel, law.needs_bits)
-        self._step = step
+        flags[[kpolicy.F_STOPS, kpolicy.F_NEEDS]] = (law.uses_funnel, law.needs_bits)
+        self._step = eng.module.policy_step if eng is not None else _python_step(law)
         self._args = (self._y, self._held, inputs.gains, flags, *nominal, self._reference,
                       self._funnel, work.vec, work.mat, work.scratch, work.slots, work.ds,
                       work.law_signals, np.zeros((1, 2 * n)), self.period)
         # the first call compiles (or loads) the entry: here, not in the caller's loop (a
         # law that does not compile is one line; a compilation is announced)
-        warm_up = lambda: self(0.0, inputs.y0[:n], inputs.y0[n:2 * n])  # noqa: E731
+        def warm_up():
+            if eng is not None:         # the law's address: its entry is compiled by now
+                flags[kpolicy.F_KIND] = eng.kind_of(law)
+            self(0.0, inputs.y0[:n], inputs.y0[n:2 * n])
+
         if eng is not None:
             engine.first_call(eng, warm_up, law=law,
                               law_args=lambda: law_arguments(inputs, work),

@@ -168,12 +168,11 @@ class CompiledPlant(SampledPlant):
         law = inputs.controller
         stops = law.uses_funnel if stops is None else stops
         super().__init__(scenario, inputs, sample_steps, inputs.every, stops)
-        # the law is never evaluated in the kernel (no sample steps): the built-in engine
-        # steps any law's arm; its signals and state come from ``hold``
-        self._engine = engine.builtin()
-        plants_b, ctrl_b, sig_b, sched_b = inputs.bundles(0)
-        ctrl_b = ctrl_b._replace(uses_funnel=self.stops)
-        self._bundles = (plants_b, ctrl_b, sig_b, sched_b)
+        # the law is never evaluated in the kernel (no sample steps): the loop of the
+        # arm's kind with a stand-in law steps any law's arm; its signals and state come
+        # from ``hold``
+        self._engine = engine.plant_loop(inputs.actual)
+        self._bundles = ()
         engine.first_call(self._engine, lambda: self._integrate(0, 0),   # loads or compiles
                           on_compile=on_compile)
 
@@ -183,6 +182,9 @@ class CompiledPlant(SampledPlant):
         self._record = bundles.Record(self.rows, np.int64(self.every))
 
     def _integrate(self, k0, k1):
+        if not self._bundles:           # the stand-in's address: compiled by now
+            plants_b, ctrl_b, sig_b, sched_b = self.inputs.bundles(engine.stand_in_address())
+            self._bundles = (plants_b, ctrl_b._replace(uses_funnel=self.stops), sig_b, sched_b)
         plants_b, ctrl_b, sig_b, sched_b = self._bundles
         self._engine.run(plants_b, ctrl_b, sig_b, sched_b, self.carry, self._record,
                          self._work, np.int64(k0), np.int64(k1))

@@ -6,7 +6,8 @@ Layer: ``manipctl.studies``; imports ``studies.worker``. Used by no module: the 
 forkserver imports it by name (``executor``).
 """
 
-from .worker import die_with_parent, warm_up
+from ..processes import die_with_parent
+from .worker import warm_up
 
 die_with_parent()
 warm_up()

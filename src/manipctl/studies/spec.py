@@ -60,22 +60,18 @@ class StudySpec:
         """Load (or compile, announced through ``on_compile``: see ``engine.first_call``)
         the engine of every controller of the study in this process, so that its worker
         processes find them compiled on disk."""
-        from .. import engine
-        from ..simulation import simulate
+        from ..simulation import compile_all
 
         self.load_laws()
-        seen = set()
         table = self.point_table(0)
         sim = table.setdefault("sim", {})
         rate = table.get("control", {}).get("rate_hz")
         sim["horizon"] = max(2 * sim.get("dt", 1e-4), 2.0 / rate if rate else 0.0)
         scenario = from_table(table)
+        # the arm's loop and every law's entry, side by side on the cores, announced once
+        compile_all(scenario, list(self.controllers), on_compile)
         for name in self.controllers:
             law = _controllers.get(name)
-            eng = engine.for_controller(law) if law.compiled else None
-            if eng is not None and eng.family not in seen:
-                seen.add(eng.family)
-                simulate(scenario, name, on_compile=on_compile)
             if self.batch and law.compiled:
                 from ..simulation import simulate_many
 

@@ -14,29 +14,16 @@ Layer: ``manipctl.studies``, above ``spec``; imports ``simulation`` and ``scenar
 
 from __future__ import annotations
 
-import ctypes
 import os
 import signal
 import socket
-import sys
 import threading
 
+from ..processes import die_with_parent
 from .spec import StudySpec, simulate_runs
 
 _SPEC: StudySpec | None = None
 _SPEC_JSON: str | None = None
-
-_PR_SET_PDEATHSIG = 1
-
-
-def die_with_parent() -> bool:
-    """Have the kernel SIGKILL this process when its parent dies, however the parent dies
-    (Linux prctl PR_SET_PDEATHSIG); False where the system cannot."""
-    if not sys.platform.startswith("linux"):
-        return False
-    libc = ctypes.CDLL(None, use_errno=True)
-    return libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
-
 
 def _watch(lifeline) -> None:
     """End this process when the study process is gone. ``lifeline`` is the read end of a

@@ -74,7 +74,7 @@ def run(inputs, actual, nominal, *, steps: int | None = None,
     ref, dist, loe, add = (sig["reference"], sig["disturbance"], sig["effectiveness"],
                            sig["additive"])
     ctrl = inputs.controller
-    eng = engine.for_controller(ctrl)
+    eng = engine.for_controller(ctrl, inputs.actual)
     kind, gains, table = np.int64(eng.kind_of(ctrl)), inputs.gains, inputs.funnel
     nominal_plant = inputs.nominal.bundle()
     limit = inputs.tau_limit

@@ -1,0 +1,83 @@
+"""Compile several engine parts at once, one worker process per core.
+
+``compile_parts(parts, on_compile)`` compiles the parts (``engines.Part``: a loop, laws'
+entries) that a command will need (``compare``, a study) side by side in fresh worker
+processes, announced once (one ``Compilation`` through ``on_compile``) and each part's
+time recorded. A worker imports the part's generated module from the cache by its path
+(the user's law files it imports first, from their source) and compiles the one function
+for its signature into the shared on-disk cache; the caller's process then loads every
+part from there. A part a worker could not compile (a user's law with an error) is left
+for the caller's first call, which reports it as one line. Workers die with their parent.
+
+Layer: engine, above ``compiling`` and ``engines`` (imports ``controllers.plugins`` and
+``processes``). Used by ``simulation``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.util
+import multiprocessing
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from ..controllers import plugins
+from ..processes import die_with_parent
+from .compiling import FIRST_CALLS, Compilation, announce
+
+
+def _import(name: str, path: str):
+    """The generated module ``name`` from its file (as ``modules.load_module`` imports it)."""
+    if name in sys.modules:
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _compile(name: str, path: str, function: str, signature, laws: tuple) -> float:
+    """In a worker: compile ``function`` of the generated module for ``signature``; the
+    seconds it took."""
+    for source, origin in laws:
+        plugins.module_from_source(source, origin)
+    start = time.perf_counter()
+    getattr(_import(name, path), function).compile(signature)
+    return time.perf_counter() - start
+
+
+def _laws_imported(part) -> tuple:
+    """(source, origin) of every user's law file the part's module imports."""
+    found = (plugins.shipped_with(v) for v in vars(part.module).values() if callable(v))
+    return tuple(dict.fromkeys(f for f in found if f is not None))
+
+
+def compile_parts(parts, on_compile=None, workers: int | None = None) -> None:
+    """Compile the ``parts`` that need it, ``(Part, signature)`` pairs (``signature``:
+    the argument types of the function's first call, None for a part that has its own),
+    on up to ``workers`` processes (default: the cores); at most one part of each family."""
+    with FIRST_CALLS:
+        todo = {}
+        for part, signature in parts:
+            if part.family not in todo and part.needs_compiling():
+                todo[part.family] = (part, part.signature or signature)
+        if not todo:
+            return
+        jobs = sorted(todo.values(), key=lambda ps: -ps[0].compile_estimate()[0])
+        workers = max(1, min(len(jobs), workers or os.cpu_count() or 1))
+        job = Compilation(tuple(p for p, _ in jobs), workers=workers)
+        context = multiprocessing.get_context("spawn")
+        with (on_compile or announce)(job), ProcessPoolExecutor(
+                workers, mp_context=context, initializer=die_with_parent) as pool:
+            futures = {p.family: pool.submit(_compile, p.module.__name__, p.module.__file__,
+                                             p.name, sig, _laws_imported(p))
+                       for p, sig in jobs}
+            for family, future in futures.items():
+                with contextlib.suppress(Exception):   # left to the first call, one line
+                    job.times[family] = future.result()
+        for part, _ in jobs:
+            if part.family in job.times:
+                part.record_compile_time(job.times[part.family])
