@@ -253,7 +253,8 @@ def test_a_damaged_cache_entry_is_discarded_and_rebuilt_never_loaded(tmp_path):
     assert third == first and "damaged" not in err and "compiling" not in err
 
 
-def test_parts_compiled_side_by_side_are_announced_once_and_loaded_after(tmp_path, paper):
+def test_parts_compiled_side_by_side_are_announced_once_and_loaded_after(tmp_path, paper,
+                                                                        monkeypatch):
     """``compile_all``: the parts a comparison needs (here two new laws' entries; the
     loop is cached) compile in worker processes, announced once; this process then loads
     them from the cache without compiling, and each part's time is recorded."""
@@ -261,6 +262,8 @@ def test_parts_compiled_side_by_side_are_announced_once_and_loaded_after(tmp_pat
 
     from manipctl.simulation import compile_all
 
+    # the laws this test loads leave the registry as it was
+    monkeypatch.setattr(controllers.catalog, "_REGISTRY", dict(controllers.catalog._REGISTRY))
     text = (ROOT / "examples/laws/ctc_user.py").read_text()
     laws = []
     for i in range(2):
@@ -356,3 +359,62 @@ def test_two_threads_first_calling_one_engine_announce_its_compilation_once(monk
     for t in threads:
         t.join()
     assert len(announced) == 1 and len(recorded) == 1
+
+
+def test_the_kernels_cached_code_is_dropped_when_a_source_changes_and_only_then(tmp_path,
+                                                                              monkeypatch):
+    """``purge_stale_cache``: numba keys a cached function on its own file only, so the
+    cached code of a package whose kernels inline each other goes when any of its sources
+    changes (content, not time), and stays when none did (a touched but unchanged file)."""
+    from numba.core import config
+
+    from manipctl.kernels import purge_stale_cache
+
+    monkeypatch.setattr(config, "CACHE_DIR", "")
+    root = tmp_path / "pkg"
+    (root / "__pycache__").mkdir(parents=True)
+    source = root / "blocks.py"
+    source.write_text("X = 1\n")
+
+    def cached():
+        for name in ("blocks.f-1.py311.nbi", "blocks.f-1.py311.1.nbc"):
+            (root / "__pycache__" / name).touch()
+
+    purge_stale_cache(root)                      # the first look: stamps written
+    cached()
+    purge_stale_cache(root)
+    assert len(list((root / "__pycache__").glob("*.nb?"))) == 2
+    os.utime(source, ns=(time.time_ns(), time.time_ns() + 10**9))   # touched, same text
+    purge_stale_cache(root)
+    assert len(list((root / "__pycache__").glob("*.nb?"))) == 2
+    source.write_text("X = 2\n")                 # edited
+    purge_stale_cache(root)
+    assert not list((root / "__pycache__").glob("*.nb?"))
+
+
+def test_a_new_plant_kind_or_template_edit_renames_only_what_depends_on_it(monkeypatch):
+    """What names each generated module: a loop digests the kernels and the engine package
+    and its own kind's files (not another kind's: a new kind recompiles no other loop); a
+    law's entry digests the law, what it reaches and the protocol, not the loop's template
+    (an edit of the template recompiles the loops, never a law)."""
+    from manipctl.engine import generate, modules, sources
+
+    files = {p.name for p in sources.kernel_source_files()}
+    assert "loop.py" in files and "law_abi.py" in files
+    assert not any("plants" in str(p) for p in sources.kernel_source_files())
+    twolink, chain = kinds.KINDS[0], kinds.KINDS[1]
+    reached = {p.name for f in generate.plant_functions(twolink)
+               for p in sources.reached(f)[0]}
+    assert "twolink.py" in reached
+    assert {p.name for f in generate.plant_functions(chain) for p in sources.reached(f)[0]
+            }.isdisjoint({"twolink.py"} - {"chain.py"}) and "chain.py" not in reached
+
+    def names():
+        return (engine.kind_loop.__wrapped__(0).__name__,
+                engine.engines.law_module(controllers.get("ctc")).__name__)
+
+    before = names()
+    monkeypatch.setattr(modules, "kernel_sources", lambda: b"an edited loop template")
+    after = names()
+    assert after[0] != before[0], "the loop is renamed (recompiled)"
+    assert after[1] == before[1], "the law's entry is not"

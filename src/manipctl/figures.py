@@ -357,7 +357,7 @@ def letter_figures(results, directory=None, labels=None, colours=None,
         figs = dict(sorted(figs.items()))
         if directory is None:
             return list(figs.values())
-        from .io import write_figure
+        from .io import write_figures
 
-        return [write_figure(Path(directory) / name, fig, formats=formats, dpi=dpi, **SAVE)[0]
-                for name, fig in figs.items()]
+        return write_figures({Path(directory) / name: fig for name, fig in figs.items()},
+                             formats=formats, dpi=dpi, **SAVE)

@@ -8,9 +8,9 @@ written (or, after a swap, the content it replaced, being deleted) and
 behind; ``remove_stale`` deletes those whose owner, on this host, is no longer alive
 (``staged_directory`` does so in the folder it writes in).
 
-Layer: foundation, above ``errors`` and ``style`` (the figure formats), below ``records``;
-imports numpy, and matplotlib only inside ``write_figure``. Used by every module that writes or
-reads a file.
+Layer: foundation, above ``errors``, ``style`` (the figure formats) and ``processes``, below
+``records``; imports numpy, and matplotlib only inside ``write_figure``. Used by every module
+that writes or reads a file.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ManipctlError
+from .processes import split
 
 _HOST = re.sub(r"[^A-Za-z0-9.-]", "_", socket.gethostname())[:64] or "host"
 #: a temporary name made by ``_temp_prefix`` plus tempfile's 8 random characters
@@ -169,6 +170,23 @@ def write_figure(path: Path, fig, *, formats=("png",), dpi: float = 150,
     finally:
         plt.close(fig)
     return [write_bytes(p, data) for p, data in blobs.items()]
+
+
+def write_figures(figures: dict, *, formats=("png",), dpi: float = 150,
+                  **savefig) -> list[Path]:
+    """``write_figure`` for every ``{path: fig}`` of ``figures``, on two cores where it can
+    (``processes.split``: half of them rendered by a forked copy of this process); every
+    figure is closed here. Returns each figure's path in the first format."""
+    import matplotlib.pyplot as plt
+
+    items = list(figures.items())
+    try:
+        split(items, lambda item: write_figure(item[0], item[1], formats=formats, dpi=dpi,
+                                               **savefig))
+    finally:
+        for _, fig in items:
+            plt.close(fig)
+    return [Path(path).with_name(f"{Path(path).name}.{formats[0]}") for path, _ in items]
 
 
 def write_png(path: Path, fig, *, dpi: float = 150, **kwargs) -> Path:

@@ -1,8 +1,8 @@
 """The catalog of every law manipctl knows: the built-in list, and the laws from elsewhere.
 
-``BUILTIN`` is the one list of the laws that ship with manipctl: their order is their kind
-number in the built-in engine (``manipctl.engine``), and a new built-in law is one module
-plus one entry here. Laws from elsewhere join the registry by
+``BUILTIN`` is the one list of the laws that ship with manipctl (in the order commands list
+them; each law compiles into an entry of its own, ``manipctl.engine``), and a new built-in
+law is one module plus one entry here. Laws from elsewhere join the registry by
 
 - ``register(controller)`` in Python;
 - ``--law FILE.py[:Name]`` on the command line (``load_laws``; the file is imported by

@@ -31,7 +31,7 @@ from types import ModuleType
 from ..cache import cache_dir
 from ..errors import ManipctlError
 from ..io import write_bytes
-from ..kernels import law_abi
+from ..kernels import bundles, jit, law_abi
 from ..plants.kinds import KINDS, kind_of
 from . import generate
 from .modules import load_module
@@ -202,14 +202,20 @@ def law_part(controller) -> Part:
     everything the law reaches: an edited law is a new entry, never a stale one)."""
     key = id(controller.law)
     if key not in _LAW_PARTS:
-        title = f"the law '{controller.name}'"
-        family = f"law-{controller.name}"
-        module = load_module("manipctl", family, generate.law_entry(controller.law, title),
-                             [controller.law])
         # the record keeps the law function alive: its id stays its key
-        _LAW_PARTS[key] = (Part(family, title, module, "entry", law_abi.SIGNATURE),
+        _LAW_PARTS[key] = (Part(f"law-{controller.name}", f"the law '{controller.name}'",
+                                law_module(controller), "entry", law_abi.SIGNATURE),
                            controller.law)
     return _LAW_PARTS[key][0]
+
+
+def law_module(controller) -> ModuleType:
+    """The entry module of ``controller``'s law, named by what its code depends on: the law
+    and what it reaches, and the protocol (``kernels.law_abi``, ``bundles``, ``jit``), not
+    the loop's template."""
+    source = generate.law_entry(controller.law, f"the law '{controller.name}'")
+    return load_module("manipctl", f"law-{controller.name}", source,
+                       [controller.law, law_abi, bundles, jit], shared=False)
 
 
 def for_controller(controller, kind, function: str = "run") -> Engine:

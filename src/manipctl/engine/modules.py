@@ -35,12 +35,16 @@ PREFIXES = ("manipctl_loop", "manipctl_law", "manipctl_batch", "manipctl_engine"
 STALE_AFTER_S = 30 * 24 * 3600
 
 
-def module_name(prefix: str, family: str, source: str, depends=(), salt: bytes = b"") -> str:
-    """``<prefix>_<family>_<digest>``: the digest of the source, of every kernel source, of
-    the files defining the functions ``depends`` and of ``salt``."""
+def module_name(prefix: str, family: str, source: str, depends=(), salt: bytes = b"",
+                shared: bool = True) -> str:
+    """``<prefix>_<family>_<digest>``: the digest of the source, of every kernel source
+    (``shared``; a law's entry names what it reaches in ``depends`` instead, so that an
+    edit of the loop's template recompiles no law), of the files of the functions and
+    modules ``depends`` and of ``salt``."""
     digest = hashlib.sha256()
     digest.update(f"{GENERATOR_VERSION} {numba.__version__}".encode() + salt)
-    digest.update(kernel_sources())
+    if shared:
+        digest.update(kernel_sources())
     for fn in depends:
         digest.update(fingerprint(fn))
     digest.update(source.encode())          # where it imports each function from, too
@@ -49,10 +53,10 @@ def module_name(prefix: str, family: str, source: str, depends=(), salt: bytes =
 
 
 def load_module(prefix: str, family: str, source: str, depends=(),
-                salt: bytes = b"") -> ModuleType:
+                salt: bytes = b"", shared: bool = True) -> ModuleType:
     """Import the generated module ``source`` from ``cache_dir()`` (``module_name``),
     writing it there first if it is not."""
-    name = module_name(prefix, family, source, depends, salt)
+    name = module_name(prefix, family, source, depends, salt, shared)
     if name in sys.modules:
         return sys.modules[name]
     directory = writable_dir()

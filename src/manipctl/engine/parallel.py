@@ -71,7 +71,8 @@ def compile_parts(parts, on_compile=None, workers: int | None = None) -> None:
         job = Compilation(tuple(p for p, _ in jobs), workers=workers)
         context = multiprocessing.get_context("spawn")
         with (on_compile or announce)(job), ProcessPoolExecutor(
-                workers, mp_context=context, initializer=die_with_parent) as pool:
+                workers, mp_context=context, initializer=die_with_parent,
+                initargs=(os.getpid(),)) as pool:
             futures = {p.family: pool.submit(_compile, p.module.__name__, p.module.__file__,
                                              p.name, sig, _laws_imported(p))
                        for p, sig in jobs}

@@ -60,11 +60,23 @@ def _own_file(path: Path | None) -> bool:
 
 
 def fingerprint(fn) -> bytes:
-    """Everything the compiled code of ``fn`` depends on: the source files of the functions
-    and modules it reaches through its globals (recursively: a helper in the law's
-    neighbour module counts), else their bytecode, and the values of the simple globals
-    numba freezes into the code (a gains layout ``G``, a constant)."""
+    """Everything the compiled code of ``fn`` (a function or a module) depends on: the
+    source files of the functions and modules it reaches through its globals
+    (recursively: a helper in the law's neighbour module counts), else their bytecode, and
+    the values of the simple globals numba freezes into the code (a gains layout ``G``, a
+    constant)."""
     digest = hashlib.sha256()
+    files, extra = reached(fn)
+    for path in sorted(files):
+        digest.update(path.read_bytes())
+    digest.update(extra)
+    return digest.digest()
+
+
+def reached(fn) -> tuple[set[Path], bytes]:
+    """(the own source files ``fn`` reaches, the digested bytecode and frozen values): what
+    ``fingerprint`` digests."""
+    extra = hashlib.sha256()
     files: set[Path] = set()
     seen: set[int] = set()
     stack = [fn]
@@ -76,41 +88,43 @@ def fingerprint(fn) -> bytes:
         seen.add(id(py))
         if inspect.ismodule(py):
             path = Path(py.__file__) if getattr(py, "__file__", None) else None
-            if _own_file(path) and path not in files:
+            if _own_file(path):
                 files.add(path)
-                digest.update(path.read_bytes())
             continue
         if not inspect.isfunction(py):
             continue
         path = source_file(py)
-        if path is not None and path not in files:
+        if path is not None:
             files.add(path)
-            digest.update(path.read_bytes())
         for code in _code_objects(py.__code__):
             if path is None:
-                digest.update(code.co_code + repr(code.co_consts).encode())
+                extra.update(code.co_code + repr(code.co_consts).encode())
             for name in code.co_names:
                 value = py.__globals__.get(name)
                 if value is None:
                     continue
                 if _simple(value):
-                    digest.update(f"{name}={value!r}".encode())
+                    extra.update(f"{name}={value!r}".encode())
                 elif inspect.ismodule(value) or inspect.isfunction(python_function(value)):
                     if inspect.ismodule(value) or _own_file(source_file(value)):
                         stack.append(value)
-    return digest.digest()
+    return files, extra.digest()
+
+
+def kernel_source_files() -> list[Path]:
+    """The compiled building blocks (``manipctl/kernels``) and this package, the generator
+    of every engine module: what a loop or batch engine depends on besides its plant kind's
+    own files (another kind's files are not among them: a new plant kind recompiles no
+    other kind's loop)."""
+    root = Path(__file__).parent.parent
+    return [*sorted(Path(__file__).parent.glob("*.py")), *sorted((root / "kernels").rglob("*.py"))]
 
 
 @functools.cache
 def kernel_sources() -> bytes:
-    """A digest of the compiled building blocks (``manipctl/kernels``), the plant kinds'
-    kernels (``manipctl/plants/kernels``) and this package, the generator of every engine
-    module."""
-    root = Path(__file__).parent.parent
+    """A digest of ``kernel_source_files()``."""
     digest = hashlib.sha256()
-    for path in [*sorted(Path(__file__).parent.glob("*.py")),
-                 *sorted((root / "kernels").rglob("*.py")),
-                 *sorted((root / "plants" / "kernels").rglob("*.py"))]:
+    for path in kernel_source_files():
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.digest()

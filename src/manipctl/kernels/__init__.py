@@ -51,32 +51,49 @@ def purge_stale_cache(root: _Path, *inlined: _Path) -> None:
     """
     from numba.core import caching, config
 
-    digest = _hashlib.sha256()
-    for folder in (root, *inlined):
-        for path in sorted(folder.rglob("*.py")):
-            digest.update(path.relative_to(folder).as_posix().encode())
-            digest.update(path.read_bytes())
+    sources = [(folder, path) for folder in (root, *inlined)
+               for path in sorted(folder.rglob("*.py"))]
     # numba caches in __pycache__ next to the source, or under $NUMBA_CACHE_DIR in a folder
     # named after the source's folder (its locator's rule)
     folders = [root / "__pycache__"]
     if config.CACHE_DIR:
         sub = caching._CacheLocator.get_suitable_cache_subpath(str(root / "__init__.py"))
         folders.append(_Path(config.CACHE_DIR) / sub)
+    # the files' names, sizes and times first (what every process checks, in a few
+    # milliseconds); the digest of their content only when those moved
+    listing = "\n".join(f"{p.relative_to(f).as_posix()} {p.stat().st_size} "
+                         f"{p.stat().st_mtime_ns}" for f, p in sources)
+    if all(_read(folder / "kernels.listing") == listing for folder in folders):
+        return
+    digest = _hashlib.sha256()
+    for folder, path in sources:
+        digest.update(path.relative_to(folder).as_posix().encode())
+        digest.update(path.read_bytes())
     current = digest.hexdigest()
     for folder in folders:
         stamp = folder / "kernels.sha256"
-        try:
-            if stamp.read_text() == current:
-                continue
-        except OSError:
-            pass
+        if _read(stamp) == current:
+            _write(folder / "kernels.listing", listing)
+            continue
         for cached in [*folder.glob("*.nbi"), *folder.glob("*.nbc")]:
             cached.unlink(missing_ok=True)
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            stamp.write_text(current)
-        except OSError:
-            pass
+        _write(stamp, current)
+        _write(folder / "kernels.listing", listing)
+
+
+def _read(path: _Path) -> str | None:
+    try:
+        return path.read_text()
+    except OSError:
+        return None
+
+
+def _write(path: _Path, text: str) -> None:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    except OSError:
+        pass                     # a cache we cannot write: checked by content next time
 
 
 purge_stale_cache(_Path(__file__).parent)
