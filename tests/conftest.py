@@ -1,4 +1,5 @@
-"""Shared fixtures: the paper scenario, its runs, and its nominal, undisturbed variant."""
+"""Shared fixtures: the paper scenario, its runs, and its nominal, undisturbed variant; the
+closed loops compiled side by side before a whole run of the suite."""
 
 from __future__ import annotations
 
@@ -30,3 +31,19 @@ def paper_result(paper):
 @pytest.fixture(scope="session")
 def lagrange_result(paper):
     return manipctl.simulate(paper.with_overrides(["plant.model=lagrange"]))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_side_by_side(request):
+    """Before a run of the whole suite (not a few chosen tests): the closed loop of every
+    shipped arm's plant kind and every built-in law's entry, compiled side by side on the
+    machine's cores (``simulation.compile_all``), as ``compare`` does. On an empty cache
+    that is about half the time of compiling them one after another as the tests reach
+    them; on a warm one there is nothing to do."""
+    if len(request.session.items) < 200:
+        return
+    from manipctl import controllers
+    from manipctl.simulation import compile_all
+
+    scenarios = [load(name, ["sim.horizon=0.01"]) for name in ("paper", "panda", "planar3")]
+    compile_all(scenarios, controllers.names())

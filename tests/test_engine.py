@@ -248,7 +248,9 @@ def test_a_damaged_cache_entry_is_discarded_and_rebuilt_never_loaded(tmp_path):
         path.write_bytes(b"not what numba wrote")
     (second, *_), err = run()
     assert second == first
-    assert len([ln for ln in err.splitlines() if "discarded a damaged cache entry" in ln]) == 1
+    warned = [ln for ln in err.splitlines() if "discarded a damaged cache entry" in ln]
+    assert len(warned) == 1 and "of the law 'ctc-user'" in warned[0], err
+    assert "closed loop" not in err, "the loop, intact, is not recompiled"
     (third, *_), err = run()
     assert third == first and "damaged" not in err and "compiling" not in err
 
@@ -400,7 +402,8 @@ def test_a_new_plant_kind_or_template_edit_renames_only_what_depends_on_it(monke
     from manipctl.engine import generate, modules, sources
 
     files = {p.name for p in sources.kernel_source_files()}
-    assert "loop.py" in files and "law_abi.py" in files
+    assert "loop.py" in files and "law_abi.py" in files and "vectorize.py" in files
+    assert "compiling.py" not in files and "parallel.py" not in files
     assert not any("plants" in str(p) for p in sources.kernel_source_files())
     twolink, chain = kinds.KINDS[0], kinds.KINDS[1]
     reached = {p.name for f in generate.plant_functions(twolink)
@@ -418,3 +421,37 @@ def test_a_new_plant_kind_or_template_edit_renames_only_what_depends_on_it(monke
     after = names()
     assert after[0] != before[0], "the loop is renamed (recompiled)"
     assert after[1] == before[1], "the law's entry is not"
+
+
+@pytest.mark.parametrize("entry_loads, flushed", [(True, ["loop"]), (False, ["law"])])
+def test_a_failed_load_discards_only_the_part_that_is_damaged(entry_loads, flushed, capfd):
+    """A first call that fails to load (not a compile error): the law's entry, tried on
+    its own, is discarded if it is what fails, else the rest (the loop); the call is then
+    made again, which compiles what was discarded."""
+    from types import SimpleNamespace
+
+    gone = []
+
+    def part(name, signature, compile_ok=True):
+        def compile_():
+            if not compile_ok:
+                raise EOFError("truncated")
+        cache = SimpleNamespace(flush=lambda: gone.append(name))
+        return SimpleNamespace(family=name, title=f"the {name}", signature=signature,
+                               function=SimpleNamespace(_cache=cache), compile=compile_,
+                               needs_compiling=lambda: False)
+
+    eng = SimpleNamespace(title="the engine", vectorized=False, controllers=(),
+                          parts=(part("law", "sig", entry_loads), part("loop", None)),
+                          needs_compiling=lambda: False)
+    calls = []
+
+    def call():
+        calls.append(1)
+        if len(calls) == 1:
+            raise EOFError("Ran out of input")
+
+    engine.first_call(eng, call)
+    assert gone == flushed and len(calls) == 2
+    (line,) = [ln for ln in capfd.readouterr().err.splitlines() if "warning" in ln]
+    assert f"damaged cache entry of the {flushed[0]}" in line or "of the engine" in line

@@ -161,3 +161,48 @@ def test_arm_animate_in_a_log_says_what_it_draws(tmp_path, log):
                         r"\[drawing t = 0 to 0\.199 s at 10 frames per second\]", printed[1])
     assert re.fullmatch(r"manipctl: arm\.gif: 2/2 frames in \d+\.\d s", printed[2])
     assert f"wrote {run_dir / 'arm.gif'}" in res.stderr and res.stdout == ""
+
+
+class _Job:
+    """What ``compile_status`` is given (``engine.Compilation``'s shape)."""
+
+    title, seconds = "the closed loop of the twolink arm", 25.0
+    times = {"loop-twolink": 24.0}
+
+    def estimate_text(self):
+        return "about 25 s: a first guess"
+
+    def times_text(self):
+        return "the closed loop of the twolink arm 24.0 s"
+
+
+def test_compiling_is_announced_with_its_estimate_and_never_counted_as_stepping(
+        clock, log, capsys, monkeypatch):
+    """A count around a first compilation: the compile lines say what and how long it is
+    expected to take (a first guess, here), and the count's time leaves the compilation
+    out (said apart); with --debug the time of each part follows."""
+    monkeypatch.setattr(cli_progress, "DEBUG", False)
+    with cli_progress.progress(100, "ftnhc-ppc on paper", unit="steps", lines=None) as shown:
+        shown.update(0)
+        with cli_progress.compile_status(_Job()):
+            clock.now += 25.0
+        clock.now += 0.5                  # the stepping itself
+        shown.update(100)
+    out = lines(capsys)
+    assert out[0] == ("manipctl: compiling the closed loop of the twolink arm (once, about "
+                      "25 s: a first guess; later runs load it from the cache)")
+    assert out[1] == "manipctl: compiled the closed loop of the twolink arm in 25.0 s"
+    assert out[2] == ("manipctl: ftnhc-ppc on paper: 100/100 steps in 0.5 s (and 25.0 s "
+                      "compiling before)")
+    monkeypatch.setattr(cli_progress, "DEBUG", True)
+    with cli_progress.compile_status(_Job()):
+        clock.now += 24.0
+    assert lines(capsys)[1].endswith("in 24.0 s (the closed loop of the twolink arm 24.0 s)")
+
+
+def test_a_count_without_a_compilation_says_nothing_of_one(clock, log, capsys):
+    with cli_progress.progress(10, "runs", lines=None) as shown:
+        shown.update(0)
+        clock.now += 2.0
+        shown.update(10)
+    assert lines(capsys) == ["manipctl: runs: 10/10 runs in 2.0 s"]

@@ -152,13 +152,25 @@ def _loaded(eng, call) -> bool:
     except (NumbaError, ManipctlError):
         raise
     except Exception as err:  # noqa: BLE001 - whatever a damaged file makes numba raise
-        for part in eng.parts:
+        damaged = [p for p in eng.parts if p.signature is not None and not _loads(p)]
+        # an entry loads by itself; when every entry does, what failed is the rest (the loop)
+        for part in damaged or [p for p in eng.parts if p.signature is None]:
             cache = getattr(getattr(part, "function", None), "_cache", None)
             if cache is not None:
                 cache.flush()         # its index emptied: the next call compiles, saves
-        print(f"manipctl: warning: discarded a damaged cache entry of {eng.title} "
+        what = " and ".join(p.title for p in damaged) if damaged else eng.title
+        print(f"manipctl: warning: discarded a damaged cache entry of {what} "
               f"({type(err).__name__}: {str(err)[:80]}); compiling it again",
               file=sys.stderr, flush=True)
+        return False
+
+
+def _loads(part) -> bool:
+    """Whether ``part`` (one with a signature) loads, or compiles, on its own."""
+    try:
+        part.compile()
+        return True
+    except Exception:  # noqa: BLE001 - see _loaded
         return False
 
 

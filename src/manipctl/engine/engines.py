@@ -62,7 +62,7 @@ def compile_estimate(family: str) -> tuple[float, bool]:
         return float(times[family]), True
     key = family.split("-")[0]
     same_kind = [v for k, v in times.items()
-                 if k.split("-")[0] == key and isinstance(v, (int, float))]
+                 if k.startswith(key + "-") and isinstance(v, (int, float))]
     return (float(same_kind[-1]) if same_kind else FIRST_GUESS_S.get(key, 60.0)), False
 
 

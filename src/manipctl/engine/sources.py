@@ -112,12 +112,13 @@ def reached(fn) -> tuple[set[Path], bytes]:
 
 
 def kernel_source_files() -> list[Path]:
-    """The compiled building blocks (``manipctl/kernels``) and this package, the generator
-    of every engine module: what a loop or batch engine depends on besides its plant kind's
-    own files (another kind's files are not among them: a new plant kind recompiles no
-    other kind's loop)."""
+    """The compiled building blocks (``manipctl/kernels``) and the batch engines' math
+    rebuilder (``engine/vectorize.py``): what a loop or batch engine's code depends on
+    besides its plant kind's own files and its generated source (which is digested itself:
+    the rest of this package, the command line around it, never recompiles an engine; nor
+    does another kind's file: a new plant kind recompiles no other kind's loop)."""
     root = Path(__file__).parent.parent
-    return [*sorted(Path(__file__).parent.glob("*.py")), *sorted((root / "kernels").rglob("*.py"))]
+    return [Path(__file__).with_name("vectorize.py"), *sorted((root / "kernels").rglob("*.py"))]
 
 
 @functools.cache

@@ -177,27 +177,29 @@ def loop_arguments(inputs: KernelInputs, address: int) -> tuple:
             bundles.Record(rows, np.int64(every)), new_workspace(inputs))
 
 
-def compile_all(scenario: Scenario, laws, on_compile: engine.OnCompile | None = None,
+def compile_all(scenarios, laws, on_compile: engine.OnCompile | None = None,
                 workers: int | None = None) -> None:
     """Compile, side by side on the machine's cores and announced once, what runs of the
-    compiled ``laws`` (names or ``Controller`` records) on ``scenario``'s arm need: the loop
-    of its plant kind and each law's entry (``engine.parallel``). Python laws need
-    nothing; what is compiled already is loaded later."""
+    compiled ``laws`` (names or ``Controller`` records) on the arm of ``scenarios`` (one
+    scenario or several) need: the loop of each arm's plant kind and each law's entry
+    (``engine.parallel``). Python laws need nothing; what is compiled already is loaded
+    later."""
     from ..engine.parallel import compile_parts
     from .inputs import inputs_for
 
-    resolved = [scenario.configured(c) if isinstance(c, str) else c for c in laws]
-    compiled = [c.controller if hasattr(c, "controller") else c for c in resolved]
-    compiled = [c for c in compiled if c.compiled]
-    if not compiled:
-        return
-    inputs = inputs_for(scenario, compiled[0], record=False)
     parts = []
-    for law in compiled:
-        law_part, loop = engine.for_controller(law, inputs.actual).parts
-        parts.append((law_part, None))
-    args = (*loop_arguments(inputs, 0), np.int64(0), np.int64(0))
-    parts.insert(0, (loop, tuple(numba.typeof(a) for a in args)))
+    for scenario in [scenarios] if isinstance(scenarios, Scenario) else scenarios:
+        resolved = [scenario.configured(c) if isinstance(c, str) else c for c in laws]
+        compiled = [c.controller if hasattr(c, "controller") else c for c in resolved]
+        compiled = [c for c in compiled if c.compiled]
+        if not compiled:
+            continue
+        inputs = inputs_for(scenario, compiled[0], record=False)
+        for law in compiled:
+            law_part, loop = engine.for_controller(law, inputs.actual).parts
+            parts.append((law_part, None))
+        args = (*loop_arguments(inputs, 0), np.int64(0), np.int64(0))
+        parts.append((loop, tuple(numba.typeof(a) for a in args)))
     compile_parts(parts, on_compile, workers)
 
 
