@@ -41,7 +41,7 @@ from ..config import as_table
 from ..errors import ConfigError
 from ..metrics import worst_joint
 from ..scenario import Scenario
-from ..simulation import simulate
+from ..simulation import compile_all, simulate
 from .compare import check_conditions, with_gains
 
 REFERENCE = "ftnhc-ppc"
@@ -172,6 +172,8 @@ def tune(scenario: Scenario, names=None, budget: int = BUDGET, jobs: int | None 
     letter's law) by its design rule and the objective (module docstring); ``on_compile``
     around a first compilation (``engine.first_call``)."""
     names = list(names or [n for n in controllers.names() if n != REFERENCE])
+    # the arm's loop and every law's entry, side by side on the cores, announced once
+    compile_all(scenario, [REFERENCE, *names], on_compile)
     reference = simulate(scenario, REFERENCE, on_compile=on_compile).metrics["max_abs_torque"]
     out = []
     for name in names:
