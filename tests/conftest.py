@@ -37,7 +37,8 @@ def lagrange_result(paper):
 def compiled_side_by_side(request):
     """Before a run of the whole suite (not a few chosen tests): the closed loop of every
     shipped arm's plant kind and every built-in law's entry, compiled side by side on the
-    machine's cores (``simulation.compile_all``), as ``compare`` does. On an empty cache
+    machine's cores (``simulation.compile_all``), as ``compare`` does, with the batch engines
+    of tests/test_batch.py. On an empty cache
     that is about half the time of compiling them one after another as the tests reach
     them; on a warm one there is nothing to do."""
     if len(request.session.items) < 200:
@@ -46,4 +47,6 @@ def compiled_side_by_side(request):
     from manipctl.simulation import compile_all
 
     scenarios = [load(name, ["sim.horizon=0.01"]) for name in ("paper", "panda", "planar3")]
-    compile_all(scenarios, controllers.names())
+    batch = [(scenarios[0], "ftnhc-ppc"),        # tests/test_batch.py's two batch engines
+             (scenarios[0].with_overrides(["control.rate_hz=2000"]), "ftnhc-ppc")]
+    compile_all(scenarios, controllers.names(), batch=batch)

@@ -40,10 +40,11 @@ from .engines import (
     stand_in_address,
 )
 from .modules import STALE_AFTER_S, load_module, prune
+from .parallel import compile_parts
 from .sources import fingerprint, import_line, source_file
 
 __all__ = ["STALE_AFTER_S", "CompileError", "Compilation", "Engine", "InterpretedLoop",
-           "Part", "announce", "batch_engine", "check_law", "compile_estimate",
+           "Part", "announce", "batch_engine", "check_law", "compile_estimate", "compile_parts",
            "compile_reason", "compile_times", "fingerprint", "first_call", "for_controller",
            "import_line", "kind_loop", "law_part", "load_module", "plant_loop", "prune",
            "record_compile_time", "source_file", "stand_in_address", "where"]

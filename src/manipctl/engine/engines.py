@@ -87,6 +87,7 @@ class Part:
     module: ModuleType
     name: str = "run"
     signature: object = None
+    vectorized: bool = False         # a batch engine's: compiled with the vector width forced
 
     @property
     def function(self):
@@ -274,6 +275,6 @@ def batch_engine(controller, kind_index: int, n: int, sampled: bool = False) -> 
         depends = [controller.law, *generate.plant_functions(kind)]
         module = load_module("manipctl", family, source, depends)
         _BATCH_ENGINES[key] = (Engine(family, title, module,
-                                      (Part(family, title, module),), (controller,),
-                                      vectorized=True), controller.law)
+                                      (Part(family, title, module, vectorized=True),),
+                                      (controller,), vectorized=True), controller.law)
     return _BATCH_ENGINES[key][0]

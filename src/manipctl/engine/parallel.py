@@ -26,6 +26,7 @@ from concurrent.futures import ProcessPoolExecutor
 from ..controllers import plugins
 from ..processes import die_with_parent
 from .compiling import FIRST_CALLS, Compilation, announce
+from .vectorize import VECTOR_WIDTH, vector_width
 
 
 def _import(name: str, path: str):
@@ -39,13 +40,16 @@ def _import(name: str, path: str):
     return module
 
 
-def _compile(name: str, path: str, function: str, signature, laws: tuple) -> float:
-    """In a worker: compile ``function`` of the generated module for ``signature``; the
-    seconds it took."""
+def _compile(name: str, path: str, function: str, signature, laws: tuple,
+             vectorized: bool) -> float:
+    """In a worker: compile ``function`` of the generated module for ``signature`` (a batch
+    engine's with the vector width forced, as ``compiling.first_call`` does); the seconds it
+    took."""
     for source, origin in laws:
         plugins.module_from_source(source, origin)
     start = time.perf_counter()
-    getattr(_import(name, path), function).compile(signature)
+    with vector_width(VECTOR_WIDTH if vectorized else 0):
+        getattr(_import(name, path), function).compile(signature)
     return time.perf_counter() - start
 
 
@@ -74,7 +78,8 @@ def compile_parts(parts, on_compile=None, workers: int | None = None) -> None:
                 workers, mp_context=context, initializer=die_with_parent,
                 initargs=(os.getpid(),)) as pool:
             futures = {p.family: pool.submit(_compile, p.module.__name__, p.module.__file__,
-                                             p.name, sig, _laws_imported(p))
+                                             p.name, sig, _laws_imported(p),
+                                             getattr(p, "vectorized", False))
                        for p, sig in jobs}
             for family, future in futures.items():
                 with contextlib.suppress(Exception):   # left to the first call, one line

@@ -19,10 +19,10 @@ Layer: simulation, above the results (imports ``engine``, ``result``, ``scenario
 """
 
 from ..scenario.budget import MAX_STEPS, Budget, available_memory, check_budget, grid_steps
-from .batch import simulate_many
+from .batch import compile_all, simulate_many
 from .convergence import ConvergenceReport, convergence_check
 from .inputs import KernelInputs, check_arguments, inputs_for, prepare, time_grid
-from .loop import STATUS, compile_all, law_arguments, python_loop, result_of, run
+from .loop import STATUS, law_arguments, python_loop, result_of, run
 from .policy import LeftFunnel, Policy
 from .runs import simulate
 

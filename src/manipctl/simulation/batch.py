@@ -38,6 +38,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .. import engine
@@ -47,9 +48,10 @@ from ..kernels import bundles, signals
 from ..kernels import loop as kloop
 from ..kernels import step as kstep
 from ..kernels.signals import CHANNEL, KIND
+from ..scenario import Scenario
 from ..scenario.budget import available_memory
 from .inputs import KernelInputs, inputs_for
-from .loop import law_arguments, new_workspace, result_of, run
+from .loop import law_arguments, loop_parts, new_workspace, result_of, run
 from .runs import simulate
 
 #: the batch of a study when the command line does not say (measured: benchmarks/
@@ -280,6 +282,34 @@ def simulate_many(scenarios, controller=None, *, record_every: int | None = None
             for (i, _), result in zip(part, done, strict=True):
                 results[i] = result
     return results
+
+
+def batch_parts(runs) -> list:
+    """(Part, signature of its first call) of the batch engine of each ``(scenario, law)``
+    of ``runs`` that it can batch (a compiled law, a batchable scenario)."""
+    out = []
+    for scenario, law in runs:
+        inputs = inputs_for(scenario, law, record=False)
+        if not (inputs.controller.compiled and batchable(inputs)):
+            continue
+        eng = engine.batch_engine(inputs.controller, inputs.actual.kind, inputs.actual.dof,
+                                  inputs.sample_period > 0.0)
+        args = (*Batch(eng, [inputs], scenario.sim.record_every).bundles(), np.int64(0),
+                np.int64(0), np.int64(-1))
+        out.append((eng.parts[0], tuple(numba.typeof(a) for a in args)))
+    return out
+
+
+def compile_all(scenarios, laws, on_compile=None, workers: int | None = None, *,
+                batch=()) -> None:
+    """Compile, side by side on the machine's cores and announced once, what runs of the
+    compiled ``laws`` (names or ``Controller`` records) on ``scenarios`` (one or several)
+    need (``loop.loop_parts``: each arm's loop, each law's entry), and the batch engines of
+    the ``(scenario, law)`` pairs ``batch`` (``batch_parts``); what is compiled already is
+    loaded later (``engine.compile_parts``). Python laws need nothing."""
+    scenarios = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
+    engine.compile_parts(loop_parts(scenarios, laws) + batch_parts(batch), on_compile,
+                         workers)
 
 
 def lane_bytes(scenario, controller=None, record_every: int | None = None) -> int:

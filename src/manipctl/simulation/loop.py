@@ -27,7 +27,7 @@ from ..kernels import step as kstep
 from ..plants.kinds import kind_of
 from ..result import SimulationResult
 from ..scenario import Scenario
-from .inputs import KernelInputs
+from .inputs import KernelInputs, inputs_for
 
 STATUS = {kstep.OK: "ok", kstep.LEFT_FUNNEL: "left_funnel", kstep.DIVERGED: "diverged"}
 
@@ -177,18 +177,13 @@ def loop_arguments(inputs: KernelInputs, address: int) -> tuple:
             bundles.Record(rows, np.int64(every)), new_workspace(inputs))
 
 
-def compile_all(scenarios, laws, on_compile: engine.OnCompile | None = None,
-                workers: int | None = None) -> None:
-    """Compile, side by side on the machine's cores and announced once, what runs of the
-    compiled ``laws`` (names or ``Controller`` records) on the arm of ``scenarios`` (one
-    scenario or several) need: the loop of each arm's plant kind and each law's entry
-    (``engine.parallel``). Python laws need nothing; what is compiled already is loaded
-    later."""
-    from ..engine.parallel import compile_parts
-    from .inputs import inputs_for
-
+def loop_parts(scenarios, laws) -> list:
+    """(Part, signature of its first call, or None for a law's entry, which has its own)
+    of what runs of the compiled ``laws`` (names or ``Controller`` records) on each of
+    ``scenarios`` need: the loop of each arm's plant kind and each law's entry (what
+    ``batch.compile_all`` compiles side by side)."""
     parts = []
-    for scenario in [scenarios] if isinstance(scenarios, Scenario) else scenarios:
+    for scenario in scenarios:
         resolved = [scenario.configured(c) if isinstance(c, str) else c for c in laws]
         compiled = [c.controller if hasattr(c, "controller") else c for c in resolved]
         compiled = [c for c in compiled if c.compiled]
@@ -200,7 +195,7 @@ def compile_all(scenarios, laws, on_compile: engine.OnCompile | None = None,
             parts.append((law_part, None))
         args = (*loop_arguments(inputs, 0), np.int64(0), np.int64(0))
         parts.append((loop, tuple(numba.typeof(a) for a in args)))
-    compile_parts(parts, on_compile, workers)
+    return parts
 
 
 def result_of(scenario, inputs: KernelInputs, carry, rows, wall: float,
