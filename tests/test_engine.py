@@ -311,6 +311,7 @@ def test_an_estimate_is_measured_for_its_shape_or_says_it_is_a_first_guess(tmp_p
             workers=workers)
 
     assert job((2.0, False)).estimate_text() == "about 2 s: a first guess"
+    assert job((0.4, True)).estimate_text() == "under a second, as measured here"
     assert job((2.0, True)).estimate_text() == "about 2 s, as measured here"
     assert job((2.0, True), (1.0, False)).estimate_text().endswith("a first guess")
     assert job((20.0, True), (4.0, True), (4.0, True), workers=2).seconds == 20.0

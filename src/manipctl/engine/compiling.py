@@ -72,9 +72,10 @@ class Compilation:
         return all(p.compile_estimate()[1] for p in self.parts)
 
     def estimate_text(self) -> str:
-        """"about 25 s, as measured here" or "about 25 s: a first guess"."""
+        """"about 25 s, as measured here" or "under a second: a first guess"."""
         how = "as measured here" if self.measured else "a first guess"
-        return f"about {self.seconds:.0f} s{', ' if self.measured else ': '}{how}"
+        about = "under a second" if self.seconds < 0.95 else f"about {self.seconds:.0f} s"
+        return f"{about}{', ' if self.measured else ': '}{how}"
 
     def times_text(self) -> str:
         """Each part's compile time: "the law 'x' 0.8 s, the closed loop of ... 24.1 s"."""
