@@ -456,3 +456,29 @@ def test_a_failed_load_discards_only_the_part_that_is_damaged(entry_loads, flush
     assert gone == flushed and len(calls) == 2
     (line,) = [ln for ln in capfd.readouterr().err.splitlines() if "warning" in ln]
     assert f"damaged cache entry of the {flushed[0]}" in line or "of the engine" in line
+
+
+def test_an_interrupted_parallel_compilation_leaves_no_worker(tmp_path):
+    """Ctrl-C while the workers compile: ``compile_parts`` returns at once (the interrupt
+    raised), and no worker process is left."""
+    import _thread
+    import importlib.util
+    import multiprocessing
+    import threading
+    from types import SimpleNamespace
+
+    path = tmp_path / "slow_part.py"
+    path.write_text("import time\n\nclass _Slow:\n    def compile(self, signature):\n"
+                    "        time.sleep(60)\n\nrun = _Slow()\n")
+    spec = importlib.util.spec_from_file_location("slow_part", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    parts = [(SimpleNamespace(family=f"loop-slow-{i}", title=f"slow part {i}", module=module,
+                              name="run", signature=None, needs_compiling=lambda: True,
+                              compile_estimate=lambda: (60.0, False)), ()) for i in range(2)]
+    threading.Timer(3.0, _thread.interrupt_main).start()
+    start = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        engine.compile_parts(parts, workers=2)
+    assert time.perf_counter() - start < 15, "the workers were not waited for"
+    assert multiprocessing.active_children() == []

@@ -7,7 +7,8 @@ time recorded. A worker imports the part's generated module from the cache by it
 (the user's law files it imports first, from their source) and compiles the one function
 for its signature into the shared on-disk cache; the caller's process then loads every
 part from there. A part a worker could not compile (a user's law with an error) is left
-for the caller's first call, which reports it as one line. Workers die with their parent.
+for the caller's first call, which reports it as one line. Workers die with their parent;
+an interrupted compilation (Ctrl-C, SIGTERM) terminates them at once.
 
 Layer: engine, above ``compiling`` and ``engines`` (imports ``controllers.plugins`` and
 ``processes``). Used by ``simulation``.
@@ -21,7 +22,6 @@ import multiprocessing
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 from ..controllers import plugins
 from ..processes import die_with_parent
@@ -73,17 +73,23 @@ def compile_parts(parts, on_compile=None, workers: int | None = None) -> None:
         jobs = sorted(todo.values(), key=lambda ps: -ps[0].compile_estimate()[0])
         workers = max(1, min(len(jobs), workers or os.cpu_count() or 1))
         job = Compilation(tuple(p for p, _ in jobs), workers=workers)
-        context = multiprocessing.get_context("spawn")
-        with (on_compile or announce)(job), ProcessPoolExecutor(
-                workers, mp_context=context, initializer=die_with_parent,
-                initargs=(os.getpid(),)) as pool:
-            futures = {p.family: pool.submit(_compile, p.module.__name__, p.module.__file__,
-                                             p.name, sig, _laws_imported(p),
-                                             getattr(p, "vectorized", False))
-                       for p, sig in jobs}
-            for family, future in futures.items():
-                with contextlib.suppress(Exception):   # left to the first call, one line
-                    job.times[family] = future.result()
+        pool = multiprocessing.get_context("spawn").Pool(
+            workers, initializer=die_with_parent, initargs=(os.getpid(),))
+        try:
+            with (on_compile or announce)(job):
+                pending = {p.family: pool.apply_async(
+                    _compile, (p.module.__name__, p.module.__file__, p.name, sig,
+                               _laws_imported(p), getattr(p, "vectorized", False)))
+                    for p, sig in jobs}
+                for family, result in pending.items():
+                    while not result.ready():     # in short waits: Ctrl-C is seen at once
+                        result.wait(0.2)
+                    with contextlib.suppress(Exception):  # left to the first call, one line
+                        job.times[family] = result.get()
+            pool.close()
+        finally:
+            pool.terminate()        # an interrupted compilation leaves no worker behind
+            pool.join()
         for part, _ in jobs:
             if part.family in job.times:
                 part.record_compile_time(job.times[part.family])
