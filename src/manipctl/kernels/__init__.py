@@ -2,8 +2,9 @@
 
 Nothing here allocates per step or closes over Python objects: a scenario reaches the
 kernels as named bundles of arrays (``bundles``: signal tables, packed model and gain
-arrays), so one compiled and on-disk-cached engine (``manipctl.engine``) serves every
-scenario, plant and gain set. The control laws themselves are units of their own
+arrays), so the compiled, on-disk-cached loop of a plant kind (``manipctl.engine``) serves
+every scenario, arm of that kind, gain set and law (a law reaches it as the address of its
+own compiled entry, ``law_abi``). The control laws themselves are units of their own
 (``manipctl.controllers``, or a user's file) built from ``blocks``.
 
 Layout
@@ -17,6 +18,7 @@ blocks    the building blocks of control laws (sig, powers, switching, computed 
 step      what a run carries from step to step and the step's formulas (re-synchronisation,
           RK4 update, divergence, events)
 loop      the fixed-step RK4 closed loop (continuous or sampled-data control), a template
+law_abi   how the loop calls a law compiled on its own: its bundles as data pointers
 policy    one controller sample outside the loop (the engines' ``policy_step``)
 vmath     branch-free exp, log, sin, cos, atan that LLVM vectorizes
 lanes     lane views: one run of a batch's structure-of-arrays buffers
