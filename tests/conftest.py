@@ -44,9 +44,18 @@ def compiled_side_by_side(request):
     if len(request.session.items) < 200:
         return
     from manipctl import controllers
+    from manipctl.errors import ManipctlError
     from manipctl.simulation import compile_all
 
-    scenarios = [load(name, ["sim.horizon=0.01"]) for name in ("paper", "panda", "planar3")]
-    batch = [(scenarios[0], "ftnhc-ppc"),        # tests/test_batch.py's two batch engines
-             (scenarios[0].with_overrides(["control.rate_hz=2000"]), "ftnhc-ppc")]
+    scenarios = []
+    for name in ("paper", "panda", "planar3"):
+        try:
+            scenario = load(name, ["sim.horizon=0.01"])
+            scenario.models()
+        except ManipctlError:          # an arm whose extra is not installed: its tests skip
+            continue
+        scenarios.append(scenario)
+    paper = scenarios[0]
+    batch = [(paper, "ftnhc-ppc"),                # tests/test_batch.py's two batch engines
+             (paper.with_overrides(["control.rate_hz=2000"]), "ftnhc-ppc")]
     compile_all(scenarios, controllers.names(), batch=batch)
