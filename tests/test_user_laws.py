@@ -354,6 +354,30 @@ def test_a_python_law_that_raises_is_one_line_with_its_time(tmp_path):
     assert re.search(r"late\.py:\d+: ", line)
 
 
+@pytest.mark.parametrize("where, needle", [
+    ("continuous", "raised in the step from t = 0.002 s"),
+    ("sampled", "raised in the step from t = 0.003 s"),    # samples at 1 kHz: t = 0.003
+])
+def test_a_compiled_law_that_raises_is_one_line_naming_the_users_file_and_time(
+        tmp_path, where, needle):
+    """numba raises the law's exception out of the compiled loop: one line naming the
+    user's file (not the cache's copy of it) and line, the step's time and the exception,
+    exit status 2, nothing written; continuous control (the law at every RK4 stage) and
+    sampled-data control (the law once per sample) alike."""
+    path = tmp_path / f"late_{where}.py"
+    path.write_text(Path(CTC_USER).read_text().replace('"ctc-user"', f'"late-{where}"')
+                    .replace("    r = work.v[0]", "    if inp.t > 0.002:\n"
+                                                  "        raise ValueError('too late')\n"
+                                                  "    r = work.v[0]"))
+    rate = ["--set", "control.rate_hz=1000"] if where == "sampled" else []
+    res = CliRunner().invoke(main, ["run", "--law", str(path), "--set", "sim.horizon=0.01",
+                                    *rate, "--out", str(tmp_path / "never")])
+    line = one_line(res, f"{path}:", f"the law 'late-{where}' {needle}",
+                    "ValueError: too late")
+    assert re.search(rf"late_{where}\.py:\d+: ", line) and "manipctl_law_" not in line
+    assert not (tmp_path / "never").exists()
+
+
 def test_a_law_clashing_with_one_already_loaded_is_one_line(tmp_path):
     controllers.load_laws(CTC_USER)
     other = tmp_path / "other.py"
@@ -391,3 +415,22 @@ def test_a_diverged_run_ends_at_the_state_after_the_step_that_blew_up(paper, law
     r = manipctl.simulate(paper.with_overrides(["sim.horizon=1.0"]), nan)
     assert r.status == "diverged" and not np.all(np.isfinite(r.final_state))
     assert r.final_time == pytest.approx(r.event["time"] + r.dt, abs=1e-12)
+
+
+def test_a_compiled_law_that_raises_in_a_policy_is_one_line_with_its_time(tmp_path, paper):
+    """The policy's sample (a compiled call from Python) raising in the user's law: one
+    ConfigError line naming the user's file and line and the call's time."""
+    path = tmp_path / "late_policy.py"
+    path.write_text(Path(CTC_USER).read_text().replace('"ctc-user"', '"late-policy"')
+                    .replace("    r = work.v[0]", "    if inp.t > 0.002:\n"
+                                                  "        raise ValueError('too late')\n"
+                                                  "    r = work.v[0]"))
+    (law,) = controllers.load_laws(str(path))
+    p = manipctl.policy(paper, law, rate_hz=1000)
+    q, dq = paper.initial.q, paper.initial.dq
+    p(0.001, q, dq)
+    with pytest.raises(ConfigError) as err:
+        p(0.003, q, dq)
+    text = str(err.value)
+    assert "\n" not in text and f"{path}:" in text and "manipctl_law_" not in text
+    assert "the law 'late-policy' raised at t = 0.003 s: ValueError: too late" in text

@@ -52,6 +52,7 @@ from .jit import kernel, rebind
 from .linalg import cholesky_solve
 from .step import (  # the carry, the flags and the step's formulas, for the drivers too
     C_SAMPLE,
+    C_STEP,
     DIVERGED,
     F_SYNC_H,
     H_APPLIED,
@@ -351,6 +352,7 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
     # it four times, and the loop's hot code fits the instruction cache.
     n_stages, n_slots = stages.shape[0], slots.shape[0]
     for k in range(k_begin, k_end):
+        counters[C_STEP] = k
         t0 = t_grid[k]
         hk = t_grid[k + 1] - t0
         tm = signals.stage_time(t0, hk, 1)         # the midpoint: the signals' activity time

@@ -21,9 +21,11 @@ LEFT_FUNNEL = 1
 DIVERGED = 2
 
 # Carry.counters (int64): status, event step, event joint, sample index,
-#                         first violation step, first violation joint
-C_STATUS, C_EVENT_STEP, C_EVENT_JOINT, C_SAMPLE, C_FIRST_STEP, C_FIRST_JOINT = range(6)
-N_COUNTERS = 6
+#                         first violation step, first violation joint, the step being taken
+#                         (what names the time of an exception raised in a law)
+(C_STATUS, C_EVENT_STEP, C_EVENT_JOINT, C_SAMPLE, C_FIRST_STEP, C_FIRST_JOINT,
+ C_STEP) = range(7)
+N_COUNTERS = 7
 # Carry.fcarry (float64): event x1, event rho, first-violation x1, first-violation rho,
 #                         step length the sine terms are rotated by (set at each sync)
 F_EVENT_X1, F_EVENT_RHO, F_FIRST_X1, F_FIRST_RHO, F_SYNC_H = range(5)

@@ -20,7 +20,8 @@ import numba
 import numpy as np
 
 from .. import engine
-from ..errors import ConfigError
+from ..controllers import BUILTIN
+from ..errors import ConfigError, ManipctlError
 from ..kernels import bundles, funnel, signals
 from ..kernels import loop as kloop
 from ..kernels import step as kstep
@@ -109,8 +110,7 @@ def bind_python(law):
         try:
             law.law(g, inp, s, out, work)
         except Exception as err:  # noqa: BLE001 - the user's code: any failure is one line
-            raise ConfigError(f"{engine.where(err, law)}: the law '{law.name}' raised at "
-                              f"t = {inp.t:.6g} s: {type(err).__name__}: {err}") from err
+            raise raised_line(err, law, f"at t = {inp.t:.6g} s") from err
 
     return kloop.bind(None, law=call_law, law_routine=call_law, **PLANT_OPS)
 
@@ -153,13 +153,43 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
     bounds = np.linspace(0, n_steps, (chunks if progress else 1) + 1).astype(np.int64)
     start = time.perf_counter()
     for k0, k1 in zip(bounds[:-1], bounds[1:], strict=True):
-        advance(np.int64(k0), np.int64(k1))
+        try:
+            advance(np.int64(k0), np.int64(k1))
+        except Exception as err:
+            line = _raised(err, ctrl, inputs, carry)
+            if line is None:
+                raise
+            raise line from err
         if progress:
             progress(float(k1) / n_steps)
         if carry.counters[kstep.C_STATUS] != kstep.OK:
             break
     wall = time.perf_counter() - start
     return result_of(scenario, inputs, carry, rows, wall)
+
+
+def raised_line(err: Exception, law, when: str) -> ConfigError:
+    """The one line for an exception ``err`` raised in a user's law (compiled or Python):
+    its file and line (the user's file, never the cache's copy), ``when`` and the error."""
+    return ConfigError(f"{engine.where(err, law)}: the law '{law.name}' raised {when}: "
+                       f"{type(err).__name__}: {err}")
+
+
+def compiled_raise(err: Exception, law) -> bool:
+    """Whether ``err``, out of compiled code, was raised in the user's compiled law ``law``
+    (not manipctl's own code, which raises nothing a user should read as theirs)."""
+    return (law.compiled and not isinstance(err, ManipctlError)
+            and not any(c is law for c in BUILTIN))
+
+
+def _raised(err: Exception, ctrl, inputs: KernelInputs, carry) -> ConfigError | None:
+    """The one line a run says when its loop raised in a user's compiled law: the step's
+    time (the loop keeps the step it takes in the carry). None for anything else
+    (manipctl's own code; a Python law, whose line is made already)."""
+    if not compiled_raise(err, ctrl):
+        return None
+    t = float(inputs.grid[int(carry.counters[kstep.C_STEP])])
+    return raised_line(err, ctrl, f"in the step from t = {t:.6g} s")
 
 
 def loop_arguments(inputs: KernelInputs, address: int) -> tuple:

@@ -54,7 +54,7 @@ from ..kernels import policy as kpolicy
 from ..kernels import signals as ksignals
 from ..kernels import step as kstep
 from .inputs import prepare
-from .loop import bind_python, law_arguments
+from .loop import bind_python, compiled_raise, law_arguments, raised_line
 
 
 class LeftFunnel(Exception):  # noqa: N818 -- an outcome, like StopIteration
@@ -158,7 +158,12 @@ class Policy:
             raise ValueError(f"t: must be finite (got {t})")
         q = self._vector(q, "q")
         dq = self._vector(dq, "dq")
-        code = self._step(t, q, dq, *self._args)
+        try:
+            code = self._step(t, q, dq, *self._args)
+        except Exception as err:
+            if not compiled_raise(err, self.controller):
+                raise
+            raise raised_line(err, self.controller, f"at t = {t:.6g} s") from err
         if code != -1:
             self._fail(code, t, q, dq)
         return self._held[kstep.H_APPLIED].copy()
