@@ -195,6 +195,18 @@ def test_a_law_with_state_needs_a_rate():
     assert manipctl.policy(load("paper"), "ctc").period == 0.0
 
 
+@pytest.mark.parametrize("rate", [True, np.bool_(True), "1000", float("nan"), 0])
+def test_a_rate_that_is_not_a_positive_number_is_refused(rate):
+    """A truth value is not a rate (True is not 1 Hz), nor a string, NaN or zero."""
+    with pytest.raises(ValueError, match="rate_hz: must be a positive number"):
+        manipctl.policy(load("paper"), rate_hz=rate)
+
+
+@pytest.mark.parametrize("rate", [np.float32(1000), np.int64(1000), 1000, 1000.0])
+def test_a_rate_may_be_any_real_number_a_numpy_scalar_too(rate):
+    assert manipctl.policy(load("paper"), rate_hz=rate).period == pytest.approx(1e-3)
+
+
 def test_user_laws_compiled_and_pure_python_give_the_same_commands():
     from manipctl import controllers
 

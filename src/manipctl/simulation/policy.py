@@ -44,6 +44,7 @@ beside it). Used by ``simulation.sampled``, ``simulation.mujoco``, ``envs`` and 
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
@@ -79,8 +80,10 @@ class Policy:
         law = inputs.controller
         n, m, k = inputs.actual.dof, inputs.state_size, len(law.signals)
         rate = scenario.control.rate_hz if rate_hz is None else rate_hz
-        if rate is not None and not (isinstance(rate, int | float) and math.isfinite(rate)
-                                     and rate > 0):
+        # any real number (a numpy scalar too), but a truth value is not a rate
+        if rate is not None and not (isinstance(rate, numbers.Real)
+                                     and not isinstance(rate, bool | np.bool_)
+                                     and math.isfinite(rate) and rate > 0):
             raise ValueError(f"rate_hz: must be a positive number (got {rate!r})")
         if rate is None and m:
             raise ValueError(f"rate_hz: the law '{law.name}' has state "
