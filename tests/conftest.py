@@ -33,6 +33,36 @@ def lagrange_result(paper):
     return manipctl.simulate(paper.with_overrides(["plant.model=lagrange"]))
 
 
+class OnePartEngine:
+    """A stand-in engine that is its own one part (``engine.first_call``'s protocol): not
+    compiled until a test's call says so; its recorded compile times in ``recorded``."""
+
+    vectorized, signature = False, None
+
+    def __init__(self, family="loop-x", title="x", controllers=()):
+        self.family, self.title, self.controllers = family, title, controllers
+        self.compiled, self.recorded = False, []
+
+    @property
+    def parts(self):
+        return (self,)
+
+    def needs_compiling(self):
+        return not self.compiled
+
+    def compile_estimate(self):
+        return 1.0, True
+
+    def record_compile_time(self, seconds):
+        self.recorded.append(seconds)
+
+
+@pytest.fixture
+def one_part_engine():
+    """``OnePartEngine``, the class: ``one_part_engine(family, title, controllers)``."""
+    return OnePartEngine
+
+
 @pytest.fixture(scope="session", autouse=True)
 def compiled_side_by_side(request):
     """Before a run of the whole suite (not a few chosen tests): the closed loop of every

@@ -318,38 +318,22 @@ def test_an_estimate_is_measured_for_its_shape_or_says_it_is_a_first_guess(tmp_p
     assert job((6.0, True), (6.0, True), (6.0, True), workers=2).seconds == 9.0
 
 
-def test_two_threads_first_calling_one_engine_announce_its_compilation_once(monkeypatch):
+def test_two_threads_first_calling_one_engine_announce_its_compilation_once(monkeypatch,
+                                                                           one_part_engine):
     """The comparison runs its own runs in a thread beside its studies: both reach the
     engine's first call before it is compiled, and it is announced (and timed) once."""
     import contextlib
     import threading
     import time
 
-    announced, recorded = [], []
+    announced = []
 
     @contextlib.contextmanager
     def hook(eng):
         announced.append(eng)
         yield
 
-    class Fake:
-        family, title, controllers, compiled, vectorized = "loop-x", "x", (), False, False
-        signature = None
-
-        @property
-        def parts(self):
-            return (self,)
-
-        def needs_compiling(self):
-            return not self.compiled
-
-        def compile_estimate(self):
-            return 1.0, True
-
-        def record_compile_time(self, seconds):
-            recorded.append(seconds)
-
-    eng = Fake()
+    eng = one_part_engine()
 
     def call():
         time.sleep(0.2)                      # long enough for the other thread to arrive
@@ -361,7 +345,7 @@ def test_two_threads_first_calling_one_engine_announce_its_compilation_once(monk
         t.start()
     for t in threads:
         t.join()
-    assert len(announced) == 1 and len(recorded) == 1
+    assert len(announced) == 1 and len(eng.recorded) == 1
 
 
 def test_the_kernels_cached_code_is_dropped_when_a_source_changes_and_only_then(tmp_path,

@@ -103,7 +103,7 @@ def test_simulate_refuses_arguments_its_prepared_inputs_would_ignore():
         simulate(sc, refine=2, inputs=prepared)
 
 
-def test_a_first_call_tries_only_the_law_that_runs(monkeypatch):
+def test_a_first_call_tries_only_the_law_that_runs(monkeypatch, one_part_engine):
     """An engine's first call tries the law being run on that law's arguments (a
     neighbour with other gains would fail on them), and only while something compiles."""
     from manipctl import engine
@@ -112,24 +112,7 @@ def test_a_first_call_tries_only_the_law_that_runs(monkeypatch):
     tried = []
     monkeypatch.setattr(compiling, "check_law", lambda law, args: tried.append((law, args)))
 
-    class Fake:
-        family, controllers, title = "law-first", ("first", "second"), "two laws"
-        compiled, vectorized, signature = False, False, None
-
-        @property
-        def parts(self):
-            return (self,)
-
-        def needs_compiling(self):
-            return not self.compiled
-
-        def compile_estimate(self):
-            return 1.0, True
-
-        def record_compile_time(self, seconds):
-            pass
-
-    eng = Fake()
+    eng = one_part_engine("law-first", "two laws", ("first", "second"))
 
     def call():
         eng.compiled = True
