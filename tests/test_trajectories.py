@@ -270,6 +270,32 @@ def test_bad_trajectories(folders, reference, message):
     assert message in str(err.value)
 
 
+@pytest.mark.parametrize("kind, message", [
+    ("loop", "is a loop of symbolic links"),
+    ("folder", "is a folder, not a table of samples"),
+    ("fifo", "is not a regular file (a FIFO, a device?)"),
+])
+def test_a_table_file_that_is_no_file_is_one_line(folders, kind, message):
+    """A table's file that is a loop of links (was a traceback), a folder or a FIFO (were
+    "no such file"; a FIFO read would wait for ever): one line naming it."""
+    scen, _ = folders
+    target = scen / "traj.csv"
+    if kind == "loop":
+        os.symlink(scen / "other.csv", target)
+        os.symlink(target, scen / "other.csv")
+    elif kind == "folder":
+        target.mkdir()
+    else:
+        if not hasattr(os, "mkfifo"):
+            pytest.skip("no FIFOs on this system")
+        os.mkfifo(target)
+    (scen / "s.toml").write_text(scenario_text('type = "table"\nfile = "traj.csv"'))
+    with pytest.raises(ConfigError) as err:
+        load(scen / "s.toml")
+    text = str(err.value)
+    assert "\n" not in text and text.startswith("reference.0.file: ") and message in text
+
+
 # ---------------------------------------------------------------------- the shipped one
 @pytest.fixture(scope="module")
 def viapoints():

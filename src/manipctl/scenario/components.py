@@ -326,12 +326,20 @@ def _read_table_file(rest: dict, here: str, base: Path | None) -> dict:
     path = Path(str(rest.pop("file")))
     if not path.is_absolute():
         path = (base or Path.cwd()) / path
-    path = path.resolve()
+    try:
+        path = path.resolve()
+    except (OSError, RuntimeError):         # a loop of symbolic links
+        raise ConfigError(f"{here}.file: '{path}' is a loop of symbolic links") from None
     for key in ("t", "samples", "source"):
         if key in rest:
             raise ConfigError(f"{here}.{key}: give either file or the samples, not both")
-    if not path.is_file():
+    if path.is_dir():
+        raise ConfigError(f"{here}.file: '{path}' is a folder, not a table of samples")
+    if not path.exists():
         raise ConfigError(f"{here}.file: no such file '{path}'")
+    if not path.is_file():                  # read, a FIFO would wait for ever
+        raise ConfigError(f"{here}.file: '{path}' is not a regular file (a FIFO, a "
+                          "device?), not a table of samples")
     try:
         t, samples = trajectories.read(path)
         trajectories.check(t, {"samples": samples})
