@@ -270,6 +270,30 @@ def test_bad_trajectories(folders, reference, message):
     assert message in str(err.value)
 
 
+def test_a_first_row_with_a_typo_is_an_error_not_a_header(folders):
+    """Only a first line of names is a header: one of numbers with a typo is a row, named
+    with its line and cell (it was dropped as a "header", the table one sample short)."""
+    scen, _ = folders
+    write_csv(scen / "traj.csv", header="")
+    lines = (scen / "traj.csv").read_text().splitlines()
+    lines[1] = lines[1].replace(",", ",x", 1)          # "0.0,x0.05..." (line 2: a comment first)
+    (scen / "traj.csv").write_text("\n".join(lines) + "\n")
+    (scen / "s.toml").write_text(scenario_text('type = "table"\nfile = "traj.csv"'))
+    with pytest.raises(ConfigError, match=r"line 2: 'x[-0-9.e]+' is not a number"):
+        load(scen / "s.toml")
+
+
+def test_a_byte_order_mark_without_a_header_keeps_the_first_row(folders):
+    """A spreadsheet's UTF-8 BOM before the first row of numbers: the row is a sample (it
+    was taken for a header and dropped)."""
+    scen, _ = folders
+    write_csv(scen / "traj.csv", header="")
+    text = (scen / "traj.csv").read_text().replace("# a planner's output\n", "")
+    (scen / "traj.csv").write_bytes(b"\xef\xbb\xbf" + text.encode())
+    (scen / "s.toml").write_text(scenario_text('type = "table"\nfile = "traj.csv"'))
+    np.testing.assert_array_equal(load(scen / "s.toml").reference[0].t, T)
+
+
 @pytest.mark.parametrize("kind, message", [
     ("loop", "is a loop of symbolic links"),
     ("folder", "is a folder, not a table of samples"),

@@ -189,9 +189,17 @@ def _read_npz(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return t, np.hstack(blocks)
 
 
+def _number(cell: str) -> bool:
+    try:
+        float(cell)
+        return True
+    except ValueError:
+        return False
+
+
 def _read_csv(path: Path) -> np.ndarray:
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")     # a spreadsheet's BOM is no header
     except (OSError, UnicodeDecodeError) as err:
         raise TableError(f"cannot be read ({getattr(err, 'strerror', None) or err})") from None
     rows = []
@@ -200,13 +208,17 @@ def _read_csv(path: Path) -> np.ndarray:
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
+        cells = line.split(",")
         try:
-            values = [float(c) for c in line.split(",")]
+            values = [float(c) for c in cells]
         except ValueError:
-            if header_allowed:                  # the first line may name the columns
+            # the first line may name the columns: every cell a name, none a number (a row
+            # of numbers with a typo is a row, and its typo an error)
+            if header_allowed and not any(_number(c) for c in cells):
                 header_allowed = False
                 continue
-            raise TableError(f"line {number}: not a number in {line!r}") from None
+            bad = next(c.strip() for c in cells if not _number(c))
+            raise TableError(f"line {number}: {bad!r} is not a number (in {line!r})") from None
         header_allowed = False
         if rows and len(values) != len(rows[0]):
             raise TableError(f"line {number}: {len(values)} columns, the first row has "
