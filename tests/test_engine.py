@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import re
+import signal
 import subprocess
 import sys
 import textwrap
@@ -460,9 +461,15 @@ def test_an_interrupted_parallel_compilation_leaves_no_worker(tmp_path):
     parts = [(SimpleNamespace(family=f"loop-slow-{i}", title=f"slow part {i}", module=module,
                               name="run", signature=None, needs_compiling=lambda: True,
                               compile_estimate=lambda: (60.0, False)), ()) for i in range(2)]
+    # Ctrl-C handled here whatever this process inherited (a shell starts a background
+    # job with SIGINT ignored, and interrupt_main then does nothing)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     threading.Timer(3.0, _thread.interrupt_main).start()
     start = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        engine.compile_parts(parts, workers=2)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            engine.compile_parts(parts, workers=2)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert time.perf_counter() - start < 15, "the workers were not waited for"
     assert multiprocessing.active_children() == []

@@ -183,8 +183,12 @@ def test_a_killed_study_leaves_no_process_and_resumes_exactly(tmp_path):
                (signal.SIGINT, rng.integers(20, 30), rng.uniform(0, 0.3))]
     for sig, after, delay in moments:
         with open(tmp_path / f"{sig.name}.log", "w") as log:
+            # SIGINT handled in the study whatever this process inherited (a shell starts
+            # a background job with SIGINT ignored, and a child inherits that)
             proc = subprocess.Popen(cmd, env=env, stdout=log, stderr=log,
-                                    start_new_session=True)
+                                    start_new_session=True,
+                                    preexec_fn=lambda: signal.signal(signal.SIGINT,
+                                                                     signal.SIG_DFL))
             deadline = time.time() + 120
             # mid-run: this process itself has stored a run (the store may already hold
             # `after` runs from the phases before)
