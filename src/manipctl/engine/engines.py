@@ -35,7 +35,7 @@ from ..kernels import bundles, jit, law_abi
 from ..plants.kinds import KINDS, kind_of
 from . import generate
 from .modules import load_module
-from .sources import kernel_sources
+from .sources import fingerprint, kernel_sources
 
 #: what a first compilation costs on the 2-core development machine (s), by the first word
 #: of a part's family, until a part of that shape is measured here
@@ -158,7 +158,13 @@ class InterpretedLoop:
 
     @property
     def marker(self) -> Path:
-        return cache_dir() / f"interpreted-{hashlib.sha256(kernel_sources()).hexdigest()[:16]}"
+        """Stands for what it compiles: the kernels and every plant kind's routines (it
+        calls the arm's kind from Python), so an edit of either announces it again."""
+        digest = hashlib.sha256(kernel_sources())
+        for kind in KINDS:
+            for fn in generate.plant_functions(kind):
+                digest.update(fingerprint(fn))
+        return cache_dir() / f"interpreted-{digest.hexdigest()[:16]}"
 
     def needs_compiling(self) -> bool:
         return not self.marker.exists()
