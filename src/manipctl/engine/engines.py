@@ -124,6 +124,7 @@ class Engine:
     parts: tuple                 # Part records: the law's entry first, then the loop
     controllers: tuple = ()      # the Controller records it runs
     vectorized: bool = False     # a batch engine (compiled with the loop vectorizer forced)
+    lanes: int = 1               # a batch engine's width (its buffers' last axis)
 
     @property
     def run(self):
@@ -265,22 +266,24 @@ def stand_in_address() -> int:
 _BATCH_ENGINES: dict = {}
 
 
-def batch_engine(controller, kind_index: int, n: int, sampled: bool = False) -> Engine:
+def batch_engine(controller, kind_index: int, n: int, sampled: bool = False,
+                 lanes: int = 32) -> Engine:
     """The batch engine of ``controller`` (a compiled law) on plants of kind ``kind_index``
-    (``plants.kinds.KINDS``) with ``n`` joints, for continuous or ``sampled``-data control:
-    generated and imported once per process, compiled on its first call (cached on disk
-    by content, in the same cache as every engine)."""
+    (``plants.kinds.KINDS``) with ``n`` joints, for continuous or ``sampled``-data control,
+    ``lanes`` runs wide (a multiple of 8): generated and imported once per process, compiled
+    on its first call (cached on disk by content, in the same cache as every engine)."""
     kind = KINDS[kind_index]
-    key = (id(controller.law), kind_index, n, sampled)
+    key = (id(controller.law), kind_index, n, sampled, lanes)
     if key not in _BATCH_ENGINES:
         mode = "sampled-data" if sampled else "continuous"
         title = (f"the lock-step batch of '{controller.name}' ({kind.name}, {n} joints, "
-                 f"{mode})")
+                 f"{mode}, {lanes} lanes)")
         family = f"batch-{controller.name}-{kind.name}-{n}-{mode}"
-        source = generate.batch(controller, kind, n, sampled, title)
+        source = generate.batch(controller, kind, n, sampled, lanes, title)
         depends = [controller.law, *generate.plant_functions(kind)]
-        module = load_module("manipctl", family, source, depends)
+        module = load_module("manipctl", f"{family}-{lanes}", source, depends)
         _BATCH_ENGINES[key] = (Engine(family, title, module,
                                       (Part(family, title, module, vectorized=True),),
-                                      (controller,), vectorized=True), controller.law)
+                                      (controller,), vectorized=True, lanes=lanes),
+                               controller.law)
     return _BATCH_ENGINES[key][0]

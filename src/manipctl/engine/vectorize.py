@@ -8,11 +8,15 @@ Layer: engine (imports ``kernels.vmath``). Used by the generated batch engine mo
 
 from __future__ import annotations
 
+import ast
 import contextlib
+import inspect
 import os
 import sys
 import tempfile
+import textwrap
 import types
+from collections import Counter
 from types import ModuleType
 
 import numba
@@ -59,6 +63,8 @@ def vector_math(fn):
         changed = {name: new for name in names if name in py.__globals__
                    for old in (py.__globals__[name],)
                    if (new := _substitute(old, names)) is not old}
+        # min and max are builtins: found in no module's globals, named in the code
+        changed.update({name: vmath.BUILTINS[name] for name in _pairwise(py, names)})
         if changed:
             namespace = {**py.__globals__, **changed}
             rebuilt = types.FunctionType(py.__code__, namespace, py.__name__, py.__defaults__,
@@ -67,6 +73,28 @@ def vector_math(fn):
             options = {k: v for k, v in fn.targetoptions.items() if k in _OPTIONS}
             _REBUILT[key] = (fn, numba.njit(**options)(rebuilt))
     return _REBUILT[key][1]
+
+
+def _pairwise(py, names) -> set[str]:
+    """The builtins of ``vmath.BUILTINS`` that ``py`` calls, if its source shows every call
+    of them with exactly two positional arguments (vmath's take two; any other call, or a
+    source that cannot be read, keeps the builtin)."""
+
+    wanted = {name for name in names & vmath.BUILTINS.keys() if name not in py.__globals__}
+    if not wanted:
+        return set()
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(py)))
+    except (OSError, TypeError, SyntaxError):
+        return set()
+    nodes = list(ast.walk(tree))
+    uses = Counter(n.id for n in nodes if isinstance(n, ast.Name) and n.id in wanted)
+    pairs = Counter(n.func.id for n in nodes if isinstance(n, ast.Call)
+                    and isinstance(n.func, ast.Name) and n.func.id in wanted
+                    and len(n.args) == 2 and not n.keywords
+                    and not any(isinstance(a, ast.Starred) for a in n.args))
+    # a name used other than as a call of two (passed on, rebound) keeps the builtin
+    return {name for name in wanted if uses[name] and pairs[name] == uses[name]}
 
 
 def _substitute(value, names):

@@ -186,8 +186,11 @@ LANE_OPS = ("stage", "record", "sample")
 #: its own, and called four times a step)
 STEP_OPS = ("stage_lanes", "record_lanes", "sample_lanes")
 #: the engine's constants: N joints, M states, K law signals, S scratch rows, NG gain rows,
-#: whether the law stops at the funnel, its nominal-term bits, sampled-data control
-CONSTANTS = ("N", "M", "K", "S", "NG", "USES_FUNNEL", "NEEDS", "SAMPLED")
+#: whether the law stops at the funnel, its nominal-term bits, sampled-data control, and
+#: the number of lanes B (every buffer's last axis): a constant, so that the rows of one
+#: buffer are a known distance apart and LLVM proves, without run-time checks, that a lane
+#: loop's reads and writes of different rows never overlap
+CONSTANTS = ("N", "M", "K", "S", "NG", "USES_FUNNEL", "NEEDS", "SAMPLED", "LANES")
 #: the lane loops (``bind_lanes``) and the step (``bind_step``)
 LANE_LOOPS = ("_live", "_lane_plants", "_lane_work", "_lane_held", "sample_lanes",
               "stage_lanes", "record_lanes")
@@ -200,7 +203,7 @@ def _unbound(*args):
 
 
 stage = record = sample = _unbound
-N = M = K = S = NG = USES_FUNNEL = NEEDS = SAMPLED = SIZE = None
+N = M = K = S = NG = USES_FUNNEL = NEEDS = SAMPLED = LANES = SIZE = None
 
 
 def _bind(functions, names, jit, ops) -> types.SimpleNamespace:
@@ -257,7 +260,7 @@ def sample_lanes(plants, ctrl, sched, carry, work, k):
     """The controller samples of the lanes that sample at step k (``loop.sample``, one
     lane at a time: a sample is rare next to the stages)."""
     counters, fcarry = carry.counters, carry.fcarry
-    lanes = carry.y.shape[1]
+    lanes = LANES
     for b in range(lanes):
         if not (_live(counters, sched.steps, k, b) and sched.flags[k, b] & SAMPLE):
             continue
@@ -289,15 +292,25 @@ def stage_lanes(plants, ctrl, sched, carry, work, k, st, check_funnel):
     vectorized loop. Each lane's first joint outside the funnel goes to ``work.flags``;
     returns how many running lanes have one."""
     y, yt, stages, flags = carry.y, work.yt, work.stages, work.flags
-    lanes = y.shape[1]
+    lanes = LANES
     c, j = step.rk4_stage(st)
     prev = (st - 1 if st > 0 else 0) * SIZE
     n_out = 0
+    # Every access through a lane view (strides from the constant LANES), and the stage's
+    # state in a loop of its own: the stage loop then reads no row that it writes, and
+    # LLVM proves that its lanes are independent without run-time overlap checks (a loop
+    # that would need too many of them stays scalar).
     for b in range(lanes):
-        t0 = sched.t[k, b]
-        ch = c * (sched.t[k + 1, b] - t0)
+        tk = lane1(sched.t, k, b, lanes, 2)
+        ch = c * (tk[1] - tk[0])
+        ly, lyt = lane1(y, 0, b, lanes, SIZE), lane1(yt, 0, b, lanes, SIZE)
+        lprev = lane1(stages, prev, b, lanes, SIZE)
         for i in range(SIZE):
-            yt[i, b] = y[i, b] if st == 0 else y[i, b] + ch * stages[prev + i, b]
+            lyt[i] = ly[i] if st == 0 else ly[i] + ch * lprev[i]
+    for b in range(lanes):
+        tk = lane1(sched.t, k, b, lanes, 2)
+        t0 = tk[0]
+        ch = c * (tk[1] - t0)
         lw = _lane_work(work, b, lanes)
         # uses_funnel=False: a lane outside the funnel runs its stage to the end (its results are
         # discarded once it is stopped), so that the loop has no early exit
@@ -331,7 +344,7 @@ def _funnel_events(sched, carry, work, k, lanes):
 
 def record_lanes(plants, sched, carry, rec, work, k):
     rows = rec.rows
-    lanes = rows.shape[1]
+    lanes = LANES
     width = loop.N_RECORD_BLOCKS * N + K * N + M
     rec_k = k // rec.every
     yt = work.yt
@@ -358,7 +371,7 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end, stop_bel
     """Advance steps [k_begin, k_end) of every lane; returns the step to continue from:
     ``k_end``, or the step after the one at whose end no more than ``stop_below`` lanes were
     running."""
-    lanes = carry.y.shape[1]
+    lanes = LANES
     # 4 RK4 stages, read from the buffer's shape rather than written as a constant: one
     # copy of the (large, inlined) stage loop instead of four
     n_stages = work.stages.shape[0] // SIZE

@@ -3,6 +3,7 @@
 import numpy as np
 
 from .jit import kernel
+from .vmath import sqrt
 
 
 @kernel
@@ -29,7 +30,7 @@ def cholesky_solve(a, b, work, x):
         if not s > 0.0:
             x[:] = np.nan
             return False
-        d = np.sqrt(s)
+        d = sqrt(s)                     # the instruction, not libm's call
         work[j, j] = d
         for i in range(j + 1, n):
             s = a[i, j]

@@ -50,6 +50,7 @@ from . import funnel, signals
 from .bundles import NEEDS_CORIOLIS, NEEDS_GRAVITY, LawInput, LawOutput, Scratch
 from .jit import kernel, rebind
 from .linalg import cholesky_solve
+from .vmath import clamp
 from .step import (  # the carry, the flags and the step's formulas, for the drivers too
     C_SAMPLE,
     C_STEP,
@@ -243,7 +244,7 @@ def stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel,
             stages[st, 2 * n + i] = work.ds[i]
 
     for i in range(n):
-        cmd = min(max(tau_n[i], -tau_limit[i]), tau_limit[i])
+        cmd = clamp(tau_n[i], -tau_limit[i], tau_limit[i])
         rhs[i] = slots[j, S_L, i] * cmd + slots[j, S_TBAR, i] + slots[j, S_D, i] - b[i]
     cholesky_solve(h, rhs, mat[M_CHOL], qdd)
     for i in range(n):

@@ -32,6 +32,7 @@ Imports: numpy and ``kernels.jit`` only. Used by ``kernels.loop``, ``kernels.bat
 import numpy as np
 
 from .jit import kernel, routine
+from .vmath import clamp
 
 CHANNEL, KIND, START, STOP, A, B, C, D = range(8)
 ROW_WIDTH = 8
@@ -93,7 +94,7 @@ def ramp_term(a, t, start):
 def smoothstep_term(a, t, start, dur):
     """(value, first, second time derivative) of a s((t - start)/dur), s = 10x^3 - 15x^4 +
     6x^5 on [0, 1], 0 before and 1 after."""
-    x = min(max((t - start) / dur, 0.0), 1.0)
+    x = clamp((t - start) / dur, 0.0, 1.0)
     return (a * x * x * x * (10.0 + x * (-15.0 + 6.0 * x)),
             a * 30.0 * x * x * (1.0 - x) * (1.0 - x) / dur,
             a * 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / (dur * dur))

@@ -30,12 +30,13 @@ with them, so a law written with ``np.exp`` gains without being edited.
 """
 
 import math as _math
+import operator
 from types import ModuleType
 
 import numpy as np
 from llvmlite import ir
 from numba import types
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 from .jit import vector_kernel
 
@@ -62,6 +63,101 @@ def as_float(typingctx, i):
     return types.float64(types.int64), codegen
 
 
+# ---------------------------------------------------------------------- instructions
+# numba compiles the builtins min and max (any arity) as functions of their own, called with
+# an exception status that the caller tests, and np.sqrt as a call of libm's sqrt (which
+# may set errno): a call, and the branch on its status, keep a loop over lanes scalar.
+# These are the same operations as instructions: a compare and a select, LLVM's sqrt.
+def minimum(a, b):
+    """min(a, b); compiled, two numbers are one compare and a select, as numba's builtin
+    computes it (b if b < a else a: the first of equals, NaN as Python orders it)."""
+    return min(a, b)
+
+
+def maximum(a, b):
+    """max(a, b); compiled, two numbers are b if b > a else a."""
+    return max(a, b)
+
+
+def sqrt(x):
+    """The square root; compiled, LLVM's sqrt instruction for a number (correctly rounded,
+    like libm's, so bit for bit the same), numpy's for anything else."""
+    return np.sqrt(x)
+
+
+def _numbers(*args) -> bool:
+    return all(isinstance(a, types.Number | types.Boolean) for a in args)
+
+
+def _select(typingctx, a, b, op):
+    """Typing and code of ``b if op(b, a) else a`` for two numbers, in their common type
+    (numba's own min and max: ``numba.cpython.builtins.do_minmax``)."""
+    if not _numbers(a, b):
+        return None
+    common = typingctx.unify_types(a, b)
+
+    def codegen(context, builder, sig, args):
+        x, y = (context.cast(builder, v, t, common) for v, t in zip(args, sig.args,
+                                                                   strict=True))
+        pick = context.get_function(op, types.boolean(common, common))(builder, (y, x))
+        return builder.select(pick, y, x)
+    return common(a, b), codegen
+
+
+@intrinsic
+def select_less(typingctx, a, b):
+    """b if b < a else a."""
+    return _select(typingctx, a, b, operator.lt)
+
+
+@intrinsic
+def select_greater(typingctx, a, b):
+    """b if b > a else a."""
+    return _select(typingctx, a, b, operator.gt)
+
+
+@overload(minimum, inline="always")
+def _minimum(a, b):
+    if _numbers(a, b):
+        return lambda a, b: select_less(a, b)
+    return lambda a, b: min(a, b)
+
+
+@overload(maximum, inline="always")
+def _maximum(a, b):
+    if _numbers(a, b):
+        return lambda a, b: select_greater(a, b)
+    return lambda a, b: max(a, b)
+
+
+@intrinsic
+def sqrt_instruction(typingctx, x):
+    """LLVM's ``llvm.sqrt`` of a float (NaN below 0, as libm)."""
+    if not isinstance(x, types.Float):
+        return None
+
+    def codegen(context, builder, sig, args):
+        fn = builder.module.declare_intrinsic("llvm.sqrt", [args[0].type])
+        return builder.call(fn, args)
+    return x(x), codegen
+
+
+@overload(sqrt, inline="always")
+def _sqrt(x):
+    if isinstance(x, types.Float):
+        return lambda x: sqrt_instruction(x)
+    if isinstance(x, types.Integer | types.Boolean):
+        return lambda x: sqrt_instruction(np.float64(x))
+    return lambda x: np.sqrt(x)
+
+
+@vector_kernel
+def clamp(x, low, high):
+    """min(max(x, low), high), as selects."""
+    return minimum(maximum(x, low), high)
+
+
+# ---------------------------------------------------------------------- exp
 MAGIC = 6755399441055744.0          # 1.5 * 2^52: x + MAGIC rounds x to an integer (|x| < 2^51)
 LOG2E = 1.4426950408889634
 LN2_HI = 6.93147180369123816490e-01  # ln 2 with 32 trailing zero bits (fdlibm): k*LN2_HI exact
@@ -77,7 +173,7 @@ E2, E3, E4, E5, E6, E7, E8, E9, E10, E11, E12, E13 = (1.0 / _math.factorial(k)
 @vector_kernel
 def exp(x):
     """e^x, branch-free; 0 below -708.39, inf above 709.78, NaN stays NaN."""
-    xc = min(max(x, EXP_LOW), EXP_HIGH)
+    xc = clamp(x, EXP_LOW, EXP_HIGH)
     t = xc * LOG2E + MAGIC
     kf = t - MAGIC                       # round(x / ln 2)
     k = as_int(t) - as_int(MAGIC)        # the same integer, from the mantissa bits
@@ -264,11 +360,13 @@ def _module_like(module: ModuleType, **replaced) -> ModuleType:
 
 
 #: ``numpy`` with exp, log, sin, cos and arctan from this module
-NUMPY = _module_like(np, exp=exp, log=log, sin=sin, cos=cos, arctan=atan)
+NUMPY = _module_like(np, exp=exp, log=log, sin=sin, cos=cos, arctan=atan, sqrt=sqrt)
 #: ``math`` with exp, log, sin, cos and atan from this module
-MATH = _module_like(_math, exp=exp, log=log, sin=sin, cos=cos, atan=atan)
+MATH = _module_like(_math, exp=exp, log=log, sin=sin, cos=cos, atan=atan, sqrt=sqrt)
 #: the functions themselves (``from numpy import exp``), and the modules
 SUBSTITUTES = {np.exp: exp, np.log: log, np.sin: sin, np.cos: cos, np.arctan: atan,
                _math.exp: exp, _math.log: log, _math.sin: sin, _math.cos: cos,
-               _math.atan: atan}
+               _math.atan: atan, np.sqrt: sqrt, _math.sqrt: sqrt}
+#: the builtins of two arguments, by name (a kernel's code finds them in no module's globals)
+BUILTINS = {"min": minimum, "max": maximum}
 MODULES = {id(np): NUMPY, id(_math): MATH}

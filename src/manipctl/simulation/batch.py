@@ -57,9 +57,15 @@ from .runs import simulate
 #: the batch of a study when the command line does not say (measured: benchmarks/
 #: bench_montecarlo.py; 16 to 64 lanes run alike, 128 spill the L1 cache)
 DEFAULT_LANES = 32
-#: lanes are padded to a multiple of this (the widest vector: 8 doubles in a zmm register),
-#: so that no lane runs in a vectorized loop's scalar remainder
+#: an engine's width (its number of lanes, a compile-time constant) is a multiple of this
+#: (the widest vector: 8 doubles in a zmm register), so that no lane runs in a vectorized
+#: loop's scalar remainder
 PAD = 8
+
+
+def width_for(runs: int) -> int:
+    """The engine width that holds ``runs`` lanes: ``runs`` rounded up to a multiple of PAD."""
+    return -(-max(runs, 1) // PAD) * PAD
 
 
 # ---------------------------------------------------------------------- a batch
@@ -105,20 +111,21 @@ class Lane:
 
 
 class Batch:
-    """The runs ``inputs`` (one shape) as one batch of the engine ``eng``: lane b runs
-    ``inputs[runs[b]]``; the lanes beyond the runs (padding to a multiple of ``PAD``)
-    repeat real runs and are discarded."""
+    """The runs ``inputs`` (one shape, at most ``eng.lanes`` of them) as one batch of the
+    engine ``eng``: lane b runs ``inputs[runs[b]]``; the lanes beyond the runs (up to the
+    engine's width) repeat real runs and are discarded."""
 
     def __init__(self, eng: engine.Engine, inputs: Sequence[KernelInputs],
                  every: int):
         self.eng, self.inputs, self.every = eng, list(inputs), every
+        if not 0 < len(self.inputs) <= eng.lanes:
+            raise ValueError(f"Batch: {len(self.inputs)} runs for {eng.lanes} lanes")
         first = self.inputs[0]
         c = first.controller
         self.n = n = first.actual.dof
         self.m, self.k = c.state_size(n), len(c.signals)
         self.width = kloop.record_layout(n, self.k, self.m)[2]
-        lanes = -(-len(self.inputs) // PAD) * PAD
-        self.runs = np.where(np.arange(lanes) < len(self.inputs), np.arange(lanes), -1)
+        lanes = eng.lanes
         src = [self.inputs[b % len(self.inputs)] for b in range(lanes)]
         steps = np.array([x.grid.size - 1 for x in src])
         k_max = int(steps.max())
@@ -167,10 +174,6 @@ class Batch:
         self.header_n = np.array(first.nominal.header)
         self.ws_shape = first.actual.workspace_shape
 
-    @property
-    def lanes(self) -> int:
-        return self.runs.size
-
     def bundles(self) -> tuple:
         a = self.arrays
         plants = kbatch.Plants(self.header_a, a["params_a"], a["ws_a"], self.header_n,
@@ -189,44 +192,21 @@ class Batch:
         return int(self.eng.run(*self.bundles(), np.int64(k_begin), np.int64(k_end),
                                 np.int64(stop_below)))
 
-    def _finished(self, k: int) -> np.ndarray:
-        a = self.arrays
-        return (a["counters"][kstep.C_STATUS] != kstep.OK) | (a["steps"] <= k)
-
-    def _compact(self, keep: np.ndarray) -> None:
-        """Keep the lanes ``keep`` (running, real), padded with copies of them."""
-        lanes = -(-keep.size // PAD) * PAD
-        sel = keep[np.arange(lanes) % keep.size]
-        self.runs = np.where(np.arange(lanes) < keep.size, self.runs[sel], -1)
-        self.arrays = {name: np.ascontiguousarray(v[..., sel])
-                       for name, v in self.arrays.items()}
-
     def run(self, on_compile=None) -> tuple[list[Lane], float]:
         """Every lane to its end: (one ``Lane`` per run, in order; the loop's wall time).
-        ``on_compile``: see ``engine.first_call``."""
+        The engine returns early once no lane runs (they all stopped). ``on_compile``: see
+        ``engine.first_call``."""
         first = self.inputs[0]               # a user's law tried on its own first
         engine.first_call(self.eng, lambda: self._call(0, 0, -1), law=first.controller,
                           law_args=lambda: law_arguments(first, new_workspace(first)),
                           on_compile=on_compile)
-        out: list[Lane | None] = [None] * len(self.inputs)
-        k, wall = 0, 0.0
+        start = time.perf_counter()
+        self._call(0, self.steps, 0)
+        wall = time.perf_counter() - start
+        a = self.arrays
         rows_shape = (-1, self.width)
-        while True:
-            stop_below = self.lanes // 2 if self.lanes > PAD else -1
-            start = time.perf_counter()
-            k = self._call(k, self.steps, stop_below)
-            wall += time.perf_counter() - start
-            done = self._finished(k)
-            a = self.arrays
-            for b in np.flatnonzero(done & (self.runs >= 0)):
-                run = int(self.runs[b])
-                if out[run] is None:
-                    out[run] = Lane(a["counters"][:, b].copy(), a["fcarry"][:, b].copy(),
-                                    a["y"][:, b].copy(), a["rows"][:, b].reshape(rows_shape))
-            keep = np.flatnonzero(~done & (self.runs >= 0))
-            if k >= self.steps or keep.size == 0:
-                return out, wall
-            self._compact(keep)
+        return [Lane(a["counters"][:, b].copy(), a["fcarry"][:, b].copy(), a["y"][:, b].copy(),
+                     a["rows"][:, b].reshape(rows_shape)) for b in range(len(self.inputs))], wall
 
     def results(self, scenarios, on_compile=None) -> list:
         """The runs' ``SimulationResult``s (``scenarios[i]`` is the scenario of run i)."""
@@ -274,7 +254,7 @@ def simulate_many(scenarios, controller=None, *, record_every: int | None = None
     for every, members in groups.values():
         first = members[0][1]
         eng = engine.batch_engine(first.controller, first.actual.kind, first.actual.dof,
-                                  first.sample_period > 0.0)
+                                  first.sample_period > 0.0, width_for(lanes))
         for start in range(0, len(members), lanes):
             part = members[start:start + lanes]
             batch = Batch(eng, [x for _, x in part], every)
@@ -284,16 +264,17 @@ def simulate_many(scenarios, controller=None, *, record_every: int | None = None
     return results
 
 
-def batch_parts(runs) -> list:
-    """(Part, signature of its first call) of the batch engine of each ``(scenario, law)``
-    of ``runs`` that it can batch (a compiled law, a batchable scenario)."""
+def batch_parts(runs, lanes: int = DEFAULT_LANES) -> list:
+    """(Part, signature of its first call) of the batch engine, ``lanes`` runs wide, of each
+    ``(scenario, law)`` of ``runs`` that it can batch (a compiled law, a batchable
+    scenario)."""
     out = []
     for scenario, law in runs:
         inputs = inputs_for(scenario, law, record=False)
         if not (inputs.controller.compiled and batchable(inputs)):
             continue
         eng = engine.batch_engine(inputs.controller, inputs.actual.kind, inputs.actual.dof,
-                                  inputs.sample_period > 0.0)
+                                  inputs.sample_period > 0.0, width_for(lanes))
         args = (*Batch(eng, [inputs], scenario.sim.record_every).bundles(), np.int64(0),
                 np.int64(0), np.int64(-1))
         out.append((eng.parts[0], tuple(numba.typeof(a) for a in args)))
