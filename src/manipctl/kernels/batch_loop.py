@@ -57,7 +57,7 @@ from collections import namedtuple
 import numpy as np
 
 from . import bundles, loop, step
-from .batch_signals import T_ROWS, time_lanes
+from .batch_signals import T_ROWS
 from .jit import batch_routine, kernel, rebind
 from .lanes import lane1, lane2, lane3
 from .loop import N_MAT, N_SIGNAL_ROWS, N_VEC, V_QM, V_QR, V_RHO, V_TAU
@@ -184,7 +184,7 @@ LANE_OPS = ("stage", "record", "sample")
 #: its own (numba's inlining copies a callee's IR once per block, so that the cost of
 #: inlining grows with the square of the callee's size: the stage loop is compiled once, on
 #: its own, and called four times a step)
-STEP_OPS = ("stage_lanes", "record_lanes", "sample_lanes")
+STEP_OPS = ("stage_lanes", "record_lanes", "sample_lanes", "time_lanes")
 #: the engine's constants: N joints, M states, K law signals, S scratch rows, NG gain rows,
 #: whether the law stops at the funnel, its nominal-term bits, sampled-data control, and
 #: the number of lanes B (every buffer's last axis): a constant, so that the rows of one
@@ -202,7 +202,7 @@ def _unbound(*args):
                        "bind_step")
 
 
-stage = record = sample = _unbound
+stage = record = sample = time_lanes = _unbound
 N = M = K = S = NG = USES_FUNNEL = NEEDS = SAMPLED = LANES = SIZE = None
 
 

@@ -3,7 +3,10 @@ funnels at the three stage times of its step, into its slots (``time_lanes``).
 
 The buffers are those of ``kernels.batch_loop`` (structures of arrays, the lane last). What
 ``kernels.loop.advance`` does at a step's start is done here for every lane, with the lanes
-innermost and compiled once for every batch engine (``jit.batch_routine``); the formulas are
+innermost. A template like ``kernels.batch_loop``'s: ``bind`` rebuilds it with the engine's
+lane count B as a constant (the buffers indexed with ``lanes.fixed``: rows a constant
+distance apart, so that LLVM vectorizes the lane loops without run-time overlap checks),
+and the engine compiles ``time_lanes`` as a function of its own. The formulas are
 the single-run loop's own scalar kernels, called in the lane loops: ``step.resync`` and its
 two companions (the step times), ``signals.rotate``, ``phase``, ``half_angle`` (the trig
 tables), the terms ``signals.*_term`` and the funnels ``funnel.finite_time``,
@@ -11,12 +14,16 @@ tables), the terms ``signals.*_term`` and the funnels ``funnel.finite_time``,
 them). The kind of each term and of each joint's funnel is the same in every lane of a batch
 (``manipctl.simulation.batch.shape_key``): the loops dispatch once per term, not per lane.
 
-Imports: ``kernels`` (funnel, jit, loop, signals, vmath) only. Used by
-``kernels.batch_loop`` (its ``advance`` and its ``workspace``).
+Imports: ``kernels`` (funnel, jit, lanes, loop, signals, step, vmath) only. Used by the
+batch engines ``manipctl.engine`` generates (``bind``) and ``kernels.batch_loop`` (its
+``workspace``).
 """
 
+import types
+
 from . import funnel, signals, step, vmath
-from .jit import batch_routine, kernel
+from .jit import rebind
+from .lanes import fixed
 from .loop import N_SIGNAL_ROWS, S_D, S_L, S_QR, S_RHO, S_TBAR
 from .signals import ROT_COS, ROT_SIN, ROW_WIDTH, TRIG_WIDTH
 from .step import F_SYNC_H
@@ -27,18 +34,19 @@ T_T0, T_H, T_TM, T_EXACT, T_REFRESH = range(5)
 T_ROWS = 5
 
 
-@kernel
 def _step_times(sched, fcarry, times, k):
     """Each lane's step k: start, length, midpoint, and whether its trig tables are
     recomputed (at a switch, every SYNC_EVERY steps, where the step length departs from the
     one the rotations use) or rotated (``loop.advance``). Returns (lanes recomputing, lanes
     whose signals switch)."""
-    t_grid, lanes = sched.t, sched.t.shape[1]
+    lanes = LANES
+    t_grid, flags = fixed(sched.t, lanes), fixed(sched.flags, lanes)
+    fcarry, times = fixed(fcarry, lanes), fixed(times, lanes)
     n_exact = n_refresh = 0
     for b in range(lanes):
         t0 = t_grid[k, b]
         hk = t_grid[k + 1, b] - t0
-        refresh, exact = step.resync(k, sched.flags[k, b], t0, hk, fcarry[F_SYNC_H, b])
+        refresh, exact = step.resync(k, flags[k, b], t0, hk, fcarry[F_SYNC_H, b])
         times[T_T0, b] = t0
         times[T_H, b] = hk
         times[T_TM, b] = signals.stage_time(t0, hk, 1)
@@ -55,11 +63,12 @@ def _step_times(sched, fcarry, times, k):
     return n_exact, n_refresh
 
 
-@kernel
 def _trig_lanes(rows, trig, times, fcarry, n_exact):
     """``signals.trig_exact`` (vmath's sin and cos) for the lanes that recompute, and
     ``signals.trig_advance`` for the others, term by term."""
-    lanes = rows.shape[1]
+    lanes = LANES
+    rows, trig = fixed(rows, lanes), fixed(trig, lanes)
+    times, fcarry = fixed(times, lanes), fixed(fcarry, lanes)
     for r in range(rows.shape[0] // ROW_WIDTH):
         if int(rows[r * ROW_WIDTH + signals.KIND, 0]) != signals.SINE:
             continue
@@ -99,7 +108,6 @@ def _trig_lanes(rows, trig, times, fcarry, n_exact):
             trig[tr + ROT_SIN, b] = sr if exact else sd
 
 
-@kernel
 def _amplitude(rows, row, times, b):
     """The amplitude of the term at ``row`` in lane b: 0 outside its window at the lane's
     activity time."""
@@ -108,7 +116,6 @@ def _amplitude(rows, row, times, b):
     return rows[row + signals.A, b] if active else 0.0
 
 
-@kernel
 def _table_slot(rows, trig, times, j, sums, slots, at, derivatives, only_refresh):
     """The signal sums of ``signals.value_at_stage`` (and, when ``derivatives``, the first
     and second derivatives of ``value_and_derivatives_at_stage``) at stage time j of every
@@ -116,7 +123,9 @@ def _table_slot(rows, trig, times, j, sums, slots, at, derivatives, only_refresh
     ``only_refresh``: only for the lanes whose signals switch. The kind of a term is the same
     in every lane (``manipctl.simulation.batch.shape_key``): the dispatch is once per term, the lane
     loops call the term's formula (``signals``)."""
-    lanes = rows.shape[1]
+    lanes = LANES
+    rows, trig, times = fixed(rows, lanes), fixed(trig, lanes), fixed(times, lanes)
+    sums, slots = fixed(sums, lanes), fixed(slots, lanes)
     n = sums.shape[0] // 3
     for q in range(3 * n):
         for b in range(lanes):
@@ -164,11 +173,11 @@ def _table_slot(rows, trig, times, j, sums, slots, at, derivatives, only_refresh
             slots[at + q, b] = slots[at + q, b] if keep else sums[q, b]
 
 
-@kernel
 def _funnel_slot(table, times, j, slots, at, only_refresh):
     """``funnel.rho_and_rate`` at stage time j of every lane's step (vmath's exp) into
     ``slots`` rows ``at`` (rho) and ``at + N`` (its rate)."""
-    lanes = table.shape[1]
+    lanes = LANES
+    table, times, slots = fixed(table, lanes), fixed(times, lanes), fixed(slots, lanes)
     n = table.shape[0] // 5
     for i in range(n):
         row = 5 * i
@@ -196,12 +205,12 @@ def _funnel_slot(table, times, j, slots, at, only_refresh):
                 slots[at + n + i, b] = slots[at + n + i, b] if keep else rate
 
 
-@batch_routine
 def time_lanes(sig, sched, fcarry, work, k):
     """The time signals of step k of every lane into its slots: ``loop.advance``'s step
     start (the trig tables, the slots at t0, t0 + h/2 and t0 + h: slot 0 is the last step's
     slot 2 unless the lane's signals switch at t0)."""
-    times, slots, sums = work.times, work.slots, work.sums
+    lanes = LANES
+    times, slots, sums = work.times, fixed(work.slots, lanes), work.sums
     n = sums.shape[0] // 3
     n_exact, n_refresh = _step_times(sched, fcarry, times, k)
     ref, dist, loe, add = work.trig
@@ -211,7 +220,7 @@ def time_lanes(sig, sched, fcarry, work, k):
     _trig_lanes(sig.additive, add, times, fcarry, n_exact)
     block = N_SIGNAL_ROWS * n
     for q in range(block):
-        for b in range(slots.shape[1]):
+        for b in range(lanes):
             slots[q, b] = slots[2 * block + q, b]
     for j in range(0 if n_refresh else 1, 3):
         at = j * block
@@ -221,3 +230,15 @@ def time_lanes(sig, sched, fcarry, work, k):
         _table_slot(sig.effectiveness, loe, times, j, sums, slots, at + S_L * n, False, only)
         _table_slot(sig.additive, add, times, j, sums, slots, at + S_TBAR * n, False, only)
         _funnel_slot(sig.funnel, times, j, slots, at + S_RHO * n, only)
+
+
+#: the template's functions, rebuilt by ``bind``; its one constant, the engine's lane count
+FUNCTIONS = ("_step_times", "_trig_lanes", "_amplitude", "_table_slot", "_funnel_slot",
+             "time_lanes")
+LANES = None
+
+
+def bind(jit=None, **ops) -> types.SimpleNamespace:
+    """The functions of ``FUNCTIONS`` with ``ops`` (``LANES``: every buffer's last axis, a
+    constant) as their globals, each passed through ``jit``."""
+    return rebind(globals(), FUNCTIONS, ("LANES",), ops, jit)

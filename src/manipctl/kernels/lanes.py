@@ -9,7 +9,11 @@ rows), and each dimension a compile-time literal where the caller passes one (th
 joint count: LLVM then unrolls the joint loops of the laws called on the view). They are
 numba intrinsics (LLVM IR, cacheable) and allocate nothing.
 
-Imports: numba and llvmlite only. Used by ``kernels.batch_loop``.
+``fixed`` gives a whole (R, B) buffer the literal B as its row length, for the lane loops
+that index it directly (``kernels.batch_signals``).
+
+Imports: numba and llvmlite only. Used by ``kernels.batch_loop`` and
+``kernels.batch_signals``.
 """
 
 from llvmlite import ir
@@ -72,3 +76,29 @@ def lane2(typingctx, arr, row, b, lanes, r, n):
 def lane3(typingctx, arr, row, b, lanes, p, r, n):
     """lane3(a, row, b, B, p, r, n): the same as a (p, r, n) view."""
     return _lane_view(arr, row, b, lanes, (p, r, n))
+
+
+@intrinsic(prefer_literal=True)
+def fixed(typingctx, arr, lanes):
+    """fixed(a, B): the C-contiguous (R, B) array a itself, with its second dimension the
+    compile-time literal B (and its strides B * itemsize and itemsize): indexing a[r, b]
+    then computes addresses from a constant row length, so that LLVM proves two rows of one
+    buffer never overlap within a loop over b (with the length read at run time it must
+    check it, and a loop with too many such checks stays scalar). B must be a.shape[1]."""
+    if not (isinstance(arr, nbtypes.Array) and arr.ndim == 2 and arr.layout == "C"
+            and isinstance(lanes, nbtypes.IntegerLiteral)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        a = context.make_array(sig.args[0])(context, builder, args[0])
+        intp = context.get_value_type(nbtypes.intp)
+        itemsize = context.get_abi_sizeof(context.get_data_type(arr.dtype))
+        width = lanes.literal_value
+        rows = builder.extract_value(a.shape, 0)
+        out = context.make_array(arr)(context, builder)
+        populate_array(out, data=a.data,
+                       shape=[rows, ir.Constant(intp, width)],
+                       strides=[ir.Constant(intp, width * itemsize), ir.Constant(intp, itemsize)],
+                       itemsize=ir.Constant(intp, itemsize), meminfo=None)
+        return out._getvalue()
+    return arr(arr, lanes), codegen

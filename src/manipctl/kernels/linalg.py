@@ -30,7 +30,7 @@ def cholesky_solve(a, b, work, x):
         if not s > 0.0:
             x[:] = np.nan
             return False
-        d = sqrt(s)                     # the instruction, not libm's call
+        d = sqrt(s)                   # the instruction, not libm's call
         work[j, j] = d
         for i in range(j + 1, n):
             s = a[i, j]

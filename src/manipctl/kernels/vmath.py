@@ -36,7 +36,7 @@ from types import ModuleType
 import numpy as np
 from llvmlite import ir
 from numba import types
-from numba.extending import intrinsic, overload
+from numba.extending import intrinsic
 
 from .jit import vector_kernel
 
@@ -67,33 +67,32 @@ def as_float(typingctx, i):
 # numba compiles the builtins min and max (any arity) as functions of their own, called with
 # an exception status that the caller tests, and np.sqrt as a call of libm's sqrt (which
 # may set errno): a call, and the branch on its status, keep a loop over lanes scalar.
-# These are the same operations as instructions: a compare and a select, LLVM's sqrt.
-def minimum(a, b):
-    """min(a, b); compiled, two numbers are one compare and a select, as numba's builtin
-    computes it (b if b < a else a: the first of equals, NaN as Python orders it)."""
-    return min(a, b)
-
-
-def maximum(a, b):
-    """max(a, b); compiled, two numbers are b if b > a else a."""
-    return max(a, b)
-
-
-def sqrt(x):
-    """The square root; compiled, LLVM's sqrt instruction for a number (correctly rounded,
-    like libm's, so bit for bit the same), numpy's for anything else."""
-    return np.sqrt(x)
-
-
+# These are the same operations as instructions (a compare and a select, LLVM's sqrt) for
+# numbers, and numba's own implementation for anything else. They are intrinsics, typed by
+# their arguments' types: an overload inlined at numba's IR level (``inline="always"``)
+# was miscompiled in the batch stage (a law's writes through a view were lost).
 def _numbers(*args) -> bool:
     return all(isinstance(a, types.Number | types.Boolean) for a in args)
 
 
-def _select(typingctx, a, b, op):
+def _numba_own(typingctx, fn, args):
+    """Typing and code of numba's own ``fn(*args)`` (what the builtin does elsewhere)."""
+    sig = typingctx.resolve_function_type(fn, args, {})
+    if sig is None:
+        return None
+    arity = len(args)
+    impl = (lambda a: fn(a)) if arity == 1 else (lambda a, b: fn(a, b))
+
+    def codegen(context, builder, sig, args):
+        return context.compile_internal(builder, impl, sig, args)
+    return sig, codegen
+
+
+def _select(typingctx, a, b, op, fn):
     """Typing and code of ``b if op(b, a) else a`` for two numbers, in their common type
     (numba's own min and max: ``numba.cpython.builtins.do_minmax``)."""
     if not _numbers(a, b):
-        return None
+        return _numba_own(typingctx, fn, (a, b))
     common = typingctx.unify_types(a, b)
 
     def codegen(context, builder, sig, args):
@@ -105,55 +104,36 @@ def _select(typingctx, a, b, op):
 
 
 @intrinsic
-def select_less(typingctx, a, b):
-    """b if b < a else a."""
-    return _select(typingctx, a, b, operator.lt)
+def minimum(typingctx, a, b):
+    """min(a, b): for numbers b if b < a else a (the first of equals, NaN as Python orders
+    it), one compare and a select."""
+    return _select(typingctx, a, b, operator.lt, min)
 
 
 @intrinsic
-def select_greater(typingctx, a, b):
-    """b if b > a else a."""
-    return _select(typingctx, a, b, operator.gt)
-
-
-@overload(minimum, inline="always")
-def _minimum(a, b):
-    if _numbers(a, b):
-        return lambda a, b: select_less(a, b)
-    return lambda a, b: min(a, b)
-
-
-@overload(maximum, inline="always")
-def _maximum(a, b):
-    if _numbers(a, b):
-        return lambda a, b: select_greater(a, b)
-    return lambda a, b: max(a, b)
+def maximum(typingctx, a, b):
+    """max(a, b): for numbers b if b > a else a."""
+    return _select(typingctx, a, b, operator.gt, max)
 
 
 @intrinsic
-def sqrt_instruction(typingctx, x):
-    """LLVM's ``llvm.sqrt`` of a float (NaN below 0, as libm)."""
-    if not isinstance(x, types.Float):
-        return None
+def sqrt(typingctx, x):
+    """The square root: LLVM's ``llvm.sqrt`` of a number (correctly rounded like libm's, so
+    bit for bit the same; NaN below 0), numpy's for anything else."""
+    if not _numbers(x):
+        return _numba_own(typingctx, np.sqrt, (x,))
+    out = x if isinstance(x, types.Float) else types.float64
 
     def codegen(context, builder, sig, args):
-        fn = builder.module.declare_intrinsic("llvm.sqrt", [args[0].type])
-        return builder.call(fn, args)
-    return x(x), codegen
-
-
-@overload(sqrt, inline="always")
-def _sqrt(x):
-    if isinstance(x, types.Float):
-        return lambda x: sqrt_instruction(x)
-    if isinstance(x, types.Integer | types.Boolean):
-        return lambda x: sqrt_instruction(np.float64(x))
-    return lambda x: np.sqrt(x)
+        value = context.cast(builder, args[0], sig.args[0], out)
+        fn = builder.module.declare_intrinsic("llvm.sqrt", [value.type])
+        return builder.call(fn, [value])
+    return out(x), codegen
 
 
 @vector_kernel
 def clamp(x, low, high):
-    """min(max(x, low), high), as selects."""
+    """min(max(x, low), high) of numbers, as selects."""
     return minimum(maximum(x, low), high)
 
 
