@@ -88,4 +88,4 @@ def compiled_side_by_side(request):
     paper = scenarios[0]
     batch = [(paper, "ftnhc-ppc"),                # tests/test_batch.py's two batch engines
              (paper.with_overrides(["control.rate_hz=2000"]), "ftnhc-ppc")]
-    compile_all(scenarios, controllers.names(), batch=batch)
+    compile_all(scenarios, controllers.names(), batch=batch, lanes=8)   # their width

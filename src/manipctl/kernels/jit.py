@@ -101,8 +101,11 @@ class NoAliasCompiler(CompilerBase):
         return [pm]
 
 
-batch_entry = njit(_nrt=False, fastmath=set(FASTMATH), pipeline_class=NoAliasCompiler,
-                   **OPTIONS)
+#: how a batch entry is compiled (``batch_entry`` adds the disk cache; the test that reads
+#: the lane loop's assembly compiles it without, as numba inspects no cached code)
+BATCH_OPTIONS = {"_nrt": False, "fastmath": set(FASTMATH), "pipeline_class": NoAliasCompiler,
+                 "error_model": "numpy"}
+batch_entry = njit(cache=True, **BATCH_OPTIONS)
 #: a part of the batch loop that is the same for every law (the time signals, the RK4
 #: update): compiled once as its own function and cached, for every batch engine
 batch_routine = batch_entry

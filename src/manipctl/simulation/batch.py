@@ -282,14 +282,15 @@ def batch_parts(runs, lanes: int = DEFAULT_LANES) -> list:
 
 
 def compile_all(scenarios, laws, on_compile=None, workers: int | None = None, *,
-                batch=()) -> None:
+                batch=(), lanes: int = DEFAULT_LANES) -> None:
     """Compile, side by side on the machine's cores and announced once, what runs of the
     compiled ``laws`` (names or ``Controller`` records) on ``scenarios`` (one or several)
-    need (``loop.loop_parts``: each arm's loop, each law's entry), and the batch engines of
-    the ``(scenario, law)`` pairs ``batch`` (``batch_parts``); what is compiled already is
+    need (``loop.loop_parts``: each arm's loop, each law's entry), and the batch engines,
+    ``lanes`` runs wide, of the ``(scenario, law)`` pairs ``batch`` (``batch_parts``); what
+    is compiled already is
     loaded later (``engine.compile_parts``). Python laws need nothing."""
     scenarios = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
-    engine.compile_parts(loop_parts(scenarios, laws) + batch_parts(batch), on_compile,
+    engine.compile_parts(loop_parts(scenarios, laws) + batch_parts(batch, lanes), on_compile,
                          workers)
 
 

@@ -75,8 +75,8 @@ class StudySpec:
             if self.batch and law.compiled:
                 from ..simulation import simulate_many
 
-                simulate_many([scenario], name, lanes=1,     # the law's batch engine
-                              on_compile=on_compile)
+                simulate_many([scenario], name, lanes=self.batch,  # the law's batch
+                              on_compile=on_compile)                # engine, its width
 
     # ------------------------------------------------------------------ enumeration
     @property
@@ -300,11 +300,12 @@ def simulate_runs(spec: StudySpec, runs) -> list[tuple[dict, object | None, obje
                 if row["run"] in results:
                     result, share = results[row["run"]]
                     start -= share
-                elif spec.batch:               # alone: a batch of one (the same bits)
-                    from ..simulation import simulate_many
+                elif spec.batch:    # alone: the one lane of a batch of the study's
+                    from ..simulation import simulate_many     # width (the same bits)
 
                     result = simulate_many([scenario], row["controller"],
-                                           record_every=spec.record_every, lanes=1)[0]
+                                           record_every=spec.record_every,
+                                           lanes=spec.batch)[0]
                 else:
                     result = simulate(scenario, row["controller"],
                                       record_every=spec.record_every)
