@@ -56,6 +56,27 @@ CONTROLLER_COLOURS = {
 #: for any other name (a user's law), picked by a stable hash of the name
 _SPARE = ("#1F77B4", "#FF7F0E", "#2CA02C", "#D62728", "#17BECF", "#BCBD22", "#E377C2",
           "#393B79", "#637939", "#843C39")
+#: the line pattern of each registered controller, (dashes, marker): with the colour it
+#: tells ten laws apart in grey scale too (a print, a colour-blind reader). Dashes are
+#: matplotlib's (offset, (on, off, ...)) in line widths; plain "--" is kept for q_d.
+CONTROLLER_PATTERNS = {
+    "ftnhc-ppc": ((0, ()), None),                  # the letter's law: solid, no marker
+    "ftnhc-ppc-guarded": ((0, (6, 2)), "o"),
+    "ftnhc": ((0, (1, 1.5)), "s"),
+    "hinf-chen1994": ((0, (5, 1.5, 1, 1.5)), "^"),
+    "ntsm-feng2002": ((0, ()), "v"),
+    "atntsm": ((0, (3, 1.5)), "D"),
+    "fast-tsm-yu2005": ((0, (8, 2, 1, 2, 1, 2)), "P"),
+    "nftsm-yang2011": ((0, (1, 1.5)), "X"),
+    "ppc-br2014": ((0, (5, 1.5, 1, 1.5)), "*"),
+    "ctc": ((0, (10, 3)), "<"),
+}
+_SPARE_PATTERNS = (((0, (4, 1.5, 1, 1.5, 1, 1.5)), ">"), ((0, (2, 2)), "p"),
+                   ((0, (7, 1.5)), "d"), ((0, ()), "8"), ((0, (1, 1)), "|"))
+#: how many markers a line carries (spaced along it, each law starting at its own offset)
+MARKERS_PER_LINE = 9
+#: what ``--highlight`` draws the other laws in: light grey, thin, behind
+DIMMED = "0.78"
 REFERENCE = "black"          # q_d
 FUNNEL = "0.45"              # the +-rho boundary, over a light band
 FUNNEL_FILL = "0.88"
@@ -65,12 +86,64 @@ DEFAULT_FORMATS = ("png",)
 DEFAULT_DPI = 150
 
 
+def _pick(controller: str, choices):
+    digest = hashlib.sha1(controller.encode()).digest()      # not hash(): salted per process
+    return choices[digest[0] % len(choices)]
+
+
 def colour(controller: str) -> str:
     """The colour of ``controller``, identical in every figure and every process."""
-    if controller in CONTROLLER_COLOURS:
-        return CONTROLLER_COLOURS[controller]
-    digest = hashlib.sha1(controller.encode()).digest()      # not hash(): salted per process
-    return _SPARE[digest[0] % len(_SPARE)]
+    return CONTROLLER_COLOURS.get(controller) or _pick(controller, _SPARE)
+
+
+def pattern(controller: str) -> tuple:
+    """The (dashes, marker) of ``controller``, identical in every figure and every process
+    (a user's law: picked by a stable hash of its name, like its colour)."""
+    return CONTROLLER_PATTERNS.get(controller) or _pick(controller[::-1], _SPARE_PATTERNS)
+
+
+def line_style(controller: str, index: int = 0, dimmed: bool = False) -> dict:
+    """The matplotlib keywords of ``controller``'s line: its colour, dashes and marker, the
+    markers spaced along the line from an offset of its own (``index``: its place in the
+    figure, so that two laws' markers do not sit on each other); ``dimmed``: light grey,
+    solid, no marker (the laws ``--highlight`` does not name)."""
+    if dimmed:
+        return {"color": DIMMED, "linestyle": "-", "marker": None}
+    dashes, marker = pattern(controller)
+    return {"color": colour(controller), "linestyle": dashes, "marker": marker,
+            "markevery": marker_spacing(index), "markersize": 4.0}
+
+
+def marker_style(controller: str) -> dict:
+    """The keywords of ``controller``'s marker in a scatter (a Pareto front, a rate study):
+    its colour and marker (a hexagon for a law whose lines carry none)."""
+    return {"color": colour(controller), "marker": pattern(controller)[1] or "H"}
+
+
+def indexed_style(index: int, colour_: str) -> dict:
+    """The keywords of the ``index``-th line of a family drawn in an ordered palette (one
+    law at increasing values of a gain): ``colour_`` with the ``index``-th pattern."""
+    dashes, marker = list(CONTROLLER_PATTERNS.values())[index % len(CONTROLLER_PATTERNS)]
+    return {"color": colour_, "linestyle": dashes, "marker": marker,
+            "markevery": marker_spacing(index), "markersize": 4.0}
+
+
+def marker_spacing(index: int) -> tuple[float, float]:
+    """Where the ``index``-th line's markers sit: (start, step) as fractions of its points,
+    MARKERS_PER_LINE markers evenly spaced in time, each line's first one a little further
+    along (``figures`` turns them into matplotlib's ``markevery``)."""
+    step = 1.0 / MARKERS_PER_LINE
+    return (step * ((0.37 * index) % 1.0), step)
+
+
+def highlight(value) -> tuple[str, ...]:
+    """The names of ``--highlight a,b`` (a comma list or a sequence), checked: a one-line
+    ConfigError for an empty one."""
+    items = value.split(",") if isinstance(value, str) else list(value or ())
+    names = tuple(dict.fromkeys(str(x).strip() for x in items if str(x).strip()))
+    if value is not None and not names:
+        raise ConfigError("--highlight: expected a comma list of controller names")
+    return names
 
 
 def sequence(n: int) -> list:

@@ -16,7 +16,7 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
-from .. import controllers, io
+from .. import controllers, io, style
 from ..errors import ConfigError
 from ..metrics import worst_joint
 from ..output import default_directory, prepare_output, write_timeseries
@@ -147,11 +147,14 @@ class _Count:
                    "(read it with manipctl.load_run(folder, label) or arm --controller).")
 @click.option("--check-convergence", is_flag=True,
               help="Also rerun every controller at dt/2 and report how much results move.")
+@click.option("--highlight", default=None, metavar="NAME[,NAME...]",
+              help="Draw these controllers in colour over the others in light grey "
+                   "(Figs. 1-10 and the law's own figures).")
 @figure_options
 @overwrite_option
 def compare_command(scenario, names, laws, out, overrides, gammas, no_gamma, models, draws,
-                    no_robustness, jobs, no_figures, timeseries, check_convergence, formats,
-                    dpi, overwrite):
+                    no_robustness, jobs, no_figures, timeseries, check_convergence, highlight,
+                    formats, dpi, overwrite):
     """Run the controllers on the identical SCENARIO (default: every built-in one and the
     laws of --law), their robustness studies and the gamma study, and write metrics.json,
     the overlaid figures and report.md / report.html."""
@@ -164,6 +167,10 @@ def compare_command(scenario, names, laws, out, overrides, gammas, no_gamma, mod
     formats, dpi = figure_settings(formats, dpi, embed=True)
     loaded = load_laws(laws)
     names = _selection(names, loaded)
+    marked = style.highlight(highlight)
+    if unknown := [m for m in marked if m not in names]:
+        raise ConfigError(f"--highlight: {', '.join(unknown)} not among the controllers "
+                          f"compared ({', '.join(names)})")
     gamma_list = [] if no_gamma else _floats(gammas, "--gammas")
     base = load(scenario, overrides)
     model_list = [m.strip() for m in models.split(",")] if models else [base.plant.model]
@@ -192,7 +199,7 @@ def compare_command(scenario, names, laws, out, overrides, gammas, no_gamma, mod
         for s in studies:
             sub = stage if single else stage / s.model
             paths[s.model] = write_study(sub, s, figures=not no_figures, formats=formats,
-                                         dpi=dpi)
+                                         dpi=dpi, highlight=marked)
             if timeseries:
                 ran = [e for e in s.entries if e.result is not None]
                 write_timeseries(sub, [e.result for e in ran], [e.label for e in ran])

@@ -330,10 +330,11 @@ def plotted(entries) -> list:
 
 
 def write_study(directory, study: Study, figures: bool = True, formats=("png",),
-                dpi: float = 150) -> dict:
+                dpi: float = 150, highlight=()) -> dict:
     """metrics.json, figures/ (Figs. 1-10 overlaid) and gamma/ under ``directory``
     (an existing staging directory), the figures in every format of ``formats`` (png or
-    svg first: the HTML report embeds the first). Returns the figure paths, relative to
+    svg first: the HTML report embeds the first); ``highlight``: the controllers Figs.
+    1-10 draw in colour over the others in grey. Returns the figure paths, relative to
     it."""
     from pathlib import Path
 
@@ -355,7 +356,7 @@ def write_study(directory, study: Study, figures: bool = True, formats=("png",),
             # Figs. 9-10 with one performance vector for every law, as the table's L2 ratio
             files = letter_figures([e.result for e in shown], directory / "figures",
                                    labels=[e.label for e in shown], formats=formats, dpi=dpi,
-                                   common_performance=True)
+                                   common_performance=True, highlight=highlight)
             paths["letter"] = [Path(f).relative_to(directory).as_posix() for f in files]
         if study.gammas:
             files = gamma_figures(study.gammas, directory / "gamma", formats=formats, dpi=dpi)

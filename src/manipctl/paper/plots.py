@@ -100,23 +100,25 @@ def pareto_figure(entries, layers: dict):
     bandwidth, one marker per law in its colour, filled on the front (layer 1), log axes.
     Runs without the four objectives (stopped, diverged) are not drawn."""
     fig, axes = plt.subplots(1, 2, figsize=(7.0, 3.6), layout="constrained", sharey=True)
+    handles = []
     for e in entries:
         point = objectives(e.document())
         if point is None:
             continue
         error, peak, _, omega = point
         front = layers.get(e.label) == 1
+        look = style.marker_style(e.label)
         for ax, x in zip(axes, (peak, omega), strict=True):
-            ax.plot([x], [error], "o", ms=7, color=style.colour(e.label),
-                    mfc=style.colour(e.label) if front else "white", mew=1.5,
-                    label=e.label if ax is axes[0] else None)
+            line, = ax.plot([x], [error], linestyle="none", ms=7, mew=1.5, label=e.label,
+                            mfc=look["color"] if front else "white", **look)
+        handles.append(line)
     axes[0].set_xlabel(r"peak $|\tau_n|$, worst joint (N m)")
     axes[1].set_xlabel(r"bandwidth $\omega_{max}$ (rad/s)")
     axes[1].set_xscale("log")
     axes[0].set_ylabel(r"max $|x_1|$ after $T_s$, worst joint (rad)")
     axes[0].set_yscale("log")
-    fig.legend(loc="outside right center", fontsize="small",
-               title="filled: Pareto front", title_fontsize="small")
+    figures.legend_below(fig, handles, title="filled: Pareto front (layer 1)",
+                         title_fontsize="small")
     fig.suptitle("Trade-offs of the laws (lower left is better)")
     return fig
 

@@ -15,6 +15,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.colors import LogNorm  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
 
 from .. import figures, io, style  # noqa: E402
 from ..metrics import worst_joint  # noqa: E402
@@ -68,8 +70,10 @@ def histograms(rows, controllers, title=""):
             bins = (np.geomspace(lo, hi, count + 1) if log
                     else np.linspace(lo, hi if hi > lo else lo + 1e-12, count + 1))
             for c, vals in data.items():
-                if vals.size:
-                    ax.hist(vals, bins=bins, alpha=0.55, color=style.colour(c), label=c)
+                if vals.size:       # an outline in the law's dashes: readable in grey too
+                    ax.hist(vals, bins=bins, alpha=0.25, color=style.colour(c))
+                    ax.hist(vals, bins=bins, histtype="step", lw=1.3, color=style.colour(c),
+                            linestyle=style.pattern(c)[0])
             if log:
                 ax.set_xscale("log")
             else:
@@ -79,10 +83,10 @@ def histograms(rows, controllers, title=""):
                     transform=ax.transAxes, color="0.4")
         ax.set_xlabel(label)
         ax.set_ylabel("runs")
-    handles = [plt.Rectangle((0, 0), 1, 1, color=style.colour(c), alpha=0.55)
-               for c in controllers]
-    fig.legend(handles, list(controllers), loc="outside lower center",
-               ncols=min(3, len(controllers)))
+    handles = [Patch(facecolor=matplotlib.colors.to_rgba(style.colour(c), 0.25),
+                     edgecolor=style.colour(c), linestyle=style.pattern(c)[0], lw=1.3,
+                     label=c) for c in controllers]
+    figures.legend_below(fig, handles)
     fig.suptitle(title or "Monte Carlo: distribution of the metrics (worst joint)")
     return fig
 
@@ -148,8 +152,9 @@ def failure_vs_rate(summary_rows, spec):
         ttf = np.array([p[1]["time_to_failure_median"] if p[1]["time_to_failure_median"]
                         is not None else horizon for p in pts], float)
         kept = np.array([p[1]["time_to_failure_median"] is None for p in pts])
-        ax.plot(rates, ttf, "-o", color=style.colour(c), label=c)
-        ax.plot(rates[kept], ttf[kept], "o", mfc="white", color=style.colour(c))
+        look = style.marker_style(c)
+        ax.plot(rates, ttf, label=c, linestyle=style.pattern(c)[0], **look)
+        ax.plot(rates[kept], ttf[kept], linestyle="none", mfc="white", **look)
     ax.axhline(horizon, color=style.REFERENCE, lw=0.8, ls="--",
                label="horizon (open marker: funnel kept)")
     ax.set_xscale("log")
@@ -157,7 +162,8 @@ def failure_vs_rate(summary_rows, spec):
     ax.minorticks_off()
     ax.set_xlabel("controller rate (Hz)")
     ax.set_ylabel("median time to failure (s)")
-    fig.legend(loc="outside lower center", ncols=3)
+    handles, _ = ax.get_legend_handles_labels()
+    figures.legend_below(fig, handles)
     fig.suptitle("Sampled-data control: first exit from the funnel")
     return fig
 
@@ -165,6 +171,19 @@ def failure_vs_rate(summary_rows, spec):
 def _summary_value(s, key):
     v = s[key]
     return None if v is None else 100.0 * v if key == "funnel_kept_rate" else v
+
+
+def heat_norm(grid, key):
+    """The colour scale of a heat map: a share on its whole linear scale (so that 100 %
+    everywhere looks like 100 %); values over more than a decade (errors, torques) on a log
+    scale; else linear over their range."""
+    if key == "funnel_kept_rate":
+        return matplotlib.colors.Normalize(0.0, 100.0)
+    values = grid[np.isfinite(grid)]
+    positive = values[values > 0]
+    if positive.size and positive.size == values.size and positive.max() > 10 * positive.min():
+        return LogNorm(positive.min(), positive.max())
+    return matplotlib.colors.Normalize(*(values.min(), values.max()) if values.size else (0, 1))
 
 
 def heatmap(summary_rows, spec, controller, key="funnel_kept_rate"):
@@ -176,9 +195,8 @@ def heatmap(summary_rows, spec, controller, key="funnel_kept_rate"):
         grid[v2.index(s[k2]), v1.index(s[k1])] = _summary_value(s, key)
     fig, ax = plt.subplots(figsize=(min(7.0, 1.0 * len(v1) + 3.2), 0.6 * len(v2) + 2.2),
                            layout="constrained")
-    # a share is drawn on its whole scale, so that 100 % everywhere looks like 100 %
-    vmin, vmax = (0.0, 100.0) if key == "funnel_kept_rate" else (None, None)
-    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", vmin=vmin, vmax=vmax)
+    im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis",
+                   norm=heat_norm(grid, key))
     ax.set_xticks(range(len(v1)), v1)
     ax.set_yticks(range(len(v2)), v2)
     ax.grid(False)
@@ -199,8 +217,11 @@ def line(summary_rows, spec, controller, key):
     ys = [next((_summary_value(s, key) for s in summary_rows if s["controller"] == controller
                 and s[k1] == v), None) for v in v1]
     fig, ax = plt.subplots(figsize=(figures.WIDTH, 3.4), layout="constrained")
-    ax.plot(range(len(v1)), [np.nan if y is None else y for y in ys], "-o",
-            color=style.colour(controller))
+    values = np.array([np.nan if y is None else y for y in ys], float)
+    ax.plot(range(len(v1)), values, linestyle=style.pattern(controller)[0],
+            **style.marker_style(controller))
+    if isinstance(heat_norm(values, key), LogNorm):      # over decades: a log axis
+        ax.set_yscale("log")
     ax.set_xticks(range(len(v1)), v1)
     ax.set_xlabel(key_label(k1))
     ax.set_ylabel(SUMMARY_LABELS.get(key, key))
