@@ -103,7 +103,9 @@ def test_write_figure_writes_each_format_reproducibly(tmp_path):
 
 def test_letter_figures_in_every_format(tmp_path, short_runs):
     files = figures.letter_figures(short_runs, tmp_path, formats="png,svg", dpi=80)
-    assert len(files) == 10 and all(f.suffix == ".png" for f in files)
+    # Figs. 1-10, then the letter's law's state block eta and signal xi (fig11, fig12)
+    assert len(files) == 12 and all(f.suffix == ".png" for f in files)
+    assert [f.stem for f in files[10:]] == ["fig11_state_eta", "fig12_signal_xi"]
     assert all(f.with_suffix(".svg").is_file() for f in files)
     with pytest.raises(ConfigError, match="--format"):
         figures.letter_figures(short_runs, tmp_path / "never", formats="tiff")
@@ -143,7 +145,7 @@ def test_gamma_is_listed_once(short_runs):
     labels = legend_labels(fig)
     assert sum("gamma" in lab.lower() for lab in labels) == 3     # two runs, one gamma entry
     levels = sorted(ln.get_ydata()[0] for ln in fig.axes[0].get_lines()
-                    if ln.get_linestyle() == "--")
+                    if ln.get_linestyle() == "--" and len(ln.get_xdata()) == 2)
     assert levels == [0.4, 0.8]
     plt.close(fig)
 
@@ -236,3 +238,123 @@ def test_every_figure_has_a_caption(tmp_path, short_runs, panda_run):
 ])
 def test_sweep_axes_name_the_key_with_its_symbol_and_unit(key, label):
     assert study_plots.key_label(key) == label
+
+
+# ---------------------------------------------------------------- ten laws, print, grey
+def test_every_registered_controller_has_its_own_pattern():
+    """Colour and a line pattern (dashes, marker): no two laws share a pattern, so that
+    they stay apart in grey scale; a user's law gets a stable one."""
+    names = controllers.names()
+    assert set(names) <= set(style.CONTROLLER_PATTERNS)
+    patterns = [style.pattern(n) for n in names]
+    assert len(set(patterns)) == len(names)
+    assert len({m for _, m in patterns}) == len(names)          # markers alone tell apart
+    assert style.pattern("my-law") == style.pattern("my-law")
+    assert style.pattern("my-law") in style._SPARE_PATTERNS
+    # the scatter markers (Pareto, rates) are as distinct as the lines'
+    assert len({style.marker_style(n)["marker"] for n in names}) == len(names)
+
+
+def _ten(run, n=11):
+    """``n`` copies of a run, labelled as ten laws and a user's one would be."""
+    names = controllers.names()[:n - 1] + ["a-user-law-of-some-length"]
+    return [run] * n, names
+
+
+def test_lines_carry_their_law_pattern_in_every_figure(short_runs):
+    ok = short_runs[0]
+    for fig in (figures.tracking([ok], [0]), figures.errors([ok], [1]),
+                figures.attenuation([ok])):
+        line = next(ln for ln in fig.axes[0].get_lines() if ln.get_label() == "ftnhc-ppc")
+        assert line.get_linestyle() == "-" and line.get_marker() in (None, "None")
+        plt.close(fig)
+    fig = figures.torques(short_runs, [0])
+    line = next(ln for ln in fig.axes[0].get_lines() if ln.get_label().startswith("ppc-br"))
+    assert line.get_marker() == style.pattern("ppc-br2014")[1]
+    every = line.get_markevery()
+    assert isinstance(every, tuple) and every[1] >= 1     # a few markers, not one a point
+    plt.close(fig)
+
+
+@pytest.mark.parametrize("draw", [
+    lambda runs, labels: figures.errors(runs, [0], labels),
+    lambda runs, labels: figures.attenuation(runs, labels, common=True),
+    lambda runs, labels: figures.z_norm(runs, labels),
+])
+def test_eleven_laws_legend_is_outside_and_at_most_15_percent(short_runs, draw):
+    runs, labels = _ten(short_runs[0])
+    with style.style():
+        fig = draw(runs, labels)
+        fig.canvas.draw()
+    (legend,) = fig.legends
+    box, frame = legend.get_window_extent(), fig.bbox
+    assert box.height <= figures.LEGEND_SHARE * frame.height + 1
+    assert box.width <= frame.width
+    assert box.y1 <= min(ax.get_window_extent().y0 for ax in fig.axes)    # below the axes
+    assert len(legend.get_texts()) >= 11
+    plt.close(fig)
+
+
+def test_highlight_draws_the_named_in_colour_the_others_grey(short_runs):
+    runs, labels = _ten(short_runs[0])
+    fig = figures.errors(runs, [0], labels, highlight=["ftnhc-ppc", "ctc"])
+    lines = [ln for ln in fig.axes[0].get_lines() if len(ln.get_xdata()) > 2
+             and ln.get_color() != style.FUNNEL]
+    grey = [ln for ln in lines if ln.get_color() == style.DIMMED]
+    coloured = {ln.get_label(): ln for ln in lines if ln.get_color() != style.DIMMED}
+    assert len(grey) == 9 and set(coloured) == {"ftnhc-ppc", "ctc"}
+    assert all(ln.get_color() == style.colour("ftnhc-ppc") for ln in coloured.values())
+    assert min(ln.get_zorder() for ln in coloured.values()) > max(ln.get_zorder()
+                                                                   for ln in grey)
+    assert "other laws (9, grey)" in legend_labels(fig)
+    assert not {"atntsm", "ftnhc"} & set(legend_labels(fig))      # one entry for the grey
+    plt.close(fig)
+    with pytest.raises(ConfigError, match="--highlight"):
+        style.highlight(" , ")
+
+
+def test_fig10_clips_no_curve(short_runs):
+    """The ratio's early transient rises far above 2.5 gamma (the old axis' top): the axis
+    goes to a log scale that holds every point of every curve."""
+    for common in (False, True):
+        fig = figures.attenuation(short_runs, common=common)
+        ax = fig.axes[0]
+        lo, hi = ax.get_ylim()
+        for line in ax.get_lines():
+            y = np.asarray(line.get_ydata(), float)
+            y = y[np.isfinite(y) & (y > 0)]
+            if y.size > 2:
+                assert lo <= y.min() and y.max() <= hi, line.get_label()
+        plt.close(fig)
+    # a ratio that stays under 2.5 gamma keeps the linear axis from 0
+    fig, ax = plt.subplots()
+    figures.ratio_axis(ax, [np.array([np.nan, 0.5, 0.3])], 2.0)
+    assert ax.get_yscale() == "linear" and ax.get_ylim() == (0, 2.0)
+    figures.ratio_axis(ax, [np.array([14.0, 0.5, 0.3])], 2.0)
+    assert ax.get_yscale() == "log" and ax.get_ylim()[1] >= 14.0
+    plt.close(fig)
+
+
+def test_every_state_block_and_signal_gets_a_figure(short_runs):
+    ok, other = short_runs
+    assert figures.law_series_names(short_runs) == [("state", "eta"), ("signal", "xi")]
+    fig = figures.law_series(short_runs, "state", "eta")
+    assert "adaptive gain" in fig._suptitle.get_text()
+    panels = [ax for ax in fig.axes if ax.axison]
+    assert len(panels) == 2
+    (line,) = [ln for ln in panels[1].get_lines() if ln.get_label() == "ftnhc-ppc"]
+    assert np.asarray(line.get_ydata())[-1] == pytest.approx(ok.state_blocks["eta"][-1, 1])
+    assert not [ln for ln in panels[0].get_lines() if ln.get_label().startswith("ppc")]
+    plt.close(fig)
+    assert "xi" in figures.caption("fig12_signal_xi") and "eta" in \
+        figures.caption("fig11_state_eta.png")
+
+
+def test_heat_maps_over_decades_use_a_log_scale():
+    grid = np.array([[1e-5, 3e-4], [2e-3, np.nan]])
+    assert isinstance(study_plots.heat_norm(grid, "max_abs_error_after_Ts_p50"),
+                      matplotlib.colors.LogNorm)
+    linear = study_plots.heat_norm(np.array([[1.0, 2.0]]), "max_abs_error_after_Ts_p50")
+    assert not isinstance(linear, matplotlib.colors.LogNorm)
+    share = study_plots.heat_norm(np.array([[1.0, 100.0]]), "funnel_kept_rate")
+    assert (share.vmin, share.vmax) == (0.0, 100.0)

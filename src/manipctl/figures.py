@@ -74,15 +74,15 @@ def stopped_at(result) -> float | None:
 class _Runs:
     """The runs of one figure: each with its label (saying where it stopped, if it did)
     and its line style (``style.line_style``: colour, dashes, marker; with ``colours``,
-    those colours with the patterns in order). ``highlight``: the controllers or labels
-    drawn in their style over the others, which are light grey (one legend entry)."""
+    those colours with the patterns in order). ``highlight``: the labels (by default the
+    controllers' names) drawn in their style over the others, which are light grey (one
+    legend entry)."""
 
     def __init__(self, results, labels=None, colours=None, highlight=()):
         self.results = list(results)
         names = labels or [r.controller for r in self.results]
         marked = set(highlight or ())
-        self.dimmed = [bool(marked) and r.controller not in marked and name not in marked
-                       for r, name in zip(self.results, names, strict=True)]
+        self.dimmed = [bool(marked) and name not in marked for name in names]
         self.styles = [style.indexed_style(i, colours[i]) if colours and not dim
                        else style.line_style(r.controller, i, dimmed=dim)
                        for i, (r, dim) in enumerate(zip(self.results, self.dimmed,

@@ -60,11 +60,11 @@ _SPARE = ("#1F77B4", "#FF7F0E", "#2CA02C", "#D62728", "#17BECF", "#BCBD22", "#E3
 #: tells ten laws apart in grey scale too (a print, a colour-blind reader). Dashes are
 #: matplotlib's (offset, (on, off, ...)) in line widths; plain "--" is kept for q_d.
 CONTROLLER_PATTERNS = {
-    "ftnhc-ppc": ((0, ()), None),                  # the letter's law: solid, no marker
+    "ftnhc-ppc": ("-", None),                  # the letter's law: solid, no marker
     "ftnhc-ppc-guarded": ((0, (6, 2)), "o"),
     "ftnhc": ((0, (1, 1.5)), "s"),
     "hinf-chen1994": ((0, (5, 1.5, 1, 1.5)), "^"),
-    "ntsm-feng2002": ((0, ()), "v"),
+    "ntsm-feng2002": ("-", "v"),
     "atntsm": ((0, (3, 1.5)), "D"),
     "fast-tsm-yu2005": ((0, (8, 2, 1, 2, 1, 2)), "P"),
     "nftsm-yang2011": ((0, (1, 1.5)), "X"),
@@ -72,7 +72,7 @@ CONTROLLER_PATTERNS = {
     "ctc": ((0, (10, 3)), "<"),
 }
 _SPARE_PATTERNS = (((0, (4, 1.5, 1, 1.5, 1, 1.5)), ">"), ((0, (2, 2)), "p"),
-                   ((0, (7, 1.5)), "d"), ((0, ()), "8"), ((0, (1, 1)), "|"))
+                   ((0, (7, 1.5)), "d"), ("-", "8"), ((0, (1, 1)), "|"))
 #: how many markers a line carries (spaced along it, each law starting at its own offset)
 MARKERS_PER_LINE = 9
 #: what ``--highlight`` draws the other laws in: light grey, thin, behind
