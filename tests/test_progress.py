@@ -102,6 +102,7 @@ def test_nothing_more_after_an_error(capsys, log):
 
 def test_a_terminal_gets_a_bar_from_the_first_update_on(capsys, monkeypatch):
     monkeypatch.setenv("FORCE_COLOR", "1")
+    monkeypatch.setenv("COLUMNS", "120")          # room for the whole note
     monkeypatch.delenv("TTY_COMPATIBLE", raising=False)
     with cli_progress.progress(3, "montecarlo") as p:
         assert capsys.readouterr().err == ""          # not drawn yet (a compile bar may be)
@@ -119,6 +120,41 @@ def test_a_short_run_on_a_terminal_shows_nothing(capsys, monkeypatch):
         p.note("x")
         p.update(10)
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("width", [60, 80, 160])
+def test_a_bar_line_keeps_its_clock_and_eta_and_shortens_the_description(width):
+    """At 80 columns rich squeezed every column alike ("12… ET… ftnhc-ppc: sampling
+    ladder"): the count, the clock and the ETA stay whole, the texts are shortened."""
+    import io
+
+    from rich.console import Console
+
+    buf = io.StringIO()
+    con = Console(file=buf, width=width, force_terminal=True, color_system=None)
+    bar = cli_progress.count_bar(con, auto_refresh=False)
+    task = bar.add_task("[printed] compare: the robustness studies of every law", total=100,
+                        info="12/100 runs", eta="ETA 0:01:23", phase="",
+                        note="ftnhc-ppc: sampling ladder; running hinf-chen1994")
+    bar.update(task, completed=12)
+    con.print(bar.make_tasks_table(bar.tasks))
+    bar.update(task, completed=0, phase="starting 2 worker processes, loading compiled code")
+    con.print(bar.make_tasks_table(bar.tasks))
+    printed = buf.getvalue().splitlines()
+    assert len(printed) == 2
+    for line in printed:
+        assert len(line) <= width
+        assert "12/100 runs 0:00:00 ETA 0:01:23" in line
+        assert line.startswith("[printed]")
+    assert ("ftnhc-ppc: sampling ladder; running hinf-chen1994" in printed[0]) == (width >= 160)
+
+
+def test_fit_texts_cuts_the_note_first_and_keeps_a_description():
+    d, p, n = cli_progress.fit_texts(40, 20, "a long description", "", "a long note here")
+    assert d == "a long de…" and len(d) + len(n) <= 20 and n.endswith("…")
+    assert cli_progress.fit_texts(100, 20, "short", "phase", "note") == ("short", "phase", "note")
+    d, p, n = cli_progress.fit_texts(20, 25, "a long description", "x", "y")
+    assert len(d) == cli_progress.MIN_DESCRIPTION and (p, n) == ("", "")
 
 
 # ---------------------------------------------------------------------- commands

@@ -18,6 +18,7 @@ import time
 from rich.console import Console
 from rich.progress import BarColumn, ProgressColumn, TextColumn, TimeElapsedColumn
 from rich.progress import Progress as Bar
+from rich.table import Column
 from rich.text import Text
 
 #: set by ``manipctl --debug``: ``compile_status`` then prints what each part took
@@ -195,17 +196,81 @@ class Progress:
                          note="" if waiting else self.text)
 
 
+#: the bar's width on a wide terminal (narrower ones get a shorter bar, down to 10), and
+#: the narrowest a description is cut to
+BAR_WIDTH = 24
+MIN_DESCRIPTION = 10
+
+
+def bar_width(width: int) -> int:
+    """The bar's width on a terminal ``width`` columns wide: what the texts leave of 24."""
+    return max(10, min(BAR_WIDTH, width - 66))
+
+
+def fit_texts(width: int, fixed: int, description: str, phase: str, note: str):
+    """The description, phase and note of a bar line ``width`` columns wide, of which
+    ``fixed`` go to the count, the clock, the ETA, the bar (when no phase is shown) and the
+    spaces between: the texts shortened (ending in "…") so that the line fits, the
+    description kept to at least MIN_DESCRIPTION columns, the note (then the phase) cut
+    first. The count, the clock and the ETA are never cut."""
+    room = max(0, width - fixed)
+    keep = min(len(description), max(MIN_DESCRIPTION, room // 2, room - len(phase) - len(note)))
+    description = _shorten(description, keep)
+    room -= len(description)
+    phase = _shorten(phase, max(0, room))
+    note = _shorten(note, max(0, room - len(phase)))
+    return description, phase, note
+
+
+def _shorten(text: str, width: int) -> str:
+    if len(text) <= width:
+        return text
+    return "" if width <= 0 else text[:width - 1].rstrip() + "…"
+
+
+class _Line(ProgressColumn):
+    """One of the bar line's texts (``part``: "description", "phase" or "note"), shortened
+    by ``fit_texts`` to the console's width, so that rich never squeezes the count, the
+    clock or the ETA (at 80 columns it cut them to "12…" and "ET…")."""
+
+    def __init__(self, console: Console, part: str):
+        super().__init__(table_column=Column(no_wrap=True))
+        self.console, self.part = console, part
+
+    def render(self, task):
+        f = task.fields
+        phase = f.get("phase") or ""
+        # the count, elapsed H:MM:SS, the ETA, the bar unless a phase stands in its place,
+        # and a space between each of the six columns
+        fixed = (len(f.get("info") or "") + 7 + len(f.get("eta") or "")
+                 + (0 if phase else bar_width(self.console.width)) + 5)
+        texts = fit_texts(self.console.width - 1, fixed, task.description, phase,
+                          f.get("note") or "")
+        return Text(dict(zip(("description", "phase", "note"), texts, strict=True))[self.part])
+
+
 class _BarOrPhase(ProgressColumn):
     """The bar; while nothing is done yet, in its place the note of what happens meanwhile
     (the bar is empty then, and a long note and the bar would not fit 80 columns)."""
 
-    def __init__(self):
-        super().__init__()
-        self.bar = BarColumn(bar_width=24)
+    def __init__(self, console: Console):
+        super().__init__(table_column=Column(no_wrap=True))
+        self.bar = BarColumn(bar_width=bar_width(console.width))
+        self.phase = _Line(console, "phase")
 
     def render(self, task):
-        phase = task.fields.get("phase")
-        return Text(phase) if phase else self.bar.render(task)
+        return self.phase.render(task) if task.fields.get("phase") else self.bar.render(task)
+
+
+def count_bar(console: Console, **kwargs) -> Bar:
+    """The bar of a count on ``console``: description, bar (or the phase), n/m, elapsed
+    time, ETA and the note, fitted to the console's width (``fit_texts``)."""
+    fixed = Column(no_wrap=True)
+    return Bar(_Line(console, "description"), _BarOrPhase(console),
+               TextColumn("{task.fields[info]}", table_column=fixed),
+               TimeElapsedColumn(table_column=fixed),
+               TextColumn("{task.fields[eta]}", table_column=fixed), _Line(console, "note"),
+               console=console, transient=True, **kwargs)
 
 
 @contextlib.contextmanager
@@ -225,10 +290,7 @@ def progress(total: int | None, description: str, *, unit: str = "runs",
     err = Console(stderr=True, highlight=False)
     shown = None
     if err.is_terminal and bar:
-        shown = Bar(TextColumn("{task.description}"), _BarOrPhase(),
-                    TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
-                    TextColumn("{task.fields[eta]}"), TextColumn("{task.fields[note]}"),
-                    console=err, transient=True)
+        shown = count_bar(err)
     p = Progress(total, description, unit, lines, bar=shown,
                  quiet=err.is_terminal and not bar)
     try:
