@@ -227,3 +227,46 @@ def test_controllers_and_scenarios_lists(tmp_path):
     assert letter["gains"]["gamma"] == 0.8 and letter["state"] == ["eta"]
     rows = list(csv.DictReader(io.StringIO(invoke("scenarios", "--format", "csv").stdout)))
     assert {"paper", "panda", "ur5"} <= {r["name"] for r in rows}
+
+
+def test_a_sweep_of_single_runs_is_one_table_with_units_and_no_percentiles(tmp_path):
+    """12 grid points of one run each: one table at 80 columns (not 12 blocks of 8 lines),
+    a unit in every header of a quantity, the runs' own values (no "p50 / p95")."""
+    args = ["study", "sweep", "paper", "--grid", "ppf.rho_T=0.001,0.01,0.1", "--grid",
+            "controllers.ftnhc-ppc.gamma=0.2,0.4,0.8,1.6", "-c", "ftnhc-ppc", "--set",
+            "sim.horizon=0.3", "--jobs", "1", "--no-figures", "--out", tmp_path / "s"]
+    res = invoke(*args, COLUMNS="80")
+    assert res.exit_code == 0, res.output
+    out = res.stdout
+    assert widest(out) <= 80 and "…" not in out
+    assert out.count("┏") == 1 and "p50" not in out and "p95" not in out
+    for unit in ("rho_T", "(rad)", "(N m)", "kept (%)", "failure (s)"):
+        assert unit in out, unit
+    assert "gamma = controllers.ftnhc-ppc.gamma" in out           # the whole key, once
+    rows = [ln for ln in out.splitlines() if ln.startswith("│")]
+    assert len(rows) == 12
+
+
+def test_study_columns_give_percentiles_where_rows_have_several_runs():
+    from types import SimpleNamespace
+
+    from manipctl.cli.study import summary_columns
+
+    spec = SimpleNamespace(grid=[("ppf.rho_T", [0.1])], controllers=["ftnhc-ppc"])
+    headers = [c.header for c in summary_columns(spec, [{"runs": 20}])]
+    assert "max |x1| after T_s p50 / p95 (rad)" in headers
+    headers = [c.header for c in summary_columns(spec, [{"runs": 1}])]
+    assert "max |x1| after T_s (rad)" in headers and "controller" not in headers
+
+
+def test_errors_wrap_at_spaces_on_a_terminal_and_stay_one_line_in_a_log(capsys):
+    from manipctl.cli import tables
+
+    text = ("error: --set controllers.ftnhc-ppc-guarded.eta_max=abc: expected a number "
+            "for the ceiling of the adaptive gain (a float > 0), see docs/laws/ftnhc-ppc.md")
+    lines = tables.wrapped(text, 80).splitlines()
+    assert len(lines) == 2 and all(len(ln) <= 80 for ln in lines)
+    assert " ".join(ln.strip() for ln in lines) == text          # no word cut, none lost
+    assert lines[1].startswith("  ")
+    tables.error(text)                                      # stderr is not a terminal here
+    assert capsys.readouterr().err == text + "\n"

@@ -20,7 +20,7 @@ import click
 
 from ..errors import ManipctlError
 from . import progress
-from .tables import console
+from .tables import console, error
 
 
 def one_line(text: str) -> str:
@@ -36,7 +36,7 @@ def _usage_error(err: click.UsageError) -> NoReturn:
         sys.exit(err.exit_code)
     message = err.format_message().strip().rstrip(".").replace(". (", " (")
     where = f" (see {err.ctx.command_path} --help)" if err.ctx is not None else ""
-    click.echo(f"error: {one_line(message[:1].lower() + message[1:])}{where}", err=True)
+    error(f"error: {one_line(message[:1].lower() + message[1:])}{where}")
     sys.exit(2)
 
 
@@ -64,7 +64,7 @@ class Group(click.Group):
         except ManipctlError as err:
             if ctx.meta.get("manipctl.debug") and err.__cause__ is not None:
                 click.echo(str(err.__cause__), err=True)     # e.g. numba's full message
-            click.echo(f"error: {one_line(str(err))}", err=True)
+            error(f"error: {one_line(str(err))}")
             sys.exit(2)
 
 

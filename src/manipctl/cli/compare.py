@@ -76,8 +76,12 @@ def pareto_table(study) -> Table:
     layers = layer_of(study.entries)
     table = Table(title=f"{study.scenario.name}, {study.model} plant (L: Pareto layer)",
                   box=box.SIMPLE_HEAD, padding=(0, 0), show_edge=False)
-    for col in ("L", "controller", "status", "|x1|>T_s", "peak", "omega", "1 kHz", "MC"):
-        table.add_column(col, justify="left" if col in ("controller", "status", "1 kHz")
+    # a unit under each header (two lines: the table stays within 80 columns)
+    for col, unit in (("L", ""), ("controller", ""), ("status", "(at s)"),
+                      ("|x1|>T_s", "(rad)"), ("peak", "(N m)"), ("omega", "(rad/s)"),
+                      ("1 kHz", "(at s)"), ("MC", "(kept)")):
+        table.add_column(f"{col}\n{unit}" if unit else col,
+                         justify="left" if col in ("controller", "status", "1 kHz")
                          else "right")
     for e in ranked(study.entries):
         m = e.document()

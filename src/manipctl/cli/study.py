@@ -154,25 +154,52 @@ def _time_to_failure(s) -> str:
             f"{fmt(s['time_to_failure_median'])}")
 
 
-def _pair(key):
-    return lambda s: f"{fmt(s[f'{key}_p50'])} / {fmt(s[f'{key}_p95'])}"
+def _pair(key, several: bool):
+    if several:
+        return lambda s: f"{fmt(s[f'{key}_p50'])} / {fmt(s[f'{key}_p95'])}"
+    return lambda s: fmt(s[f"{key}_p50"])          # one run: its value, no percentile
 
 
-def summary_columns(spec) -> list[Column]:
+def grid_header(key: str) -> str:
+    """A grid key's column header: its last part and unit (``ppf.rho_T`` -> "rho_T
+    (rad)"); the table's title names the whole key."""
+    from ..studies.plots import UNITS
+
+    last = key.rsplit(".", 1)[-1]
+    unit = UNITS.get(last, "").replace("$^2$", "^2")
+    return f"{last} ({unit})" if unit else last
+
+
+def summary_columns(spec, summary=None) -> list[Column]:
     """The columns of a study's summary table (its records: ``study.summarize``'s rows):
-    the grid keys and the controller name a row."""
+    the grid keys (their last part and unit) and the controller name a row (no controller
+    column for one controller: the title names it); a unit in every header; p50 / p95
+    only where a row has several runs (else the run's own value)."""
+    several = summary is None or any(s["runs"] > 1 for s in summary)
+    tail = " p50 / p95" if several else ""
     return [
-        *(Column(k, k, key=True) for k, _ in spec.grid),
-        Column("controller", "controller", key=True),
+        *(Column(grid_header(k), k, key=True) for k, _ in spec.grid),
+        *([Column("controller", "controller", key=True)]
+          if len(spec.controllers) > 1 or not spec.grid else []),
         Column("runs", lambda s: str(s["runs"]) if not s["not_simulated"] else
                f"{s['simulated']} of {s['runs']}"),
-        Column("funnel kept", lambda s: "-" if s["funnel_kept_rate"] is None else
-               f"{s['funnel_kept_rate']:.1%}"),
+        Column("funnel kept (%)", lambda s: "-" if s["funnel_kept_rate"] is None else
+               f"{100 * s['funnel_kept_rate']:.1f}"),
         Column("time to failure (s)", _time_to_failure),
-        Column("max|x1| after T_s p50 / p95", _pair("max_abs_error_after_Ts")),
-        Column("peak |tau| p50 / p95", _pair("max_abs_torque")),
-        Column("RMS tau p50", "rms_torque_p50"),
+        Column(f"max |x1| after T_s{tail} (rad)", _pair("max_abs_error_after_Ts", several)),
+        Column(f"peak |tau|{tail} (N m)", _pair("max_abs_torque", several)),
+        Column(f"RMS tau{' p50' if several else ''} (N m)", "rms_torque_p50"),
     ]
+
+
+def summary_title(spec, title: str) -> str:
+    """The table's title: ``title``, the controller where the table has no column for it,
+    and the whole key of each grid column."""
+    parts = [title] if title else []
+    if len(spec.controllers) == 1 and spec.grid:
+        parts.append(spec.controllers[0])
+    keys = [f"{k.rsplit('.', 1)[-1]} = {k}" for k, _ in spec.grid if "." in k]
+    return ": ".join(parts) + (f" ({', '.join(keys)})" if keys else "")
 
 
 def without_result(spec, summary) -> list[str]:
@@ -195,7 +222,8 @@ def without_result(spec, summary) -> list[str]:
 
 def _report(spec, directory, summary, title, print_as):
     if summary is not None:
-        show(summary, summary_columns(spec), print_as=print_as, title=title)
+        show(summary, summary_columns(spec, summary), print_as=print_as,
+             title=summary_title(spec, title))
         for line in without_result(spec, summary):
             say(line, style="bold red")
     say(f"wrote {directory}")

@@ -33,6 +33,24 @@ def say(text: str, style: str | None = None) -> None:
     messages.print(text, style=style, markup=False, soft_wrap=True)
 
 
+def error(text: str) -> None:
+    """``text`` (one line: "error: ...") on stderr: in a log or a pipe as it is; on a
+    terminal wrapped at spaces to its width, the lines after the first indented, so that
+    no word is cut in two at the terminal's edge."""
+    if messages.is_terminal and len(text) > messages.width:
+        text = wrapped(text, messages.width)
+    click.echo(text, err=True)
+
+
+def wrapped(text: str, width: int) -> str:
+    """``text`` wrapped at spaces to ``width`` columns, the lines after the first indented
+    by two (a word longer than a line stays whole on its own)."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, width=max(20, width), subsequent_indent="  ",
+                                    break_long_words=False, break_on_hyphens=False))
+
+
 def fmt(value, digits=4) -> str:
     """A value as a table shows it: numbers to ``digits`` significant digits, lists
     comma-separated, None as '-'."""
