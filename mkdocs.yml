@@ -38,12 +38,22 @@ nav:
       - The law as a policy: policy.md
       - MuJoCo as the plant: mujoco.md
       - A gymnasium environment: gym.md
+  - Notebooks:
+      - The letter's run: notebooks/letter_run.ipynb
+      - Writing a law and comparing it: notebooks/own_law.ipynb
+      - Monte Carlo into pandas: notebooks/montecarlo_pandas.ipynb
+      - The law in a MuJoCo loop: notebooks/mujoco_loop.ipynb
   - Reference:
       - Python API: reference/api.md
       - Command line: reference/cli.md
 
 plugins:
   - search
+  # examples/notebooks/ (docs/notebooks links to it), shown with the outputs they were saved
+  # with: `make test` runs them (nbmake), the site does not run them again
+  - mkdocs-jupyter:
+      execute: false
+      include: ["notebooks/*.ipynb"]
   - mkdocstrings:
       default_handler: python
       handlers:

@@ -250,13 +250,19 @@ def test_a_sweep_of_single_runs_is_one_table_with_units_and_no_percentiles(tmp_p
 def test_study_columns_give_percentiles_where_rows_have_several_runs():
     from types import SimpleNamespace
 
-    from manipctl.cli.study import summary_columns
+    from manipctl.cli.study import summary_columns, summary_title
 
     spec = SimpleNamespace(grid=[("ppf.rho_T", [0.1])], controllers=["ftnhc-ppc"])
-    headers = [c.header for c in summary_columns(spec, [{"runs": 20}])]
-    assert "max |x1| after T_s p50 / p95 (rad)" in headers
-    headers = [c.header for c in summary_columns(spec, [{"runs": 1}])]
-    assert "max |x1| after T_s (rad)" in headers and "controller" not in headers
+    row = {"runs": 20, "not_simulated": 0, "max_abs_error_after_Ts_p50": 1e-3,
+           "max_abs_error_after_Ts_p95": 2e-3}
+    (column,) = [c for c in summary_columns(spec, [row]) if "x1" in c.header]
+    assert column.header == "max |x1| after T_s (rad)" and column.render(row) == "0.001 / 0.002"
+    assert "p50 / p95" in summary_title(spec, "sweep", [row])
+    row["runs"] = 1
+    columns = summary_columns(spec, [row])
+    (column,) = [c for c in columns if "x1" in c.header]
+    assert column.render(row) == "0.001" and "controller" not in [c.header for c in columns]
+    assert "p50" not in summary_title(spec, "sweep", [row])
 
 
 def test_errors_wrap_at_spaces_on_a_terminal_and_stay_one_line_in_a_log(capsys):

@@ -173,10 +173,10 @@ def grid_header(key: str) -> str:
 def summary_columns(spec, summary=None) -> list[Column]:
     """The columns of a study's summary table (its records: ``study.summarize``'s rows):
     the grid keys (their last part and unit) and the controller name a row (no controller
-    column for one controller: the title names it); a unit in every header; p50 / p95
-    only where a row has several runs (else the run's own value)."""
+    column for one controller: the title names it); a unit in every header; "p50 / p95"
+    cells only where a row has several runs (else the run's own value; the title says
+    which, ``summary_title``)."""
     several = summary is None or any(s["runs"] > 1 for s in summary)
-    tail = " p50 / p95" if several else ""
     return [
         *(Column(grid_header(k), k, key=True) for k, _ in spec.grid),
         *([Column("controller", "controller", key=True)]
@@ -186,20 +186,24 @@ def summary_columns(spec, summary=None) -> list[Column]:
         Column("funnel kept (%)", lambda s: "-" if s["funnel_kept_rate"] is None else
                f"{100 * s['funnel_kept_rate']:.1f}"),
         Column("time to failure (s)", _time_to_failure),
-        Column(f"max |x1| after T_s{tail} (rad)", _pair("max_abs_error_after_Ts", several)),
-        Column(f"peak |tau|{tail} (N m)", _pair("max_abs_torque", several)),
-        Column(f"RMS tau{' p50' if several else ''} (N m)", "rms_torque_p50"),
+        Column("max |x1| after T_s (rad)", _pair("max_abs_error_after_Ts", several)),
+        Column("peak |tau| (N m)", _pair("max_abs_torque", several)),
+        Column("RMS tau (N m)", "rms_torque_p50"),
     ]
 
 
-def summary_title(spec, title: str) -> str:
+def summary_title(spec, title: str, summary=()) -> str:
     """The table's title: ``title``, the controller where the table has no column for it,
-    and the whole key of each grid column."""
+    the whole key of each grid column, and, where rows have several runs, what their
+    cells are (the median over the runs, and "p50 / p95")."""
     parts = [title] if title else []
     if len(spec.controllers) == 1 and spec.grid:
         parts.append(spec.controllers[0])
     keys = [f"{k.rsplit('.', 1)[-1]} = {k}" for k, _ in spec.grid if "." in k]
-    return ": ".join(parts) + (f" ({', '.join(keys)})" if keys else "")
+    text = ": ".join(parts) + (f" ({', '.join(keys)})" if keys else "")
+    if any(s["runs"] > 1 for s in summary):
+        text += "; p50 / p95 of the runs (RMS tau: p50)"
+    return text
 
 
 def without_result(spec, summary) -> list[str]:
@@ -223,7 +227,7 @@ def without_result(spec, summary) -> list[str]:
 def _report(spec, directory, summary, title, print_as):
     if summary is not None:
         show(summary, summary_columns(spec, summary), print_as=print_as,
-             title=summary_title(spec, title))
+             title=summary_title(spec, title, summary))
         for line in without_result(spec, summary):
             say(line, style="bold red")
     say(f"wrote {directory}")
