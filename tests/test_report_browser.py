@@ -214,8 +214,12 @@ PROBE = """JSON.stringify({
                                                  ok: i.complete && i.naturalWidth > 0})),
   dangling: Array.from(document.querySelectorAll('a[href^="#"]'))
     .map(a => decodeURIComponent(a.getAttribute('href').slice(1)))
-    .filter(id => !document.getElementById(id))
+    .filter(id => !document.getElementById(id)),
+  interactive: Array.from(document.querySelectorAll('div.interactive')).map(d => ({
+    id: d.id, traces: (d.data || []).length, drawn: d.querySelector('.main-svg') !== null}))
 })"""
+#: the page's zoomable figures drawn (or failed): what PROBE waits for first
+SETTLED = "(window.manipctlPlots || Promise.resolve()).catch(e => console.error(String(e)))"
 
 
 def render(page: Path, profile: Path) -> dict:
@@ -229,6 +233,7 @@ def render(page: Path, profile: Path) -> dict:
             tools.call(f"{domain}.enable", session)
         tools.call("Page.navigate", session, url=page.resolve().as_uri())
         tools.wait_for("Page.loadEventFired")
+        tools.call("Runtime.evaluate", session, expression=SETTLED, awaitPromise=True)
         found = json.loads(tools.call("Runtime.evaluate", session, expression=PROBE,
                                       returnByValue=True)["result"]["value"])
     finally:
@@ -263,6 +268,12 @@ def test_the_report_renders_in_a_browser(report, tmp_path):
     assert [i["alt"] for i in page["images"] if not i["ok"]] == []
     assert page["dangling"] == []
     assert page["errors"] == []
+    # the zoomable tracking errors, torques and Pareto trade-offs, each drawn by plotly.js
+    # (embedded once: the page needs no network) with a trace per law
+    assert len(page["interactive"]) == 3
+    assert all(p["drawn"] and p["traces"] >= 10 for p in page["interactive"]), page
+    html = report.read_text()
+    assert html.count("<script>") == 2 and "https://" not in html.split("<body>")[0][:2000]
 
 
 def test_the_browser_check_sees_a_broken_image_a_dangling_link_and_an_error(tmp_path):
@@ -274,10 +285,39 @@ def test_the_browser_check_sees_a_broken_image_a_dangling_link_and_an_error(tmp_
         f'<img alt="fine" src="data:image/png;base64,{good}">'
         '<img alt="broken" src="data:image/png;base64,bm90IGEgcG5n">'
         '<a href="#nowhere">x</a><h2 id="here">h</h2><a href="#here">y</a>'
+        '<div class="interactive" id="plot-1"></div>'
         '<script>console.error("boom"); undefined_function();</script></body></html>')
     found = render(page, tmp_path / "profile")
     assert [(i["alt"], i["ok"]) for i in found["images"]] == [("fine", True),
                                                               ("broken", False)]
     assert found["dangling"] == ["nowhere"]
+    assert found["interactive"] == [{"id": "plot-1", "traces": 0, "drawn": False}]
     assert any("boom" in e for e in found["errors"])
     assert any("undefined_function" in e or "Uncaught" in e for e in found["errors"])
+
+
+def test_an_interactive_figure_is_json_in_the_page_and_its_caption_in_markdown(tmp_path):
+    from manipctl.paper.document import Interactive
+
+    spec = json.dumps({"data": [{"y": [1, 2], "name": "</script><b>x"}], "layout": {}})
+    blocks = [Heading("R", 1), Interactive(spec, "zoom me")]
+    with pytest.raises(ValueError, match="script"):
+        to_html(blocks, tmp_path)                       # no plotly.js: no silent blank
+    html = to_html(blocks, tmp_path, scripts=["var Plotly = {};"])
+    assert html.count("<script>var Plotly = {};</script>") == 1
+    start = html.index('id="plot-1-data">') + len('id="plot-1-data">')
+    assert json.loads(html[start:html.index("</script>", start)]) == json.loads(spec)
+    assert "*Zoomable in report.html: zoom me*" in to_markdown(blocks)
+
+
+def test_without_plotly_the_report_says_how_to_install_it(monkeypatch):
+    from manipctl.paper import interactive
+
+    def missing():
+        from manipctl.extras import MissingExtra
+
+        raise MissingExtra("report", "plotly")
+
+    monkeypatch.setattr(interactive, "plotly", missing)
+    (head, para) = interactive.section(object())
+    assert "pip install 'manipctl[report]'" in para.text and "\n" not in para.text

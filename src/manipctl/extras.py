@@ -22,6 +22,7 @@ EXTRAS = {
     "mujoco": "the MuJoCo cross-check needs it",
     "cluster": "--scheduler needs it",
     "gym": "the gymnasium environment needs it",
+    "report": "report.html's zoomable figures need it",
     "docs": "the documentation site needs it",
 }
 

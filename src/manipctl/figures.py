@@ -34,12 +34,12 @@ PANEL_HEIGHT = 2.0           # inches per row of a multi-joint figure
 SAVE = {"bbox_inches": "tight", "pad_inches": 0.04}
 
 
-def _envelope(t: np.ndarray, y: np.ndarray):
-    """At most ~MAX_POINTS points per line: each bucket of samples is drawn by its minimum and
-    maximum, so peaks and chattering bands survive the decimation."""
-    if t.size <= MAX_POINTS:
+def decimate(t: np.ndarray, y: np.ndarray, points: int = MAX_POINTS):
+    """At most ~``points`` points per line: each bucket of samples is drawn by its minimum
+    and maximum, so peaks and chattering bands survive the decimation."""
+    if t.size <= points:
         return t, y
-    buckets = MAX_POINTS // 2
+    buckets = points // 2
     size = t.size // buckets
     cut = buckets * size
     yb = y[:cut].reshape(buckets, size)
@@ -54,7 +54,7 @@ def _envelope(t: np.ndarray, y: np.ndarray):
 
 
 def _line(ax, t, y, *args, semilog=False, **kwargs):
-    tt, yy = _envelope(np.asarray(t), np.asarray(y))
+    tt, yy = decimate(np.asarray(t), np.asarray(y))
     if isinstance(kwargs.get("markevery"), tuple):
         # (start, step) as fractions of the line's points: markers evenly spaced in time
         start, step = kwargs["markevery"]
@@ -202,7 +202,7 @@ def _funnel_handle():
 
 
 def _funnel(ax, t, rho):
-    tt, hi = _envelope(np.asarray(t), np.asarray(rho))
+    tt, hi = decimate(np.asarray(t), np.asarray(rho))
     ax.fill_between(tt, -hi, hi, color=style.FUNNEL_FILL, lw=0, zorder=0)
     ax.plot(tt, hi, color=style.FUNNEL, lw=0.8, zorder=1)
     ax.plot(tt, -hi, color=style.FUNNEL, lw=0.8, zorder=1)

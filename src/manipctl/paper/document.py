@@ -4,7 +4,8 @@ One list of blocks is the single source of both renderings, so they cannot disag
 heading gets an anchor (the same id in both: GitHub's way of naming one, made unique), and a
 table of contents links to them: where a ``Contents`` block stands, else before the first
 section heading of a document with at least ``TOC_MIN`` of them. Images are files next to
-the Markdown; the HTML embeds them as data URIs.
+the Markdown; the HTML embeds them as data URIs. An ``Interactive`` figure (a Plotly figure's
+JSON) is drawn in the HTML by the library its caller hands ``to_html`` (``scripts``).
 
 Layer: ``manipctl.paper``, its bottom; imports only the standard library. Used by the report
 and its tables.
@@ -44,6 +45,15 @@ class Table:
 @dataclass(frozen=True)
 class Image:
     path: str        # relative to the document's directory
+    caption: str = ""
+
+
+@dataclass(frozen=True)
+class Interactive:
+    """A zoomable figure: ``spec``, a Plotly figure's JSON, drawn by plotly.js in the HTML
+    (which ``to_html``'s ``scripts`` must then bring); in Markdown its caption and where it
+    is (the static figures stand beside it)."""
+    spec: str
     caption: str = ""
 
 
@@ -125,6 +135,8 @@ def to_markdown(blocks) -> str:
             out.append("\n".join(lines))
         elif isinstance(b, Image):
             out.append(f"![{b.caption}]({b.path})" + (f"\n\n*{b.caption}*" if b.caption else ""))
+        elif isinstance(b, Interactive):
+            out.append(f"*Zoomable in report.html: {b.caption}*")
         else:
             raise TypeError(f"unknown block {b!r}")
     return "\n\n".join(out) + "\n"
@@ -151,7 +163,14 @@ nav.toc{background:#f7f7f7;border:1px solid #ddd;padding:0.5em 1.2em;margin:1em 
 nav.toc ul{margin:0.2em 0;padding-left:1.2em}nav.toc>ul{padding-left:0.4em}
 h1,h2,h3,h4{scroll-margin-top:0.5em}a.anchor{color:#bbb;text-decoration:none;
 margin-left:0.3em;visibility:hidden}h1:hover a.anchor,h2:hover a.anchor,h3:hover a.anchor,
-h4:hover a.anchor{visibility:visible}"""
+h4:hover a.anchor{visibility:visible}div.interactive{width:100%;min-height:300px}
+@media print{div.interactive{display:none}}"""
+#: what draws every ``Interactive`` of a page once plotly.js is loaded: each figure's JSON
+#: from its script element; ``window.manipctlPlots`` resolves when all are drawn
+DRAW = """window.manipctlPlots=Promise.all(Array.from(
+document.querySelectorAll('div.interactive')).map(function(div){
+var fig=JSON.parse(document.getElementById(div.id+'-data').textContent);
+return Plotly.newPlot(div,fig.data,fig.layout,{responsive:true,displaylogo:false});}));"""
 
 
 def _toc_html(entries) -> str:
@@ -169,10 +188,21 @@ def _toc_html(entries) -> str:
     return "".join(out)
 
 
-def to_html(blocks, base: Path, title: str = "report") -> str:
-    """Self-contained HTML: every image read from ``base / path`` and embedded."""
+def _script(text: str) -> str:
+    """``text`` safe inside a <script> element: no "</script" closes it early ("<\\/" is
+    the same in a JavaScript string or regular expression and in JSON)."""
+    return re.sub(r"</(?=script)", r"<\\/", text, flags=re.IGNORECASE)
+
+
+def to_html(blocks, base: Path, title: str = "report", scripts=()) -> str:
+    """Self-contained HTML: every image read from ``base / path`` and embedded; ``scripts``
+    (JavaScript sources, e.g. plotly.js for ``Interactive`` blocks) embedded once each in
+    the head. An ``Interactive`` block without them is a ValueError."""
     blocks, anchors = _with_contents(blocks)
+    if any(isinstance(b, Interactive) for b in blocks) and not scripts:
+        raise ValueError("an interactive figure needs its library's script (scripts=)")
     body = []
+    plots = 0
     for i, b in enumerate(blocks):
         if isinstance(b, Heading):
             a = anchors[i]
@@ -203,9 +233,18 @@ def to_html(blocks, base: Path, title: str = "report") -> str:
             cap = f"<figcaption>{inline_html(b.caption)}</figcaption>" if b.caption else ""
             body.append(f'<figure><img alt="{html.escape(b.caption)}" '
                         f'src="data:{mime};base64,{data}">{cap}</figure>')
+        elif isinstance(b, Interactive):
+            plots += 1
+            cap = f"<figcaption>{inline_html(b.caption)}</figcaption>" if b.caption else ""
+            body.append(f'<figure><div class="interactive" id="plot-{plots}"></div>'
+                        f'<script type="application/json" id="plot-{plots}-data">'
+                        f"{_script(b.spec)}</script>{cap}</figure>")
         else:
             raise TypeError(f"unknown block {b!r}")
+    head = "".join(f"<script>{_script(js)}</script>" for js in scripts)
+    if plots:
+        body.append(f"<script>{DRAW}</script>")
     return (f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
-            f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>\n"
+            f"<title>{html.escape(title)}</title><style>{CSS}</style>{head}</head><body>\n"
             + "\n".join(body) + "\n</body></html>\n")

@@ -18,7 +18,8 @@ from pathlib import Path
 from .. import figures
 from ..io import write_text
 from . import claims as C
-from .document import Bullets, Heading, Image, Para, Table, to_html, to_markdown
+from . import interactive
+from .document import Bullets, Heading, Image, Interactive, Para, Table, to_html, to_markdown
 from .ranking import OBJECTIVES, layer_of, status_text
 from .report_tables import (
     cell,
@@ -228,6 +229,7 @@ def model_section(study, paths: dict, prefix: str) -> tuple[list, list]:
                              ("effort", "peak torque and control energy against gamma")):
             if key in paths.get("gamma", {}):
                 blocks.append(Image(f"{prefix}{paths['gamma'][key]}", caption))
+    blocks += interactive.section(study)
     if paths.get("letter"):
         blocks += [Heading("Figures 1-10, all controllers overlaid", 3)]
         blocks += [Image(f"{prefix}{p}", figures.caption(Path(p).stem)) for p in paths["letter"]]
@@ -330,6 +332,8 @@ def write(directory, studies, figure_paths, prefixes) -> tuple[Path, Path]:
     directory = Path(directory)
     blocks = build(studies, figure_paths, prefixes)
     md = write_text(directory / "report.md", to_markdown(blocks))
+    zoomable = any(isinstance(b, Interactive) for b in blocks)
     html = write_text(directory / "report.html",
-                      to_html(blocks, directory, title="manipctl comparison report"))
+                      to_html(blocks, directory, title="manipctl comparison report",
+                              scripts=[interactive.plotly_js()] if zoomable else ()))
     return md, html
