@@ -139,3 +139,36 @@ def test_the_gym_rollout_example_matches_the_closed_loop():
     assert res.returncode == 0, res.stderr
     lines = res.stdout.strip().splitlines()
     assert len(lines) == 2 and all("300 steps" in line and "ok" in line for line in lines)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+@pytest.mark.parametrize("base_law", [None, "ftnhc-ppc"])
+def test_a_non_finite_action_ends_the_episode_inside_the_observation_space(bad, base_law):
+    """Clipping passes NaN through (the arm then integrated NaN and the observation was
+    NaN, outside the Box): nothing is applied, the episode ends on the last observation."""
+    env = envs.TrackingEnv(load("paper", SHORT), rate_hz=1000, base_law=base_law)
+    env.reset()
+    for _ in range(3):
+        last, *_ = env.step(np.zeros(2))
+    obs, reward, terminated, truncated, info = env.step(np.array([0.0, bad]))
+    assert terminated and not truncated and reward == -1.0
+    assert info["status"] == "invalid_action"
+    assert env.observation_space.contains(obs) and np.array_equal(obs, last)
+    assert np.isfinite(env.plant.true_state()[0]).all()
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(np.zeros(2))
+    obs, _ = env.reset()
+    assert env.observation_space.contains(obs)
+
+
+def test_made_by_gymnasium_without_importing_manipctl_envs():
+    """gymnasium 1.x loads no plugins: the module-qualified id imports the module itself,
+    in a process that imported nothing of manipctl."""
+    code = ("import gymnasium; env = gymnasium.make('manipctl.envs:manipctl/Tracking-v0', "
+            "scenario='paper', overrides=['sim.horizon=0.01']); obs, _ = env.reset(); "
+            "print(type(env.unwrapped).__name__, obs.shape)")
+    root = Path(__file__).parents[1]
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(root / "src")}, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["TrackingEnv", "(14,)"]

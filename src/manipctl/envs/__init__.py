@@ -8,7 +8,7 @@
     >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
 (``gymnasium.make("manipctl.envs:manipctl/Tracking-v0", ...)`` imports this module
-itself.)
+itself: gymnasium 1.x loads no plugins, so the short id needs this module imported.)
 
 One environment step is one control period T = 1 / rate_hz (``rate_hz``, else the
 scenario's ``control.rate_hz``) with the action held (ZOH). The plant is manipctl's own
@@ -40,8 +40,10 @@ the order of the letter's two-link torques). Inside the funnel the tracking
 term lies in [0, 1), so staying is worth up to 1 per step. A step that leaves the funnel
 (the true error at any RK4 stage or MuJoCo step, or the measured one at a sample of a
 ``base_law`` that stops there) or diverges gets r = -1 and terminates the episode; the
-horizon truncates it. ``info``: t, status ("ok", "left_funnel", "diverged"), the applied
-torque ``tau``. ``result()`` is the episode so far as a ``SimulationResult``.
+horizon truncates it. An action with a NaN or inf is not applied: r = -1, the episode
+terminates on the last observation (status "invalid_action"). ``info``: t, status ("ok",
+"left_funnel", "diverged", "invalid_action"), the applied torque ``tau``. ``result()``
+is the episode so far as a ``SimulationResult``.
 
 Layer: ``manipctl.envs``, beside ``studies`` and ``verification`` (independent of both);
 imports the simulation layer (``simulation`` and its ``sampled``, ``policy``, ``mujoco``),
@@ -60,8 +62,8 @@ gymnasium = require("gym", "gymnasium")
 from ..kernels import step as kstep  # noqa: E402
 from ..scenario import Scenario, load  # noqa: E402
 from ..simulation import STATUS  # noqa: E402
-from ..simulation.policy import Policy  # noqa: E402
-from ..simulation.sampled import CompiledPlant, sample  # noqa: E402
+from ..simulation.policy import LeftFunnel, Policy  # noqa: E402
+from ..simulation.sampled import CompiledPlant  # noqa: E402
 
 ID = "manipctl/Tracking-v0"
 OBSERVATION = ("q", "dq", "q_ref", "dq_ref", "ddq_ref", "rho", "drho")
@@ -98,7 +100,11 @@ class TrackingEnv(gymnasium.Env):
         self.observation_names = [f"{name}_{i + 1}" for name in OBSERVATION
                                   for i in range(n)]
         self._scale = np.where(np.isfinite(limit), limit, float(torque_scale))
-        self._j = 0
+        inputs = self.plant.inputs
+        self._exact = not (inputs.noise.any() or inputs.quantization.any())
+        self._signals = self.base.controller.signals if self.base is not None else ()
+        self._obs = np.empty(7 * n)
+        self._j, self._ended = 0, False
 
     def _limit(self, action_limit, n) -> np.ndarray:
         if action_limit is not None:
@@ -113,30 +119,51 @@ class TrackingEnv(gymnasium.Env):
         return np.array(limit, float)
 
     # ------------------------------------------------------------------ the task
+    # A step is a few dozen microseconds: the plant's compiled chunk, the base law's
+    # compiled sample, and here as little numpy as the task needs (each measurement taken
+    # once, the reference and funnel once per step, no temporary reductions).
+    def _measure(self, j: int):
+        """(q, q') measured at sample j: the true state where the scenario has neither
+        noise nor quantization (most), else the plant's measurement."""
+        return self.plant.true_state() if self._exact else self.plant.measure(j)
+
     def _observe(self, t: float, q, v) -> np.ndarray:
-        return np.concatenate([q, v, *self.plant.reference(t), *self.plant.funnel(t)])
+        qd, dqd, ddqd = self.plant.reference(t)
+        rho, drho = self.plant.funnel(t)
+        n, obs = self.plant.n, self._obs
+        for k, x in enumerate((q, v, qd, dqd, ddqd, rho, drho)):
+            obs[k * n:(k + 1) * n] = x
+        return obs.copy()
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         self.plant.reset()
         if self.base is not None:
             self.base.reset()
-        self._j = 0
-        return self._observe(0.0, *self.plant.measure(0)), {"t": 0.0, "status": "ok"}
+        self._j, self._ended = 0, False
+        self._measured = self._measure(0)
+        self._last = self._observe(0.0, *self._measured)
+        return self._last.copy(), {"t": 0.0, "status": "ok"}
 
     def step(self, action):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (self.plant.n,):
             raise ValueError(f"action: expected shape ({self.plant.n},) (got {a.shape})")
-        a = np.clip(a, self.action_space.low, self.action_space.high)
         plant, j = self.plant, self._j
-        if j >= plant.n_samples or plant.status != kstep.OK:
+        if self._ended or j >= plant.n_samples or plant.status != kstep.OK:
             raise RuntimeError("step after the episode ended: call reset()")
+        if not np.isfinite(a).all():
+            # NaN or inf: nothing is applied; the episode ends on the last observation
+            self._ended = True
+            return self._last.copy(), -1.0, True, False, {
+                "t": plant.time, "status": "invalid_action",
+                "tau": plant.carry.held[kstep.H_APPLIED].copy()}
+        a = np.clip(a, self.action_space.low, self.action_space.high)
         if self.base is None:
             plant.hold(a)
             inside = True
         else:
-            inside = sample(plant, j, self.base, extra=a)
+            inside = self._sample(j, a)
         if inside:
             plant.advance(j)
         self._j = j + 1
@@ -145,19 +172,40 @@ class TrackingEnv(gymnasium.Env):
         truncated = not terminated and self._j >= plant.n_samples
         tau = plant.carry.held[kstep.H_APPLIED].copy()
         t = plant.time
-        measured = plant.measure(self._j) if not (terminated or truncated) else None
-        obs = self._observe(t, *(measured or plant.true_state()))
-        reward = -1.0 if terminated else self._reward(t, tau)
-        return obs, reward, terminated, truncated, {"t": t, "status": STATUS[status],
-                                                    "tau": tau}
+        if terminated or truncated:
+            obs = self._observe(t, *plant.true_state())
+        else:
+            self._measured = self._measure(self._j)
+            obs = self._observe(t, *self._measured)
+        reward = -1.0 if terminated else self._reward(obs, tau)
+        self._last = obs
+        return obs.copy(), reward, terminated, truncated, {"t": t, "status": STATUS[status],
+                                                           "tau": tau}
 
-    def _reward(self, t: float, tau) -> float:
-        q, _ = self.plant.true_state()
-        qd = self.plant.reference(t)[0]
-        rho = self.plant.funnel(t)[0]
+    def _sample(self, j: int, residual) -> bool:
+        """The base law's sample j on the measurement already taken for the observation,
+        plus the agent's residual (``simulation.sampled.sample``, measuring once)."""
+        plant, base = self.plant, self.base
+        q, v = self._measured
+        try:
+            command = base(plant.sample_time(j), q, v)
+        except LeftFunnel as err:
+            plant.left_funnel(j, err)
+            return False
+        signals = base.signals
+        plant.hold(command + residual, np.array([signals[s] for s in self._signals]),
+                   base.state)
+        return True
+
+    def _reward(self, obs, tau) -> float:
+        """The documented reward, from the observation's reference and funnel (the true
+        state's error: at the end of an episode's step the observation is measured)."""
+        n = self.plant.n
+        q, _ = self.plant.true_state() if not self._exact else (obs[:n], None)
+        e = (q - obs[2 * n:3 * n]) / obs[5 * n:6 * n]
+        u = tau / self._scale
         w_error, w_tau = self.reward_weights
-        return float(1.0 - w_error * np.mean(((q - qd) / rho) ** 2)
-                     - w_tau * np.mean((tau / self._scale) ** 2))
+        return float(1.0 - (w_error * (e @ e) + w_tau * (u @ u)) / n)
 
     def result(self):
         """The episode so far as a ``SimulationResult`` (its ``loop``: the plant's)."""
