@@ -3,6 +3,7 @@ which ``pip install`` brings it, and exits with status 2."""
 
 import sys
 import types
+from pathlib import Path
 
 import click
 import pytest
@@ -32,14 +33,14 @@ def test_a_missing_module_names_the_extra_that_brings_it(monkeypatch):
     message = str(info.value)
     assert "\n" not in message
     assert message.startswith("pinocchio is not installed")
-    assert message.endswith("pip install 'manipctl[arms]'")
+    assert message.endswith(extras.install_hint("arms"))
     assert (info.value.extra, info.value.missing) == ("arms", "pinocchio")
 
 
 def test_a_missing_submodule_names_its_package(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)
     with pytest.raises(extras.MissingExtra, match=r"^distributed is not installed.*"
-                                                  r"manipctl\[cluster\]'$"):
+                                                  r"\[cluster\]'$"):
         extras.require("cluster", "distributed.client")
 
 
@@ -53,12 +54,15 @@ def test_an_installed_module_that_fails_to_import_says_why(tmp_path, monkeypatch
     assert str(info.value) == (
         "manipctl_broken_extra does not import (No module named "
         "'manipctl_no_such_dependency'); the MuJoCo cross-check needs it: "
-        "pip install 'manipctl[mujoco]'")
+        + extras.install_hint("mujoco"))
 
 
 def test_every_extra_has_a_hint_and_an_unknown_one_is_a_bug():
-    for extra in ("arms", "mujoco", "cluster", "gym", "docs"):
-        assert extras.install_hint(extra) == f"pip install 'manipctl[{extra}]'"
+    root = Path(extras.__file__).resolve().parents[2]        # this clone: the tests run in it
+    for extra in ("arms", "mujoco", "cluster", "gym", "report", "docs"):
+        assert extras.install_hint(extra) == f"pip install -e '{root}[{extra}]'"
+        # the command works from any folder: pip resolves the extra of the clone
+        assert (root / "pyproject.toml").is_file()
     with pytest.raises(ValueError, match="unknown extra 'armz'"):
         extras.require("armz", "json")
 
@@ -78,7 +82,7 @@ def test_the_cli_prints_one_line_and_exits_2(monkeypatch):
 
     line = one_error_line(CliRunner().invoke(cli, ["draw"]))
     assert line == ("error: pinocchio is not installed; URDF arms (Panda, UR) need it: "
-                    "pip install 'manipctl[arms]'")
+                    + extras.install_hint("arms"))
 
 
 def test_the_arm_picture_needs_the_arms_extra(monkeypatch):
@@ -87,7 +91,7 @@ def test_the_arm_picture_needs_the_arms_extra(monkeypatch):
 
     _, nominal = plants.build(load("ur5").plant)
     monkeypatch.setitem(sys.modules, "pinocchio", None)
-    with pytest.raises(extras.MissingExtra, match=r"manipctl\[arms\]"):
+    with pytest.raises(extras.MissingExtra, match=r"\[arms\]'$"):
         figures_arm.StickArm(nominal)
 
 
@@ -105,14 +109,14 @@ def test_run_on_an_arm_without_the_arms_extra(tmp_path, monkeypatch):
     _hide(monkeypatch, "pinocchio")
     out = tmp_path / "never"
     res = CliRunner().invoke(main, ["run", "panda", "--no-figures", "--out", str(out)])
-    assert "pip install 'manipctl[arms]'" in one_error_line(res)
+    assert extras.install_hint("arms") in one_error_line(res)
     assert not out.exists()
 
 
 def test_crosscheck_without_the_mujoco_extra(monkeypatch):
     _hide(monkeypatch, "mujoco")
     res = CliRunner().invoke(main, ["crosscheck", "ur5", "--horizon", "0.01"])
-    assert "pip install 'manipctl[mujoco]'" in one_error_line(res)
+    assert extras.install_hint("mujoco") in one_error_line(res)
 
 
 def test_a_scheduler_without_the_cluster_extra(tmp_path, monkeypatch):
@@ -120,5 +124,12 @@ def test_a_scheduler_without_the_cluster_extra(tmp_path, monkeypatch):
     out = tmp_path / "never"
     res = CliRunner().invoke(main, ["study", "montecarlo", "paper", "--runs", "2",
                                     "--scheduler", "tcp://127.0.0.1:9", "--out", str(out)])
-    assert "pip install 'manipctl[cluster]'" in one_error_line(res)
+    assert extras.install_hint("cluster") in one_error_line(res)
     assert not out.exists()
+
+
+def test_the_hint_of_an_installed_wheel_names_the_package(monkeypatch):
+    """Outside a clone (a wheel: no pyproject.toml above the package) the hint is the
+    package's own name with the extra."""
+    monkeypatch.setattr(extras, "source_tree", lambda: None)
+    assert extras.install_hint("gym") == "pip install 'manipctl[gym]'"

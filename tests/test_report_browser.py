@@ -311,6 +311,7 @@ def test_an_interactive_figure_is_json_in_the_page_and_its_caption_in_markdown(t
 
 
 def test_without_plotly_the_report_says_how_to_install_it(monkeypatch):
+    from manipctl import extras
     from manipctl.paper import interactive
 
     def missing():
@@ -320,4 +321,4 @@ def test_without_plotly_the_report_says_how_to_install_it(monkeypatch):
 
     monkeypatch.setattr(interactive, "plotly", missing)
     (head, para) = interactive.section(object())
-    assert "pip install 'manipctl[report]'" in para.text and "\n" not in para.text
+    assert extras.install_hint("report") in para.text and "\n" not in para.text

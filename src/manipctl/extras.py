@@ -12,6 +12,8 @@ Layer: foundation; imports only ``errors``. Used by the modules that need an ext
 from __future__ import annotations
 
 import importlib
+import shlex
+from pathlib import Path
 from types import ModuleType
 
 from .errors import ManipctlError
@@ -28,10 +30,26 @@ EXTRAS = {
 
 
 def install_hint(extra: str) -> str:
-    """The command that installs ``extra``, quoted for every shell (zsh globs brackets)."""
+    """The command that installs ``extra``, quoted for every shell (zsh globs brackets):
+    from the source tree manipctl runs from (it is not on a package index: every install
+    is from a clone), ``pip install -e '/path/to/clone[extra]'``; else (a wheel)
+    ``pip install 'manipctl[extra]'`` from wherever that wheel came from."""
     if extra not in EXTRAS:
         raise ValueError(f"unknown extra {extra!r}: expected one of {', '.join(EXTRAS)}")
-    return f"pip install 'manipctl[{extra}]'"
+    root = source_tree()
+    if root is None:
+        return f"pip install 'manipctl[{extra}]'"
+    return f"pip install -e {shlex.quote(f'{root}[{extra}]')}"
+
+
+def source_tree() -> Path | None:
+    """The clone manipctl is imported from (its pyproject.toml two folders above the
+    package), or None for an installed wheel."""
+    root = Path(__file__).resolve().parents[2]
+    project = root / "pyproject.toml"
+    if project.is_file() and 'name = "manipctl"' in project.read_text(errors="replace"):
+        return root
+    return None
 
 
 class MissingExtra(ManipctlError):
