@@ -276,3 +276,16 @@ def test_errors_wrap_at_spaces_on_a_terminal_and_stay_one_line_in_a_log(capsys):
     assert lines[1].startswith("  ")
     tables.error(text)                                      # stderr is not a terminal here
     assert capsys.readouterr().err == text + "\n"
+
+
+@pytest.mark.parametrize("width", range(36, 61, 2))
+def test_a_headers_unit_in_parentheses_never_breaks(capsys, width):
+    """rich wrapped "peak |tau| (N m)" into "(N" and "m)" on two lines: the unit is kept
+    whole on its line, and no word of the header is lost."""
+    records = [{"c": "ftnhc-ppc-guarded", "peak": 41880.0, "rms": 1556.0}]
+    columns = [Column("controller", "c", key=True), Column("peak |tau| (N m)", "peak"),
+               Column("RMS tau (N m)", "rms")]
+    out = printed(capsys, records, columns, width=width)
+    assert widest(out) <= width and "4.188e+04" in out
+    assert out.count("(N m)") == 2 and not any(
+        line.rstrip(" ┃").endswith("(N") for line in out.splitlines())

@@ -167,6 +167,7 @@ def grid_header(key: str) -> str:
 
     last = key.rsplit(".", 1)[-1]
     unit = UNITS.get(last, "").replace("$^2$", "^2")
+    last = {"rate_hz": "rate"}.get(last, last)
     return f"{last} ({unit})" if unit else last
 
 
@@ -181,8 +182,9 @@ def summary_columns(spec, summary=None) -> list[Column]:
         *(Column(grid_header(k), k, key=True) for k, _ in spec.grid),
         *([Column("controller", "controller", key=True)]
           if len(spec.controllers) > 1 or not spec.grid else []),
-        Column("runs", lambda s: str(s["runs"]) if not s["not_simulated"] else
-               f"{s['simulated']} of {s['runs']}"),
+        *([Column("runs", lambda s: str(s["runs"]) if not s["not_simulated"] else
+                  f"{s['simulated']} of {s['runs']}")]
+          if several or any(s["not_simulated"] for s in summary or ()) else []),
         Column("funnel kept (%)", lambda s: "-" if s["funnel_kept_rate"] is None else
                f"{100 * s['funnel_kept_rate']:.1f}"),
         Column("time to failure (s)", _time_to_failure),
@@ -199,10 +201,12 @@ def summary_title(spec, title: str, summary=()) -> str:
     parts = [title] if title else []
     if len(spec.controllers) == 1 and spec.grid:
         parts.append(spec.controllers[0])
-    keys = [f"{k.rsplit('.', 1)[-1]} = {k}" for k, _ in spec.grid if "." in k]
+    keys = [f"{grid_header(k).split(' (')[0]} = {k}" for k, _ in spec.grid if "." in k]
     text = ": ".join(parts) + (f" ({', '.join(keys)})" if keys else "")
     if any(s["runs"] > 1 for s in summary):
         text += "; p50 / p95 of the runs (RMS tau: p50)"
+    elif summary and not any(s["not_simulated"] for s in summary):
+        text += "; one run a row"
     return text
 
 

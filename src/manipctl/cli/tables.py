@@ -135,20 +135,39 @@ def _markdown(headers, rows, left) -> str:
     return "\n".join([cells(headers), "|" + "|".join(rule) + "|", *map(cells, rows)])
 
 
-def _longest_word(text: str) -> int:
-    return max((cell_len(w) for w in text.split()), default=0)
-
-
-def _lines(text: str, width: int) -> int:
-    """How many lines ``text`` takes wrapped at spaces to ``width`` (no word is wider)."""
-    lines, used = 1, 0
+def _header_words(text: str) -> list[str]:
+    """A header's words: a unit in parentheses is one ("(N m)" never breaks in two); the
+    words joined by single spaces are the header (nothing is lost)."""
+    words: list[str] = []
+    depth = 0
     for word in text.split():
-        size = cell_len(word)
-        if used and used + 1 + size > width:
-            lines, used = lines + 1, size
+        if depth > 0:
+            words[-1] += " " + word
         else:
-            used += size + (1 if used else 0)
-    return lines
+            words.append(word)
+        depth = max(0, depth + word.count("(") - word.count(")"))
+    return words
+
+
+def _longest_word(text: str, header: bool = False) -> int:
+    words = _header_words(text) if header else text.split()
+    return max((cell_len(w) for w in words), default=0)
+
+
+def _wrapped(text: str, width: int, header: bool = False) -> list[str]:
+    """``text`` wrapped at spaces to ``width`` (no word is wider), a header's units whole."""
+    lines: list[str] = []
+    for word in _header_words(text) if header else text.split():
+        if lines and cell_len(lines[-1]) + 1 + cell_len(word) <= width:
+            lines[-1] += " " + word
+        else:
+            lines.append(word)
+    return lines or [""]
+
+
+def _lines(text: str, width: int, header: bool = False) -> int:
+    """How many lines ``text`` takes wrapped at spaces to ``width`` (no word is wider)."""
+    return len(_wrapped(text, width, header))
 
 
 def _fitted(headers, rows, left, title, width) -> Table | None:
@@ -161,15 +180,17 @@ def _fitted(headers, rows, left, title, width) -> Table | None:
     cells = [[r[c] for r in rows] for c in range(n)]
     full = [max(cell_len(x) for x in [headers[c], *cells[c]]) for c in range(n)]
     plans = (full,
-             [max([_longest_word(headers[c]), *map(cell_len, cells[c])]) for c in range(n)],
-             [max([1, *map(_longest_word, [headers[c], *cells[c]])]) for c in range(n)])
+             [max([_longest_word(headers[c], True), *map(cell_len, cells[c])])
+              for c in range(n)],
+             [max([1, _longest_word(headers[c], True), *map(_longest_word, cells[c])])
+              for c in range(n)])
     widths = next((list(p) for p in plans if sum(p) <= room), None)
     if widths is None:
         return None
 
     def height(c):
         return (max(_lines(x, widths[c]) for x in cells[c]) if rows else 1,
-                _lines(headers[c], widths[c]))
+                _lines(headers[c], widths[c], True))
 
     for _ in range(room - sum(widths)):
         growing = [c for c in range(n) if widths[c] < full[c]]
@@ -178,7 +199,9 @@ def _fitted(headers, rows, left, title, width) -> Table | None:
         widths[max(growing, key=height)] += 1
     table = Table(title=Text(title) if title else None)     # Text: no markup in names
     for c in range(n):
-        table.add_column(Text(headers[c]), width=widths[c], overflow="fold",
+        # the header wrapped here (its units whole), so that rich has nothing to break
+        table.add_column(Text("\n".join(_wrapped(headers[c], widths[c], True))),
+                         width=widths[c], overflow="fold",
                          justify="left" if left[c] else "right")
     for r in rows:
         table.add_row(*map(Text, r))
