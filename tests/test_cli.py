@@ -34,7 +34,7 @@ def test_run_writes_every_output(tmp_path):
     assert data["q_1"].size == 12000
     assert (out / "timeseries-ftnhc-ppc.csv").read_text().startswith("t,q_1,q_2")
     figures = sorted(p.name for p in (out / "figures").iterdir())
-    assert len(figures) == 10 and figures[0].startswith("fig01")
+    assert len(figures) == 12 and figures[0].startswith("fig01")   # and eta, xi
     resolved = tomllib.loads((out / "scenario.toml").read_text())
     assert resolved["sim"]["horizon"] == 1.2
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]

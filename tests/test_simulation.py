@@ -73,7 +73,7 @@ def test_to_pandas_and_plot(paper):
     assert {"q_1", "q_ref_2", "x1_1", "tau_1", "eta_2", "z_norm", "l2_ratio"} <= set(df.columns)
     assert df.index.name == "t" and len(df) == r.t.size
     figs = r.plot()
-    assert len(figs) == 10
+    assert len(figs) == 12                 # Figs. 1-10, the law's eta and xi
 
 
 def test_a_doubled_step_agrees(paper):

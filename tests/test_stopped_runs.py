@@ -12,7 +12,7 @@ import pytest
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from manipctl import figures, simulate  # noqa: E402
+from manipctl import figures, simulate, style  # noqa: E402
 from manipctl.output import write_run  # noqa: E402
 from manipctl.scenario import load  # noqa: E402
 
@@ -54,10 +54,11 @@ def test_the_runs_are_what_the_tests_need(runs):
 def test_every_figure_is_drawn_whatever_the_runs_recorded(runs, order):
     chosen = [runs[k] for k in order]
     figs = figures.letter_figures(chosen)
-    assert len(figs) == 10
-    for fig in figs:
+    assert len(figs) == 10 + 2 * ("ok" in order)       # ftnhc-ppc's eta and xi figures
+    for k, fig in enumerate(figs):
         text = " ".join(labels_of(fig))
-        if "empty" in order:        # it ends after the step that blew up
+        if "empty" in order and k < 10:     # it ends after the step that blew up (its law,
+            # ppc-br2014, declares no state: the figures after the tenth are ftnhc-ppc's)
             assert "ppc-br2014 (stopped at 0.0001 s)" in text
         plt.close(fig)
 
@@ -70,7 +71,8 @@ def test_a_panel_without_any_curve_says_so_on_the_scenarios_time_axis(runs):
     plt.close(fig)
     # with a run that recorded, the funnel and the reference come from it, whichever is first
     fig = figures.tracking([runs["empty"], runs["ok"]], [0])
-    dashed = [ln for ln in fig.axes[0].get_lines() if ln.get_linestyle() == "--"]
+    dashed = [ln for ln in fig.axes[0].get_lines() if ln.get_linestyle() == "--"
+              and ln.get_color() == style.REFERENCE]              # q_d, not a law's dashes
     assert len(dashed) == 1 and len(dashed[0].get_xdata()) > 2
     assert not fig.axes[0].texts
     plt.close(fig)
