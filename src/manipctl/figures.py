@@ -2,10 +2,14 @@
 
 Figs. 1-2 tracking, 3-4 errors inside +-rho, 5-6 their zooms after T_s, 7-8 commanded
 torques, 9 |z| on a log scale, 10 the running energy ratio against gamma (with the
-Lemma-1 bound). Arms with more than two joints get one figure per kind with a panel per
-joint. Every function takes a list of results, optional labels and optional colours (by
-default each controller's own, ``style.colour``); a run that stopped early is drawn up to
-where it stopped, marked with a cross, and its legend entry says when.
+Lemma-1 bound; on a log axis where its transient rises above 2.5 gamma: no curve is
+clipped), then, fig11 on, one figure per state block and signal the laws declare. Arms with
+more than two joints get one figure per kind with a panel per joint. Every function takes a
+list of results, optional labels, optional colours (by default each controller's own colour
+and line pattern, ``style.line_style``) and ``highlight`` (those in their style, the others
+light grey); a run that stopped early is drawn up to where it stopped, marked with a cross,
+and its legend entry says when. A legend below the panels takes at most ``LEGEND_SHARE`` of
+the figure's height.
 
 Layer: results, below ``result``, ``output`` and ``figures_arm``; imports ``metrics``,
 ``style`` and ``io`` (foundation) and matplotlib. Used by ``result``, ``output``,

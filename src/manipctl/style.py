@@ -1,5 +1,7 @@
-"""One look for every figure manipctl draws: the matplotlib style, one colour per controller
-(the same in every figure and the report), and the formats a figure is written in.
+"""One look for every figure manipctl draws: the matplotlib style, one colour and one line
+pattern (dashes and a marker) per controller, the same in every figure and the report, so
+that ten laws stay apart in grey scale too; the light grey of the laws ``--highlight`` does
+not name; and the formats a figure is written in.
 
 Figures are sized for print: at their own size (6.4 in wide for one panel column, the text
 width of a one-column page) the text is 8-9 pt, so they print readably without scaling and
