@@ -46,14 +46,14 @@ ROWS = (
     ("peak |tau_n| (N m)", "max_abs_torque"),
     ("RMS tau_n (N m)", "rms_torque"),
     ("torque TV rate (N m/s)", "torque_tv_rate"),
-    ("final adaptive gain", "final_adaptive_gain"),
-    ("L2 ratio of z = (x1, x2)", "l2_gain_ratio"),
+    ("final adaptive gain (law's units)", "final_adaptive_gain"),
+    ("L2 ratio of z = (x1, x2) (SI units)", "l2_gain_ratio"),
     ("sim wall time (s)", "sim_wall_time_s"),
 )
 #: rows from a law's own metrics ("law" in metrics.json), shown when a run has them
 LAW_ROWS = (
-    ("law's L2 ratio (gamma)", "l2_gain_ratio"),
-    ("law's Lemma-1 bound", "l2_lemma1_bound"),
+    ("law's L2 ratio (SI units; gamma)", "l2_gain_ratio"),
+    ("law's Lemma-1 bound (SI units)", "l2_lemma1_bound"),
 )
 
 
