@@ -74,6 +74,10 @@ def test_to_pandas_and_plot(paper):
     assert df.index.name == "t" and len(df) == r.t.size
     figs = r.plot()
     assert len(figs) == 12                 # Figs. 1-10, the law's eta and xi
+    import matplotlib.pyplot as plt
+
+    for fig in figs:
+        plt.close(fig)
 
 
 def test_a_doubled_step_agrees(paper):
