@@ -86,8 +86,26 @@ def module_from_source(data: bytes, origin: Path | str):
         sys.modules.pop(name, None)
         if isinstance(err, KeyboardInterrupt | SystemExit):
             raise
+        sibling = _sibling(err, origin)
+        if sibling is not None:
+            raise ConfigError(
+                f"--law {origin}: imports '{sibling}', a file beside it: a law file must "
+                "stand alone (manipctl imports a copy of the file, not its folder); put that "
+                "code into the law's file or install it as a package "
+                "(docs/own-controller.md)") from None
         raise ConfigError(f"--law {origin}: does not import: {_where(err, copy)}") from None
     return module
+
+
+def _sibling(err: BaseException, origin: Path) -> str | None:
+    """The module a law file failed to import that is a file or package beside it (the
+    stand-alone rule broken), else None."""
+    if not isinstance(err, ModuleNotFoundError) or not err.name:
+        return None
+    top = err.name.partition(".")[0]
+    folder = origin.resolve().parent
+    found = (folder / f"{top}.py").is_file() or (folder / top / "__init__.py").is_file()
+    return top if found else None
 
 
 def origin_of(controller) -> Path | None:
