@@ -177,17 +177,17 @@ def pareto(entries, layers: dict):
                           row=1, col=col)
     fig.update_xaxes(title_text="peak |tau_n|, worst joint (N m)", row=1, col=1)
     fig.update_xaxes(title_text="bandwidth omega_max (rad/s)", type="log", row=1, col=2)
-    fig.update_yaxes(title_text="max |x1| after T_s, worst joint (rad)", type="log",
-                     exponentformat="power", row=1, col=1)
+    fig.update_yaxes(type="log", exponentformat="power")          # both panels
+    fig.update_yaxes(title_text="max |x1| after T_s, worst joint (rad)", row=1, col=1)
     return _layout(fig, "Trade-offs of the laws (lower left is better; filled: the Pareto "
-                        "front)", 460)
+                        "front)", 540, legend_y=-0.24)
 
 
-def _layout(fig, title: str, height: int) -> str:
+def _layout(fig, title: str, height: int, legend_y: float = -0.12) -> str:
     """The figure as the JSON report.html embeds (no template: a small page; arrays as
     base64 float32)."""
     fig.update_layout(template="none", title={"text": title, "x": 0.5}, height=height,
                       margin={"l": 70, "r": 20, "t": 90, "b": 50},
-                      legend={"orientation": "h", "y": -0.12, "yanchor": "top"},
+                      legend={"orientation": "h", "y": legend_y, "yanchor": "top"},
                       font={"size": 12}, hovermode="closest")
     return fig.to_json(validate=False)
