@@ -289,3 +289,21 @@ def test_a_headers_unit_in_parentheses_never_breaks(capsys, width):
     assert widest(out) <= width and "4.188e+04" in out
     assert out.count("(N m)") == 2 and not any(
         line.rstrip(" ┃").endswith("(N") for line in out.splitlines())
+
+
+def test_messages_wrap_at_spaces_on_a_terminal_and_stay_one_line_in_a_log(monkeypatch,
+                                                                          capsys):
+    from manipctl.cli import tables
+
+    text = ("manipctl: compiling the closed loop of the twolink arm and 11 laws on 2 cores "
+            "(once, about 25 s: a first guess; later runs load it from the cache)")
+    term = Console(file=io.StringIO(), force_terminal=True, width=40, highlight=False)
+    monkeypatch.setattr(tables, "messages", term)
+    tables.say(text)
+    lines = term.file.getvalue().splitlines()
+    assert len(lines) > 2 and all(len(ln) <= 40 for ln in lines)
+    assert " ".join(ln.strip() for ln in lines) == text             # no word cut
+    log = Console(file=io.StringIO(), force_terminal=False, width=40, highlight=False)
+    monkeypatch.setattr(tables, "messages", log)
+    tables.say(text)
+    assert log.file.getvalue() == text + "\n"

@@ -58,7 +58,7 @@ def compile_status(job):
             print(f"manipctl: {done_line()}", file=sys.stderr, flush=True)
             return
         yield from _compile_bar(err, what, estimate, start)
-        err.print(done_line(), markup=False, soft_wrap=True)
+        err.print(done_line(), markup=False)            # a terminal: wrapped at spaces
     finally:
         with _compiling_lock:
             _compiling["seconds"] += time.perf_counter() - start
@@ -67,7 +67,7 @@ def compile_status(job):
 def _compile_bar(err, what, estimate, start):
     """The bar of ``compile_status`` on a terminal (a generator: yields once)."""
     # the sentence on a line of its own (in a bar's text column a narrow terminal cut it)
-    err.print(what, markup=False, soft_wrap=True)
+    err.print(what, markup=False)                   # wrapped at spaces, never mid-word
     done = threading.Event()
     with Bar(TextColumn("compiling"), BarColumn(), TimeElapsedColumn(),
              TextColumn(f"of about {_clock(estimate)}"), console=err, transient=True) as bar:

@@ -28,9 +28,10 @@ messages = Console(stderr=True, highlight=False)
 
 
 def say(text: str, style: str | None = None) -> None:
-    """A message on stderr, one line however long (no markup: names and paths print as
-    they are)."""
-    messages.print(text, style=style, markup=False, soft_wrap=True)
+    """A message on stderr (no markup: names and paths print as they are): one line
+    however long in a log or a pipe; on a terminal wrapped at spaces to its width, so that
+    no word is cut in two at its edge."""
+    messages.print(text, style=style, markup=False, soft_wrap=not messages.is_terminal)
 
 
 def error(text: str) -> None:
