@@ -122,7 +122,7 @@ def test_a_short_run_on_a_terminal_shows_nothing(capsys, monkeypatch):
     assert capsys.readouterr().err == ""
 
 
-@pytest.mark.parametrize("width", [60, 80, 160])
+@pytest.mark.parametrize("width", [60, 80, 200])
 def test_a_bar_line_keeps_its_clock_and_eta_and_shortens_the_description(width):
     """At 80 columns rich squeezed every column alike ("12… ET… ftnhc-ppc: sampling
     ladder"): the count, the clock and the ETA stay whole, the texts are shortened."""
@@ -146,12 +146,12 @@ def test_a_bar_line_keeps_its_clock_and_eta_and_shortens_the_description(width):
         assert len(line) <= width
         assert "12/100 runs 0:00:00 ETA 0:01:23" in line
         assert line.startswith("[printed]")
-    assert ("ftnhc-ppc: sampling ladder; running hinf-chen1994" in printed[0]) == (width >= 160)
+    assert ("ftnhc-ppc: sampling ladder; running hinf-chen1994" in printed[0]) == (width >= 200)
 
 
 def test_fit_texts_cuts_the_note_first_and_keeps_a_description():
     d, p, n = cli_progress.fit_texts(40, 20, "a long description", "", "a long note here")
-    assert d == "a long de…" and len(d) + len(n) <= 20 and n.endswith("…")
+    assert d == "a long descr…" and len(d) + len(n) <= 20 and n.endswith("…")
     assert cli_progress.fit_texts(100, 20, "short", "phase", "note") == ("short", "phase", "note")
     d, p, n = cli_progress.fit_texts(20, 25, "a long description", "x", "y")
     assert len(d) == cli_progress.MIN_DESCRIPTION and (p, n) == ("", "")

@@ -211,10 +211,14 @@ def fit_texts(width: int, fixed: int, description: str, phase: str, note: str):
     """The description, phase and note of a bar line ``width`` columns wide, of which
     ``fixed`` go to the count, the clock, the ETA, the bar (when no phase is shown) and the
     spaces between: the texts shortened (ending in "…") so that the line fits, the
-    description kept to at least MIN_DESCRIPTION columns, the note (then the phase) cut
-    first. The count, the clock and the ETA are never cut."""
+    description kept whole up to two thirds of the room (at least MIN_DESCRIPTION
+    columns), the note (then the phase) cut first. The count, the clock and the ETA are
+    never cut."""
     room = max(0, width - fixed)
-    keep = min(len(description), max(MIN_DESCRIPTION, room // 2, room - len(phase) - len(note)))
+    # the description first (what is counted: a steadier text than the note), up to two
+    # thirds of the room
+    keep = min(len(description),
+               max(MIN_DESCRIPTION, 2 * room // 3, room - len(phase) - len(note)))
     description = _shorten(description, keep)
     room -= len(description)
     phase = _shorten(phase, max(0, room))
