@@ -288,7 +288,7 @@ def test_eleven_laws_legend_is_outside_and_at_most_15_percent(short_runs, draw):
         fig.canvas.draw()
     (legend,) = fig.legends
     box, frame = legend.get_window_extent(), fig.bbox
-    assert box.height <= figures.LEGEND_SHARE * frame.height + 1
+    assert box.height <= 0.15 * frame.height + 1              # the 15 %
     assert box.width <= frame.width
     assert box.y1 <= min(ax.get_window_extent().y0 for ax in fig.axes)    # below the axes
     assert len(legend.get_texts()) >= 11
