@@ -227,3 +227,83 @@ def test_controllers_and_scenarios_lists(tmp_path):
     assert letter["gains"]["gamma"] == 0.8 and letter["state"] == ["eta"]
     rows = list(csv.DictReader(io.StringIO(invoke("scenarios", "--format", "csv").stdout)))
     assert {"paper", "panda", "ur5"} <= {r["name"] for r in rows}
+
+
+def test_a_sweep_of_single_runs_is_one_table_with_units_and_no_percentiles(tmp_path):
+    """12 grid points of one run each: one table at 80 columns (not 12 blocks of 8 lines),
+    a unit in every header of a quantity, the runs' own values (no "p50 / p95")."""
+    args = ["study", "sweep", "paper", "--grid", "ppf.rho_T=0.001,0.01,0.1", "--grid",
+            "controllers.ftnhc-ppc.gamma=0.2,0.4,0.8,1.6", "-c", "ftnhc-ppc", "--set",
+            "sim.horizon=0.3", "--jobs", "1", "--no-figures", "--out", tmp_path / "s"]
+    res = invoke(*args, COLUMNS="80")
+    assert res.exit_code == 0, res.output
+    out = res.stdout
+    assert widest(out) <= 80 and "…" not in out
+    assert out.count("┏") == 1 and "p50" not in out and "p95" not in out
+    for unit in ("rho_T", "(rad)", "(N m)", "kept (%)", "failure (s)"):
+        assert unit in out, unit
+    assert "gamma = controllers.ftnhc-ppc.gamma" in out           # the whole key, once
+    rows = [ln for ln in out.splitlines() if ln.startswith("│")]
+    assert len(rows) == 12
+
+
+def test_study_columns_give_percentiles_where_rows_have_several_runs():
+    from types import SimpleNamespace
+
+    from manipctl.cli.study import summary_columns, summary_title
+
+    spec = SimpleNamespace(grid=[("ppf.rho_T", [0.1])], controllers=["ftnhc-ppc"])
+    row = {"runs": 20, "not_simulated": 0, "max_abs_error_after_Ts_p50": 1e-3,
+           "max_abs_error_after_Ts_p95": 2e-3}
+    (column,) = [c for c in summary_columns(spec, [row]) if "x1" in c.header]
+    assert column.header == "max |x1| after T_s (rad)" and column.render(row) == "0.001 / 0.002"
+    assert "p50 / p95" in summary_title(spec, "sweep", [row])
+    row["runs"] = 1
+    columns = summary_columns(spec, [row])
+    (column,) = [c for c in columns if "x1" in c.header]
+    assert column.render(row) == "0.001" and "controller" not in [c.header for c in columns]
+    assert "p50" not in summary_title(spec, "sweep", [row])
+
+
+def test_errors_wrap_at_spaces_on_a_terminal_and_stay_one_line_in_a_log(capsys):
+    from manipctl.cli import tables
+
+    text = ("error: --set controllers.ftnhc-ppc-guarded.eta_max=abc: expected a number "
+            "for the ceiling of the adaptive gain (a float > 0), see docs/laws/ftnhc-ppc.md")
+    lines = tables.wrapped(text, 80).splitlines()
+    assert len(lines) == 2 and all(len(ln) <= 80 for ln in lines)
+    assert " ".join(ln.strip() for ln in lines) == text          # no word cut, none lost
+    assert lines[1].startswith("  ")
+    tables.error(text)                                      # stderr is not a terminal here
+    assert capsys.readouterr().err == text + "\n"
+
+
+@pytest.mark.parametrize("width", range(36, 61, 2))
+def test_a_headers_unit_in_parentheses_never_breaks(capsys, width):
+    """rich wrapped "peak |tau| (N m)" into "(N" and "m)" on two lines: the unit is kept
+    whole on its line, and no word of the header is lost."""
+    records = [{"c": "ftnhc-ppc-guarded", "peak": 41880.0, "rms": 1556.0}]
+    columns = [Column("controller", "c", key=True), Column("peak |tau| (N m)", "peak"),
+               Column("RMS tau (N m)", "rms")]
+    out = printed(capsys, records, columns, width=width)
+    assert widest(out) <= width and "4.188e+04" in out
+    assert out.count("(N m)") == 2 and not any(
+        line.rstrip(" ┃").endswith("(N") for line in out.splitlines())
+
+
+def test_messages_wrap_at_spaces_on_a_terminal_and_stay_one_line_in_a_log(monkeypatch,
+                                                                          capsys):
+    from manipctl.cli import tables
+
+    text = ("manipctl: compiling the closed loop of the twolink arm and 11 laws on 2 cores "
+            "(once, about 25 s: a first guess; later runs load it from the cache)")
+    term = Console(file=io.StringIO(), force_terminal=True, width=40, highlight=False)
+    monkeypatch.setattr(tables, "messages", term)
+    tables.say(text)
+    lines = term.file.getvalue().splitlines()
+    assert len(lines) > 2 and all(len(ln) <= 40 for ln in lines)
+    assert " ".join(ln.strip() for ln in lines) == text             # no word cut
+    log = Console(file=io.StringIO(), force_terminal=False, width=40, highlight=False)
+    monkeypatch.setattr(tables, "messages", log)
+    tables.say(text)
+    assert log.file.getvalue() == text + "\n"

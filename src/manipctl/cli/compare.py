@@ -16,7 +16,7 @@ from rich import box
 from rich.console import Console
 from rich.table import Table
 
-from .. import controllers, io
+from .. import controllers, io, style
 from ..errors import ConfigError
 from ..metrics import worst_joint
 from ..output import default_directory, prepare_output, write_timeseries
@@ -76,8 +76,12 @@ def pareto_table(study) -> Table:
     layers = layer_of(study.entries)
     table = Table(title=f"{study.scenario.name}, {study.model} plant (L: Pareto layer)",
                   box=box.SIMPLE_HEAD, padding=(0, 0), show_edge=False)
-    for col in ("L", "controller", "status", "|x1|>T_s", "peak", "omega", "1 kHz", "MC"):
-        table.add_column(col, justify="left" if col in ("controller", "status", "1 kHz")
+    # a unit under each header (two lines: the table stays within 80 columns)
+    for col, unit in (("L", ""), ("controller", ""), ("status", "(at s)"),
+                      ("|x1|>T_s", "(rad)"), ("peak", "(N m)"), ("omega", "(rad/s)"),
+                      ("1 kHz", "(at s)"), ("MC", "(kept)")):
+        table.add_column(f"{col}\n{unit}" if unit else col,
+                         justify="left" if col in ("controller", "status", "1 kHz")
                          else "right")
     for e in ranked(study.entries):
         m = e.document()
@@ -147,11 +151,14 @@ class _Count:
                    "(read it with manipctl.load_run(folder, label) or arm --controller).")
 @click.option("--check-convergence", is_flag=True,
               help="Also rerun every controller at dt/2 and report how much results move.")
+@click.option("--highlight", default=None, metavar="NAME[,NAME...]",
+              help="Draw these controllers in colour over the others in light grey "
+                   "(Figs. 1-10 and the law's own figures).")
 @figure_options
 @overwrite_option
 def compare_command(scenario, names, laws, out, overrides, gammas, no_gamma, models, draws,
-                    no_robustness, jobs, no_figures, timeseries, check_convergence, formats,
-                    dpi, overwrite):
+                    no_robustness, jobs, no_figures, timeseries, check_convergence, highlight,
+                    formats, dpi, overwrite):
     """Run the controllers on the identical SCENARIO (default: every built-in one and the
     laws of --law), their robustness studies and the gamma study, and write metrics.json,
     the overlaid figures and report.md / report.html."""
@@ -164,6 +171,10 @@ def compare_command(scenario, names, laws, out, overrides, gammas, no_gamma, mod
     formats, dpi = figure_settings(formats, dpi, embed=True)
     loaded = load_laws(laws)
     names = _selection(names, loaded)
+    marked = style.highlight(highlight)
+    if unknown := [m for m in marked if m not in names]:
+        raise ConfigError(f"--highlight: {', '.join(unknown)} not among the controllers "
+                          f"compared ({', '.join(names)})")
     gamma_list = [] if no_gamma else _floats(gammas, "--gammas")
     base = load(scenario, overrides)
     model_list = [m.strip() for m in models.split(",")] if models else [base.plant.model]
@@ -192,7 +203,7 @@ def compare_command(scenario, names, laws, out, overrides, gammas, no_gamma, mod
         for s in studies:
             sub = stage if single else stage / s.model
             paths[s.model] = write_study(sub, s, figures=not no_figures, formats=formats,
-                                         dpi=dpi)
+                                         dpi=dpi, highlight=marked)
             if timeseries:
                 ran = [e for e in s.entries if e.result is not None]
                 write_timeseries(sub, [e.result for e in ran], [e.label for e in ran])
