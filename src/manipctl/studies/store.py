@@ -116,9 +116,12 @@ def _reported(method):
     return wrapper
 
 
-def check_file(path: Path) -> None:
+def check_file(path: Path) -> bool:
     """What can be told of ``path`` before SQLite opens it: readable, not empty, an SQLite
-    file, and not shorter than its header says (a truncated copy)."""
+    file. Returns whether it is shorter than its header says: a truncated copy, or a store
+    whose write-ahead log (``-wal``) still holds pages a checkpoint had begun to copy (a
+    full disk or a kill during a save, or a reader during one): SQLite tells which
+    (``Store`` runs its ``quick_check`` then)."""
     try:
         with open(path, "rb") as fh:
             header = fh.read(100)
@@ -133,12 +136,12 @@ def check_file(path: Path) -> None:
         raise StoreError(f"{path}: empty file (0 bytes), not a results store{kept}")
     if len(header) < 100 or not header.startswith(_MAGIC):
         raise StoreError(f"{path}: not a results store (not an SQLite database)")
+    return header[24:28] == header[92:96] and size < _header_size(header)  # size field valid
+
+
+def _header_size(header: bytes) -> int:
     page = int.from_bytes(header[16:18], "big")
-    page = 65536 if page == 1 else page
-    pages = int.from_bytes(header[28:32], "big")
-    if header[24:28] == header[92:96] and size < page * pages:     # the size field is valid
-        raise StoreError(f"{path}: truncated ({size} of {page * pages} bytes), not a usable "
-                         f"results store")
+    return (65536 if page == 1 else page) * int.from_bytes(header[28:32], "big")
 
 
 class WriterLock:
@@ -182,29 +185,33 @@ class WriterLock:
 
 class Store:
     """A study's store: read-only by default; ``write``: the study's one writer (takes the
-    lock); ``create``: a new store (the file must not exist), the writer of it."""
+    lock); ``create``: a new store (the file must not exist), the writer of it. ``accept``:
+    called with the stored meta before anything is written (it raises to refuse the
+    store: then nothing at all is written into it)."""
 
-    def __init__(self, path: str | Path, create: bool = False, write: bool = False):
+    def __init__(self, path: str | Path, create: bool = False, write: bool = False,
+                 accept=None):
         self.path = path_of(path)
         self.writable = create or write
         self.db = None
         self._lock = None
         self._opened = False             # the file proved a store: close() may write to it
+        short = False
         if create:
             if self.path.exists():
                 raise StoreError(f"{self.path}: exists already (a new store is made only "
                                  f"where none is)")
             self.path.parent.mkdir(parents=True, exist_ok=True)
         else:
-            check_file(self.path)
+            short = check_file(self.path)
         try:
-            self._open(create)
+            self._open(create, short, accept)
         except BaseException:
             self.close()
             raise
 
     @_reported
-    def _open(self, create: bool) -> None:
+    def _open(self, create: bool, short: bool = False, accept=None) -> None:
         if self.writable:
             self._lock = WriterLock(self.path.with_name(LOCKNAME))
             self.db = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S)
@@ -215,16 +222,34 @@ class Store:
             self.db.execute("PRAGMA journal_mode=WAL")
             self.db.executescript(SCHEMA)
         else:                    # read before anything is written: a damaged file stops here
+            if short:
+                self._check_short()
             tables = {name for (name,) in self.db.execute(
                 "SELECT name FROM sqlite_master WHERE type = 'table'")}
             if not _TABLES <= tables:
                 raise StoreError(f"{self.path}: not a results store (an SQLite file without "
                                  f"the study tables)")
+            if accept is not None:
+                accept(self.meta())
             if self.writable:
                 self.db.execute("PRAGMA journal_mode=WAL")
         if self.writable:
             self.db.execute("PRAGMA synchronous=NORMAL")
         self._opened = True
+
+    def _check_short(self) -> None:
+        """A file shorter than its header: usable if SQLite reads every page (from the file
+        or from the write-ahead log), else truncated."""
+        try:
+            verdict = self.db.execute("PRAGMA quick_check").fetchall()
+        except sqlite3.DatabaseError:
+            verdict = None
+        if verdict != [("ok",)]:
+            with open(self.path, "rb") as fh:
+                header = fh.read(100)
+                size = os.fstat(fh.fileno()).st_size
+            raise StoreError(f"{self.path}: truncated ({size} of {_header_size(header)} "
+                             f"bytes), not a usable results store")
 
     def close(self) -> None:
         if self.db is not None:

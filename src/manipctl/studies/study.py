@@ -88,11 +88,13 @@ def open_study(spec: StudySpec, out: str | Path | None, resume: bool,
 
 
 def _reopen(spec: StudySpec, directory: Path) -> Store:
-    store = Store(directory, write=True)
-    try:
-        if store.meta().get("spec") != spec.to_json():
+    def same_study(meta: dict) -> None:          # before the writer writes anything
+        if meta.get("spec") != spec.to_json():
             raise ConfigError(f"--resume: {directory} was started with a different study "
                               f"(repeat the original command with --resume)")
+
+    store = Store(directory, write=True, accept=same_study)
+    try:
         toml = directory / "study.toml"
         if not toml.is_file():
             io.write_text(toml, study_toml(spec))
