@@ -114,6 +114,8 @@ def resolve(controller, scenario=None) -> Configured:
     if not isinstance(controller, Controller):
         raise ConfigError(f"controller: expected a name, a Controller or a configured "
                           f"controller (got {type(controller).__name__})")
+    if controller not in BUILTIN:            # a law from a session: what --law checks
+        plugins.check_needs(controller)
     gains = scenario.controllers.get(controller.name) if scenario is not None else None
     return Configured(controller, gains if gains is not None else controller.gains())
 

@@ -16,13 +16,18 @@ Layer: controllers (imports ``cache``, ``errors``, ``io`` and ``controllers.base
 
 Every failure is one ``ConfigError`` line naming the file and the rule: no such file, not a
 Python file, does not import (with the file's line), defines no law, defines gains that fail
-their own validation, or a name that clashes with a built-in law.
+their own validation, reads a nominal term it does not declare (``undeclared_needs``: the
+loop computes C0 and G0 only for a law that ``needs`` them), or a name that clashes with a
+built-in law.
 """
 
 from __future__ import annotations
 
+import ast
+import functools
 import hashlib
 import importlib.util
+import inspect
 import sys
 import traceback
 from pathlib import Path
@@ -157,12 +162,81 @@ def split_spec(spec: str) -> tuple[str, str | None]:
 
 
 def check(controller, origin: str) -> None:
-    """The law's own default gains validate (a one-line error naming the file)."""
+    """The law's own default gains validate, and it reads no nominal term it does not
+    declare (a one-line error naming the file)."""
     try:
         controller.make_gains()
     except ConfigError as err:
         raise ConfigError(f"{origin}: law '{controller.name}': its default gains fail their "
                           f"own validation: {err}") from None
+    check_needs(controller, origin)
+
+
+@functools.lru_cache(maxsize=256)               # per law (a Controller hashes by identity)
+def check_needs(controller, origin: str = "") -> None:
+    """A one-line error naming the file, the line and the ``needs`` entry to add, for a law
+    that reads a nominal term it does not declare."""
+    missing = undeclared_needs(controller)
+    if missing:
+        line, field = missing[0]
+        needs = tuple(dict.fromkeys((*controller.needs, *(NEEDED_BY[f] for _, f in missing))))
+        fn = getattr(controller.law, "py_func", controller.law)
+        shown = ORIGINS.get(fn.__module__) or inspect.getsourcefile(fn) or origin
+        raise ConfigError(f"{shown}:{line}: the law '{controller.name}' reads inp.{field} "
+                          f"without declaring it (the loop computes it only for a law that "
+                          f"needs it): add needs={needs!r} to its Controller")
+
+
+#: the law inputs the loop computes only on request (``Controller.needs``)
+NEEDED_BY = {"C0": "coriolis", "G0": "gravity"}
+#: their places in ``LawInput`` (``inp[10]`` reads C0)
+_FIELD_AT = {10: "C0", 11: "G0"}
+
+
+def undeclared_needs(controller) -> list[tuple[int, str]]:
+    """(line, field) of each read of ``inp.C0`` / ``inp.G0`` the law's ``needs`` does not
+    cover, in its function and in the functions of its module it calls (by name,
+    transitively), as ``x.C0``, ``getattr(x, "C0")`` or ``inp[10]``. A law whose source
+    cannot be read (built in C, typed in a console) is not checked."""
+    fn = getattr(controller.law, "py_func", controller.law)
+    module = sys.modules.get(getattr(fn, "__module__", "") or "")
+    try:
+        tree = ast.parse(inspect.getsource(module))
+    except (OSError, TypeError, SyntaxError):
+        return []
+    functions = {node.name: node for node in ast.walk(tree)
+                 if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef)}
+    declared = {f for f, need in NEEDED_BY.items() if need in controller.needs}
+    found, seen, todo = [], set(), [fn.__name__]
+    while todo:
+        name = todo.pop()
+        if name in seen or name not in functions:
+            continue
+        seen.add(name)
+        node = functions[name]
+        params = [a.arg for a in node.args.posonlyargs + node.args.args]
+        inp = params[1] if name == fn.__name__ and len(params) > 1 else None
+        for sub in ast.walk(node):
+            field = _read_field(sub, inp)
+            if field and field not in declared:
+                found.append((sub.lineno, field))
+            if isinstance(sub, ast.Call) and isinstance(sub.func, ast.Name):
+                todo.append(sub.func.id)
+    return sorted(found)
+
+
+def _read_field(node, inp: str | None) -> str | None:
+    if isinstance(node, ast.Attribute) and node.attr in NEEDED_BY:
+        return node.attr
+    if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+            and node.func.id == "getattr" and len(node.args) >= 2
+            and isinstance(node.args[1], ast.Constant) and node.args[1].value in NEEDED_BY):
+        return node.args[1].value
+    if (isinstance(node, ast.Subscript) and isinstance(node.value, ast.Name)
+            and node.value.id == inp and isinstance(node.slice, ast.Constant)
+            and node.slice.value in _FIELD_AT):
+        return _FIELD_AT[node.slice.value]
+    return None
 
 
 def entry_point_laws() -> list:

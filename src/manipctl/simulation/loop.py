@@ -47,9 +47,21 @@ def new_carry(y0: np.ndarray, n: int, k: int) -> bundles.Carry:
 def new_workspace(inputs: KernelInputs) -> kloop.Work:
     """The loop's work buffers for ``inputs`` (``kernels.loop.workspace``)."""
     ctrl, sig = inputs.controller, inputs.signals
-    return kloop.workspace(inputs.actual.dof, inputs.state_size, len(ctrl.signals),
+    work = kloop.workspace(inputs.actual.dof, inputs.state_size, len(ctrl.signals),
                            ctrl.scratch, (sig["reference"], sig["disturbance"],
                                           sig["effectiveness"], sig["additive"]))
+    return blank_undeclared(work, ctrl)
+
+
+def blank_undeclared(work: kloop.Work, ctrl) -> kloop.Work:
+    """NaN in the nominal terms the loop computes only for a law that needs them, for a
+    law that does not: one that reads them anyway (``plugins.undeclared_needs`` misses a
+    read it cannot see) diverges at once instead of reading zeros."""
+    if "coriolis" not in ctrl.needs:
+        work.mat[kloop.M_C0] = np.nan
+    if "gravity" not in ctrl.needs:
+        work.vec[kloop.V_G0] = np.nan
+    return work
 
 
 # ---------------------------------------------------------------------- plant routines
@@ -90,8 +102,10 @@ def law_arguments(inputs: KernelInputs, work: kloop.Work) -> tuple:
     nominal = inputs.nominal.bundle()
     q, v = y[:n], y[n:2 * n]
     _dynamics(nominal, q, v, mat[kloop.M_H0], vec[kloop.V_B0])
-    _coriolis(nominal, q, v, mat[kloop.M_C0])
-    _gravity(nominal, q, vec[kloop.V_G0])
+    if "coriolis" in inputs.controller.needs:           # as the loop does (else NaN)
+        _coriolis(nominal, q, v, mat[kloop.M_C0])
+    if "gravity" in inputs.controller.needs:
+        _gravity(nominal, q, vec[kloop.V_G0])
     inp, out, scratch = kloop.law_bundles.py_func(0.0, q, v, vec[kloop.V_TAU], work)
     return inputs.gains, inp, y[2 * n:], out, scratch
 

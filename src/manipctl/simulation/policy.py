@@ -55,7 +55,7 @@ from ..kernels import policy as kpolicy
 from ..kernels import signals as ksignals
 from ..kernels import step as kstep
 from .inputs import prepare
-from .loop import bind_python, compiled_raise, law_arguments, raised_line
+from .loop import bind_python, blank_undeclared, compiled_raise, law_arguments, raised_line
 
 
 class LeftFunnel(Exception):  # noqa: N818 -- an outcome, like StopIteration
@@ -96,7 +96,7 @@ class Policy:
         #: the actuator limits of the scenario (inf: none); the policy does not saturate
         self.torque_limit = inputs.tau_limit.copy()
         self._n, self._m = n, m
-        work = kloop.workspace(n, m, k, law.scratch, ())
+        work = blank_undeclared(kloop.workspace(n, m, k, law.scratch, ()), law)
         self._y = np.zeros(2 * n + m)
         self._s0 = law.state_at_start(n)
         self._ds = work.ds                  # the last sample's rate: the next call's step
