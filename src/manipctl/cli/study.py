@@ -106,7 +106,17 @@ def _starting(jobs, client) -> str:
     return f"starting {jobs} workers (loading the compiled code)"
 
 
-def _execute(spec, out, resume, overwrite, jobs, scheduler, chunk, no_figures):
+def _resumed(out, resume, kind, **arguments):
+    """(the command's record, the stored spec where --resume continues a study that this
+    command started, else None): a resumed study runs the law files and trajectory tables
+    stored with it, not the files as they are now (``study.stored_spec``)."""
+    from ..studies import study
+
+    command = study.command_of(kind, **arguments)
+    return command, (study.stored_spec(out, command) if resume else None)
+
+
+def _execute(spec, out, resume, overwrite, jobs, scheduler, chunk, no_figures, command=None):
     from ..studies import executor, study
 
     if jobs is not None and jobs < 1:
@@ -131,7 +141,7 @@ def _execute(spec, out, resume, overwrite, jobs, scheduler, chunk, no_figures):
             directory, outcome = study.run(
                 spec, out, resume=resume, overwrite=overwrite, jobs=jobs, client=client,
                 chunk=chunk, figures=not no_figures, progress=update,
-                on_compile=compile_status)
+                on_compile=compile_status, command=command)
     except KeyboardInterrupt as stop:
         say(f"interrupted: the finished runs are stored; continue with the same command "
             f"and --resume --out {out}")
@@ -224,11 +234,15 @@ def sampling_command(scenario, rates, controllers, runs, seed, overrides, out, j
     from ..studies import builders
 
     print_as = print_format(print_as)
-    load_laws(laws)
-    spec = builders.sampling(scenario, overrides, rates=rates, controllers=controllers,
-                             runs=runs, seed=seed, record_every=record_every)
+    command, spec = _resumed(out, resume, "sampling", scenario=scenario, overrides=overrides,
+                             rates=rates, controllers=controllers, runs=runs, seed=seed,
+                             record_every=record_every, laws=laws)
+    if spec is None:
+        load_laws(laws)
+        spec = builders.sampling(scenario, overrides, rates=rates, controllers=controllers,
+                                 runs=runs, seed=seed, record_every=record_every)
     directory, summary = _execute(spec, out, resume, overwrite, jobs, scheduler, chunk,
-                                  no_figures)
+                                  no_figures, command)
     _report(spec, directory, summary, "sampled-data control", print_as)
 
 
@@ -248,12 +262,17 @@ def montecarlo_command(scenario, runs, seed, controllers, overrides, out, batch,
     from ..studies import builders
 
     print_as = print_format(print_as)
-    load_laws(laws)
-    spec = builders.montecarlo(scenario, overrides, runs=runs, seed=seed,
-                               controllers=controllers, record_every=record_every)
+    command, spec = _resumed(out, resume, "montecarlo", scenario=scenario,
+                             overrides=overrides, runs=runs, seed=seed,
+                             controllers=controllers, record_every=record_every,
+                             batch=batch, laws=laws)
+    if spec is None:
+        load_laws(laws)
+        spec = builders.montecarlo(scenario, overrides, runs=runs, seed=seed,
+                                   controllers=controllers, record_every=record_every)
     spec = with_batch(spec, batch, jobs)
     directory, summary = _execute(spec, out, resume, overwrite, jobs, scheduler, chunk,
-                                  no_figures)
+                                  no_figures, command)
     _report(spec, directory, summary, f"Monte Carlo, {runs} draws, seed {seed}", print_as)
 
 
@@ -276,12 +295,16 @@ def sweep_command(scenario, grid, runs, seed, controllers, overrides, out, batch
     from ..studies import builders
 
     print_as = print_format(print_as)
-    load_laws(laws)
-    spec = builders.sweep(scenario, overrides, grid_items=grid, runs=runs, seed=seed,
-                          controllers=controllers, record_every=record_every)
+    command, spec = _resumed(out, resume, "sweep", scenario=scenario, overrides=overrides,
+                             grid=grid, runs=runs, seed=seed, controllers=controllers,
+                             record_every=record_every, batch=batch, laws=laws)
+    if spec is None:
+        load_laws(laws)
+        spec = builders.sweep(scenario, overrides, grid_items=grid, runs=runs, seed=seed,
+                              controllers=controllers, record_every=record_every)
     spec = with_batch(spec, batch, jobs)
     directory, summary = _execute(spec, out, resume, overwrite, jobs, scheduler, chunk,
-                                  no_figures)
+                                  no_figures, command)
     _report(spec, directory, summary, "sweep", print_as)
 
 

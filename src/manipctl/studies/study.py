@@ -9,6 +9,7 @@ the paper.
 from __future__ import annotations
 
 import hashlib
+import json
 import shutil
 from collections import Counter
 from pathlib import Path
@@ -49,8 +50,48 @@ def study_toml(spec: StudySpec) -> str:
             "# replayed with `manipctl replay <this folder> k`.\n" + tomli_w.dumps(doc))
 
 
+def command_of(kind: str, **arguments) -> str:
+    """The arguments a study was started with (JSON, stored in its meta as ``command``):
+    what a --resume is compared with. Files are named by their absolute path; their content
+    is in the spec."""
+    from ..controllers.plugins import split_spec
+
+    def law(text):
+        file, name = split_spec(text)
+        return str(Path(file).expanduser().absolute()) + (f":{name}" if name else "")
+
+    scenario = arguments.get("scenario")
+    if isinstance(scenario, str) and scenario.endswith(".toml"):
+        arguments["scenario"] = str(Path(scenario).expanduser().absolute())
+    arguments["laws"] = [law(text) for text in arguments.get("laws") or ()]
+    return json.dumps({"kind": kind, **{k: list(v) if isinstance(v, tuple) else v
+                                        for k, v in arguments.items()}},
+                      sort_keys=True, default=str)
+
+
+def stored_spec(out: str | Path | None, command: str) -> StudySpec | None:
+    """For --resume: the spec of the study in ``out`` when ``command`` started it, its laws
+    registered (the law files and trajectory tables as they were then, from the store:
+    nothing is read again); None where ``out`` holds no study, or one that does not record
+    its command (then the command is resolved and compared as a whole). A study started by
+    another command is a ConfigError, before anything is written."""
+    if not out or not io.exists(Path(out) / FILENAME):
+        return None
+    with Store(out) as store:
+        meta = store.meta()
+    if "command" not in meta or "spec" not in meta:
+        return None
+    if meta["command"] != command:
+        raise ConfigError(f"--resume: {out} was started with a different study (repeat the "
+                          f"original command with --resume)")
+    spec = StudySpec.from_json(meta["spec"])
+    spec.load_laws()
+    return spec
+
+
 def open_study(spec: StudySpec, out: str | Path | None, resume: bool,
-               overwrite: bool = False) -> tuple[Path, Store, bool]:
+               overwrite: bool = False, command: str | None = None
+               ) -> tuple[Path, Store, bool]:
     """Open the study folder for writing; every check is made before anything is written.
 
     With ``resume``, the study in ``out`` if there is one (it must be the same study), else
@@ -79,7 +120,8 @@ def open_study(spec: StudySpec, out: str | Path | None, resume: bool,
             with Store(stage / FILENAME, create=True) as store:
                 store.set_meta(study=study_id(spec), kind=spec.kind, spec=spec.to_json(),
                                envelope_times=spec.envelope_times().tolist(),
-                               n_runs=spec.n_runs)
+                               n_runs=spec.n_runs,
+                               **({} if command is None else {"command": command}))
             io.write_text(stage / "study.toml", study_toml(spec))
     finally:
         if replaced is not None:
@@ -118,12 +160,15 @@ def load_spec(directory: str | Path) -> StudySpec:
 
 
 def run(spec: StudySpec, out=None, *, resume=False, overwrite=False, jobs=None, client=None,
-        chunk=None, progress=None, figures=True, on_compile=None) -> tuple[Path, dict]:
+        chunk=None, progress=None, figures=True, on_compile=None,
+        command: str | None = None) -> tuple[Path, dict]:
     """Run the study into ``out`` (``resume``: continue it; ``overwrite``: replace what
     ``out`` holds). A study that this call created and that fails or is interrupted before
     a run is stored is removed again. Its engines are compiled first, in this process
-    (announced through ``on_compile``: see ``engine.first_call``)."""
-    directory, store, created = open_study(spec, out, resume, overwrite)
+    (announced through ``on_compile``: see ``engine.first_call``). ``command``
+    (``command_of``): the arguments that started it, recorded for --resume
+    (``stored_spec``)."""
+    directory, store, created = open_study(spec, out, resume, overwrite, command)
     finished = False
     try:
         # here, announced, before any worker would compile them
