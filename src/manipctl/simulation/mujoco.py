@@ -131,6 +131,10 @@ class MujocoPlant(SampledPlant):
         limit = self.inputs.tau_limit
         ref, table = self.inputs.signals["reference"], self.inputs.funnel
         command = c.held[kstep.H_APPLIED]
+        bad_state = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC,
+                                      mujoco.mjtWarning.mjWARN_BADQPOS,
+                                      mujoco.mjtWarning.mjWARN_BADQVEL)]
+        resets = sum(int(d.warning[w].number) for w in bad_state)
         for k in range(k0, k1):
             t = float(grid[k])
             tm = t + 0.5 * h
@@ -149,18 +153,24 @@ class MujocoPlant(SampledPlant):
                     return
             for rows, out in zip(self._tables, (dist, loe, add), strict=True):
                 ksignals.value(rows, t, tm, out)
-            d.qfrc_applied[dof] = loe * np.clip(command, -limit, limit) + add + dist
+            force = loe * np.clip(command, -limit, limit) + add + dist
+            bad = np.nonzero(~np.isfinite(force))[0]
+            if bad.size:        # never handed to MuJoCo, which would reset the arm and step
+                kstep.event.py_func(c.counters, c.fcarry, kstep.DIVERGED, k, int(bad[0]),
+                                     np.nan, np.nan)
+                return
+            d.qfrc_applied[dof] = force
             mujoco.mj_step(m, d)
             if k % self.every == 0:
                 self._record(k // self.every, y, q, v, d.qacc[dof], command)
-            # MuJoCo resets the data (time 0) on a bad position, velocity or acceleration
-            reset = abs(d.time - (t + h)) > 0.5 * h
+            # MuJoCo resets the data on a bad position, velocity or acceleration (and steps
+            # on from the reset: the clock can still match): its warning counts survive it
+            now = sum(int(d.warning[w].number) for w in bad_state)
+            reset = now != resets or abs(d.time - (t + h)) > 0.5 * h
             if reset or not (np.abs(d.qpos).max() < kstep.DIVERGENCE_LIMIT
                              and np.abs(d.qvel).max() < kstep.DIVERGENCE_LIMIT):
-                bad = np.nonzero(~np.isfinite(command))[0]
-                joint = int(bad[0]) if bad.size else int(np.argmax(np.abs(v)))
-                kstep.event.py_func(c.counters, c.fcarry, kstep.DIVERGED, k, joint,
-                                     np.nan, np.nan)
+                kstep.event.py_func(c.counters, c.fcarry, kstep.DIVERGED, k,
+                                     int(np.argmax(np.abs(v))), np.nan, np.nan)
                 return
         y[:n], y[n:2 * n] = d.qpos[qpos], d.qvel[dof]
 
