@@ -28,6 +28,7 @@ from ..kernels import step as kstep
 from ..plants.kinds import kind_of
 from ..result import SimulationResult
 from ..scenario import Scenario
+from . import bounds as lawcheck
 from .inputs import KernelInputs, inputs_for
 
 STATUS = {kstep.OK: "ok", kstep.LEFT_FUNNEL: "left_funnel", kstep.DIVERGED: "diverged"}
@@ -88,17 +89,19 @@ PLANT_OPS = {"dynamics": _dynamics, "dynamics_pair": _pair, "coriolis": _corioli
              "gravity": _gravity}
 
 
-def law_arguments(inputs: KernelInputs, work: kloop.Work) -> tuple:
-    """The arguments the loop passes the law (``loop.law_bundles``), at the initial state:
-    the reference, funnel and nominal terms of t = 0 filled in (for typing the law on its
-    own, and a trial call). Copies: the run's own buffers are left as they were."""
+def law_arguments(inputs: KernelInputs, work: kloop.Work, t: float = 0.0,
+                  y: np.ndarray | None = None) -> tuple:
+    """The arguments the loop passes the law (``loop.law_bundles``), at the initial state
+    (or at time ``t`` and state ``y``): the reference, funnel and nominal terms filled in
+    (for typing the law on its own, and a trial call). Copies: the run's own buffers are
+    left as they were."""
     n = inputs.actual.dof
-    y = inputs.y0.copy()
+    y = (inputs.y0 if y is None else y).copy()
     work = kloop.Work(*(a.copy() if isinstance(a, np.ndarray) else a for a in work))
     vec, mat = work.vec, work.mat
-    signals.value_and_derivatives(inputs.signals["reference"], 0.0, 0.0, vec[kloop.V_QR],
+    signals.value_and_derivatives(inputs.signals["reference"], t, t, vec[kloop.V_QR],
                                   vec[kloop.V_VR], vec[kloop.V_AR])
-    funnel.rho_and_rate(inputs.funnel, 0.0, vec[kloop.V_RHO], vec[kloop.V_DRHO])
+    funnel.rho_and_rate(inputs.funnel, t, vec[kloop.V_RHO], vec[kloop.V_DRHO])
     nominal = inputs.nominal.bundle()
     q, v = y[:n], y[n:2 * n]
     _dynamics(nominal, q, v, mat[kloop.M_H0], vec[kloop.V_B0])
@@ -106,7 +109,7 @@ def law_arguments(inputs: KernelInputs, work: kloop.Work) -> tuple:
         _coriolis(nominal, q, v, mat[kloop.M_C0])
     if "gravity" in inputs.controller.needs:
         _gravity(nominal, q, vec[kloop.V_G0])
-    inp, out, scratch = kloop.law_bundles.py_func(0.0, q, v, vec[kloop.V_TAU], work)
+    inp, out, scratch = kloop.law_bundles.py_func(t, q, v, vec[kloop.V_TAU], work)
     return inputs.gains, inp, y[2 * n:], out, scratch
 
 
@@ -140,13 +143,15 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
     _, _, _, _, carry, record, work = buffers = loop_arguments(inputs, 0)
     rows = record.rows
 
+    checking = ctrl.compiled and lawcheck.unchecked(ctrl)
     if ctrl.compiled:
         eng = engine.for_controller(ctrl, inputs.actual)
         bound = []
 
         def advance(k0, k1):
             if not bound:              # the law's address: its entry is compiled by now
-                bound.extend(inputs.bundles(eng.kind_of(ctrl)))
+                bound.extend(inputs.bundles(lawcheck.checked_address(ctrl) if checking
+                                            else eng.kind_of(ctrl)))
             eng.run(*bound, *buffers[4:], k0, k1)
 
         engine.first_call(eng, lambda: advance(np.int64(0), np.int64(0)),  # loads or compiles
@@ -170,7 +175,8 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
         try:
             advance(np.int64(k0), np.int64(k1))
         except Exception as err:
-            line = _raised(err, ctrl, inputs, carry)
+            line = (out_of_bounds(err, ctrl, inputs, carry, work) if checking else None
+                    ) or _raised(err, ctrl, inputs, carry)
             if line is None:
                 raise
             raise line from err
@@ -179,7 +185,35 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
         if carry.counters[kstep.C_STATUS] != kstep.OK:
             break
     wall = time.perf_counter() - start
+    if checking:
+        lawcheck.passed(ctrl)
     return result_of(scenario, inputs, carry, rows, wall)
+
+
+def out_of_bounds(err: Exception, ctrl, inputs: KernelInputs, carry,
+                  work: kloop.Work) -> ConfigError | None:
+    """The one line for numba's bounds check failing in a user's law (its checked first
+    run, ``bounds``): the step's time, and, where the law's Python source fails as well on
+    the step's state (at its start, middle or end), the file, line, statement and index."""
+    if not lawcheck.is_bounds_error(err):
+        return None
+    k = int(carry.counters[kstep.C_STEP])
+    t = float(inputs.grid[k])
+    h = float(inputs.grid[min(k + 1, inputs.grid.size - 1)]) - t
+    when = f"in the step from t = {t:.6g} s"
+    for at in (t, t + 0.5 * h, t + h):
+        args = law_arguments(inputs, work, at, carry.y)
+        try:
+            with np.errstate(all="ignore"):
+                ctrl.law.py_func(*args)
+        except IndexError as replayed:
+            place, statement = lawcheck.statement(replayed, ctrl)
+            return ConfigError(f"{place}: the law '{ctrl.name}' indexes out of bounds {when} "
+                               f"(at t = {at:.6g} s): {statement}: IndexError: {replayed}")
+        except Exception:  # noqa: BLE001 - another failure of the replay: not this one
+            break
+    return ConfigError(f"{engine.where(err, ctrl)}: the law '{ctrl.name}' indexes an array "
+                       f"out of bounds {when} (numba's bounds check: {err})")
 
 
 def raised_line(err: Exception, law, when: str) -> ConfigError:
