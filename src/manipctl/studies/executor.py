@@ -21,6 +21,7 @@ from __future__ import annotations
 import itertools
 import multiprocessing as mp
 import os
+import signal
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -125,10 +126,12 @@ def _processes(spec, todo, jobs, size, retries, keep):
                                        initializer=worker.install,
                                        initargs=(spec_json, lifeline))
             inflight: dict = {}
+            workers: dict = {}           # every process of this pool (its exit code)
             try:
                 while True:
                     while len(inflight) < 2 * jobs and (c := next_chunk()) is not None:
                         inflight[pool.submit(worker.run_chunk, c)] = c
+                        workers.update(pool._processes or {})
                     if not inflight:
                         return
                     finished, _ = wait(inflight, return_when=FIRST_COMPLETED)
@@ -138,6 +141,8 @@ def _processes(spec, todo, jobs, size, retries, keep):
                         for row in rows:
                             keep(row, attempts.get(c[0], 0) + 1)
             except BrokenProcessPool:
+                pool.shutdown(wait=True, cancel_futures=True)
+                killed = killed_by(workers.values())
                 for fut, c in inflight.items():
                     if fut.done() and not fut.cancelled() and fut.exception() is None:
                         for row in fut.result():
@@ -146,8 +151,10 @@ def _processes(spec, todo, jobs, size, retries, keep):
                     attempts[c[0]] = attempts.get(c[0], 0) + 1
                     if attempts[c[0]] > retries:
                         for run in c:
+                            law = spec.locate(run)[2]
                             keep(failed_row(spec, run, f"worker process died "
-                                                       f"{attempts[c[0]]} times"),
+                                                       f"{attempts[c[0]]} times{killed}, "
+                                                       f"running the law '{law}'"),
                                  attempts[c[0]])
                     else:
                         retry.appendleft(c)
@@ -159,6 +166,25 @@ def _processes(spec, todo, jobs, size, retries, keep):
     finally:
         keepalive.close()
         lifeline.close()
+
+
+def killed_by(processes) -> str:
+    """' (killed by SIGSEGV, ...)': the signals that ended the processes of a broken pool
+    (the pool itself ends the others with SIGTERM: named only when no other is seen)."""
+    codes = {-p.exitcode for p in processes if p.exitcode is not None and p.exitcode < 0}
+    named = sorted(codes - {signal.SIGTERM}) or sorted(codes)
+    if not named:
+        return ""
+    return f" (killed by {', '.join(_signal_name(s) for s in named)})"
+
+
+def _signal_name(number: int) -> str:
+    try:
+        sig = signal.Signals(number)
+    except ValueError:
+        return f"signal {number}"
+    description = signal.strsignal(sig) or ""
+    return f"{sig.name}: {description.lower()}" if description else sig.name
 
 
 def _kill_workers(pool: ProcessPoolExecutor) -> None:
