@@ -3,6 +3,8 @@
 - ``inputs``: a scenario and a law turned, once per run, into the loop's arrays (``prepare``)
 - ``loop``: the compiled loop of the law's engine, or its source interpreted for a Python
   law (``run``), and the result of a run (``result_of``)
+- ``bounds``: a user's compiled law's first run, bounds-checked (its own entry compiled with
+  numba's bounds checks)
 - ``runs``: ``simulate``, the dispatch to the loop or to MuJoCo
 - ``convergence``: the step-halving check
 - ``policy``: the law as a stateful ``tau = policy(t, q, dq)`` for loops manipctl does not own
