@@ -83,3 +83,14 @@ def test_the_first_run_is_checked_and_the_next_ones_run_the_laws_own_entry(tmp_p
     assert (first.q == second.q).all() and (first.law_signals["e"] ==
                                             second.law_signals["e"]).all()
     assert not any(bounds.unchecked(c) for c in controllers.BUILTIN)
+
+
+def test_a_policy_of_an_unchecked_law_is_bounds_checked(tmp_path, paper):
+    (law,) = controllers.load_laws(str(law_file(tmp_path, "policy_oob",
+                                                "out.signals[3, 0] = 1.0")))
+    policy = manipctl.policy(paper, law)
+    q, dq = paper.initial.q, paper.initial.dq
+    policy(0.0, q, dq)
+    with pytest.raises(manipctl.ConfigError, match=r"policy_oob.py: the law 'policy_oob' "
+                                                   r"raised at t = 0.06 s: IndexError"):
+        policy(0.06, q, dq)

@@ -54,6 +54,7 @@ from ..kernels import loop as kloop
 from ..kernels import policy as kpolicy
 from ..kernels import signals as ksignals
 from ..kernels import step as kstep
+from . import bounds as lawcheck
 from .inputs import prepare
 from .loop import bind_python, blank_undeclared, compiled_raise, law_arguments, raised_line
 
@@ -117,7 +118,9 @@ class Policy:
         # law that does not compile is one line; a compilation is announced)
         def warm_up():
             if eng is not None:         # the law's address: its entry is compiled by now
-                flags[kpolicy.F_KIND] = eng.kind_of(law)
+                # bounds-checked for the policy's life where no run of the law was yet
+                flags[kpolicy.F_KIND] = (lawcheck.checked_address(law)
+                                         if lawcheck.unchecked(law) else eng.kind_of(law))
             self(0.0, inputs.y0[:n], inputs.y0[n:2 * n])
 
         if eng is not None:
