@@ -152,21 +152,27 @@ def test_state_is_forward_euler_at_the_call_period_and_reset_clears_it():
     assert np.all(p.state == 0.0)
 
 
-def test_a_barrier_law_outside_its_funnel_raises_after_taking_the_held_step():
+def test_a_barrier_law_outside_its_funnel_raises_and_changes_nothing():
+    """A call that raises LeftFunnel leaves the policy as the last command left it (as a
+    call with a bad argument does): its state is not advanced by the held step, and a call
+    back inside the funnel gives what it gives without the failed calls. (It took the held
+    step before: the sampled loop takes it at the sample that stops, but that run ends
+    there; a policy goes on, and its caller may retry.)"""
     p = manipctl.policy(load("paper"), rate_hz=1000)
     p(0.0, [1.0, 0.5], [0.5, 1.0])
     p(0.001, [1.0, 0.5], [0.5, 1.0])
     state = p.state
-    sigma = 1.0 / (p.funnel(0.001)[0] - np.abs(np.array([1.0, 0.5]) - p.reference(0.001)[0]))
-    with pytest.raises(LeftFunnel) as err:
-        p(0.002, [3.0, 0.5], [0.5, 1.0])
-    assert err.value.joint == 1 and abs(err.value.x1) >= err.value.rho
-    # the step held from the last call is taken (as the sampled loop takes it at the
-    # sample that stops), nothing from the call that left the funnel
-    np.testing.assert_allclose(p.state, state + 0.001 * sigma, rtol=1e-14)
-    with pytest.raises(LeftFunnel):
-        p(0.003, [3.0, 0.5], [0.5, 1.0])
-    np.testing.assert_allclose(p.state, state + 0.001 * sigma, rtol=1e-14)
+    for t in (0.002, 0.003):
+        with pytest.raises(LeftFunnel) as err:
+            p(t, [3.0, 0.5], [0.5, 1.0])
+        assert err.value.joint == 1 and abs(err.value.x1) >= err.value.rho
+        np.testing.assert_array_equal(p.state, state)
+    back = p(0.002, [1.0, 0.5], [0.5, 1.0])
+    clean = manipctl.policy(load("paper"), rate_hz=1000)
+    clean(0.0, [1.0, 0.5], [0.5, 1.0])
+    clean(0.001, [1.0, 0.5], [0.5, 1.0])
+    np.testing.assert_array_equal(back, clean(0.002, [1.0, 0.5], [0.5, 1.0]))
+    np.testing.assert_array_equal(p.state, clean.state)
     ctc = manipctl.policy(load("paper"), "ctc")           # no state, no barrier
     assert np.all(np.isfinite(ctc(0.0, [3.0, 0.5], [0.5, 1.0])))
 

@@ -18,7 +18,9 @@ plain Python one). Each call is one sample of the closed loop's sampled-data pat
    and ``.state`` after a call is the state its command was computed from;
 3. a law that is undefined outside the funnel (``Controller.uses_funnel``, the letter's
    barrier law) raises ``LeftFunnel`` when |q_i - q_d,i(t)| >= rho_i(t), before computing
-   anything;
+   anything; a call that raises (``LeftFunnel``, a ``ValueError``) changes nothing: the
+   state is the last command's, and a later call inside the funnel goes on from there as
+   if the failed call had not been made;
 4. the nominal H0(q), C0(q, q') q' + G0(q) (and C0, G0 where the law needs them), then
    the law's command tau and the state's rate s'. Calls at t = 0, T, 2T, ... reproduce the
    sampled loop exactly.
@@ -100,7 +102,9 @@ class Policy:
         work = blank_undeclared(kloop.workspace(n, m, k, law.scratch, ()), law)
         self._y = np.zeros(2 * n + m)
         self._s0 = law.state_at_start(n)
+        self._s_before = self._s0.copy()
         self._ds = work.ds                  # the last sample's rate: the next call's step
+        self._ds_before = work.ds.copy()
         self._held = np.zeros((kstep.H_SIGNALS + k, n))
         self._slots = work.slots
         self._reference = inputs.signals["reference"]
@@ -164,13 +168,17 @@ class Policy:
             raise ValueError(f"t: must be finite (got {t})")
         q = self._vector(q, "q")
         dq = self._vector(dq, "dq")
+        np.copyto(self._s_before, self._y[2 * self._n:])
+        np.copyto(self._ds_before, self._ds)
         try:
             code = self._step(t, q, dq, *self._args)
         except Exception as err:
             if not compiled_raise(err, self.controller):
                 raise
             raise raised_line(err, self.controller, f"at t = {t:.6g} s") from err
-        if code != -1:
+        if code != -1:          # the held step it took is undone: a failed call changes nothing
+            self._y[2 * self._n:] = self._s_before
+            self._ds[:] = self._ds_before
             self._fail(code, t, q, dq)
         return self._held[kstep.H_APPLIED].copy()
 
