@@ -81,6 +81,12 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def temp_directory(parent: Path, name: str) -> Path:
+    """A new folder in ``parent`` with a temporary name that says who made it (this host
+    and process): ``remove_stale`` deletes it once this process is gone."""
+    return Path(tempfile.mkdtemp(prefix=_temp_prefix(name, "tmp"), dir=parent))
+
+
 def exists(path: Path) -> bool:
     """``path.exists()``, False too where the path cannot even be looked up (e.g. a name
     too long): the caller's checks then say why."""

@@ -13,7 +13,7 @@ finish chunks nobody would store. The runs to do are enumerated lazily, so the m
 the bookkeeping grows with the stored runs, not with the size of the study.
 
 Layer: ``manipctl.studies``, above ``spec``, ``store`` and ``worker``; imports ``extras`` (the
-cluster extra) and ``errors``. Used by ``study`` and the ``study`` commands.
+cluster extra), ``io`` and ``errors``. Used by ``study`` and the ``study`` commands.
 """
 
 from __future__ import annotations
@@ -21,12 +21,16 @@ from __future__ import annotations
 import itertools
 import multiprocessing as mp
 import os
+import shutil
 import signal
+import tempfile
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 
+from .. import io
 from ..errors import ManipctlError
 from . import worker
 from .spec import StudySpec
@@ -103,7 +107,37 @@ def execute(spec: StudySpec, store: Store, *, jobs: int | None = None,
     return {"total": total, "already": already, "computed": counter["stored"]}
 
 
+def own_temp_dir() -> None:
+    """Make multiprocessing's temporary folder (``/tmp/pymp-*``: the forkserver's socket;
+    removed at exit, but left by a SIGKILL) inside one named for this process, which a
+    later study removes once this process is gone (``io.remove_stale``), as it removes
+    those that killed studies left. A no-op where this process made that folder already."""
+    from multiprocessing import util
+
+    root = Path(tempfile.gettempdir())
+    io.remove_stale(root)
+    try:
+        parent = io.temp_directory(root, "mp")
+    except OSError:                       # no temporary folder to write: multiprocessing's
+        return
+    # the socket's path (PARENT/pymp-*/listener-*) must fit AF_UNIX's 108 bytes
+    if len(os.fsencode(parent)) + len("/pymp-12345678/listener-12345678") >= 100:
+        parent.rmdir()
+        return
+    saved, tempfile.tempdir = tempfile.tempdir, str(parent)
+    try:
+        used = Path(util.get_temp_dir())
+    finally:
+        tempfile.tempdir = saved
+    if used.parent == parent:        # after multiprocessing's own removal of its folder
+        util.Finalize(None, shutil.rmtree, args=(parent,), kwargs={"ignore_errors": True},
+                      exitpriority=-101)
+    else:
+        parent.rmdir()
+
+
 def _processes(spec, todo, jobs, size, retries, keep):
+    own_temp_dir()
     ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods()
                          else "spawn")
     if ctx.get_start_method() == "forkserver":
