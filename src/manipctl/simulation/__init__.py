@@ -5,6 +5,7 @@
   law (``run``), and the result of a run (``result_of``)
 - ``bounds``: a user's compiled law's first run, bounds-checked (its own entry compiled with
   numba's bounds checks)
+- ``interrupt``: Ctrl-C while a compiled loop runs (a law that loops for ever included)
 - ``runs``: ``simulate``, the dispatch to the loop or to MuJoCo
 - ``convergence``: the step-halving check
 - ``policy``: the law as a stateful ``tau = policy(t, q, dq)`` for loops manipctl does not own

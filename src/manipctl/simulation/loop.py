@@ -13,6 +13,7 @@ Layer: simulation (imports ``engine``, ``controllers``, ``plants``, ``result``, 
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable
 
@@ -170,10 +171,14 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
             loop(plants_b, ctrl_b, sig_b, sched_b, carry, record, work, k0, k1)
 
     bounds = np.linspace(0, n_steps, (chunks if progress else 1) + 1).astype(np.int64)
+    from .interrupt import interruptible  # its handlers compiled once, then cached
+
+    stoppable = interruptible if ctrl.compiled else contextlib.nullcontext
     start = time.perf_counter()
     for k0, k1 in zip(bounds[:-1], bounds[1:], strict=True):
         try:
-            advance(np.int64(k0), np.int64(k1))
+            with stoppable():               # Ctrl-C stops a compiled call within a second
+                advance(np.int64(k0), np.int64(k1))
         except Exception as err:
             line = (out_of_bounds(err, ctrl, inputs, carry, work) if checking else None
                     ) or _raised(err, ctrl, inputs, carry)
