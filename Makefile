@@ -32,12 +32,13 @@ docs: $(STAMP)
 test: $(STAMP) lint docs
 	$(PY) -m pytest -q
 
-# The long run of the property-based test (tests/test_fuzz.py): random mutations of the
-# shipped scenarios, each a run that completes (figures written) or one ConfigError line.
-# `make test` runs a short, fixed profile of it. FUZZ_EXAMPLES=N for more or fewer.
+# The long run of the property-based tests: random mutations of the shipped scenarios, each a
+# run that completes (figures written) or one ConfigError line (tests/test_fuzz.py); generated
+# user laws and random policy arguments (tests/test_fuzz_laws.py). `make test` runs a short,
+# fixed profile of them. FUZZ_EXAMPLES=N for more or fewer.
 FUZZ_EXAMPLES ?= 2000
 fuzz: $(STAMP)
-	MANIPCTL_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) MANIPCTL_FUZZ_FIGURES=1 $(PY) -m pytest -q tests/test_fuzz.py
+	MANIPCTL_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) MANIPCTL_FUZZ_FIGURES=1 $(PY) -m pytest -q tests/test_fuzz.py tests/test_fuzz_laws.py
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_paper_loop.py --numpy-horizon 0.2

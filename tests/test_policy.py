@@ -184,7 +184,11 @@ def test_a_barrier_law_outside_its_funnel_raises_and_changes_nothing():
     ((0.0, [1.0, 0.5], [np.inf, 1.0]), "dq: must be finite (entry 1 is inf)"),
     ((np.nan, [1.0, 0.5], [0.5, 1.0]), "t: must be finite"),
     (("soon", [1.0, 0.5], [0.5, 1.0]), "t: expected a number"),
-    ((0.0, "up", [0.5, 1.0]), "q: expected 2 numbers"),
+    ((0.0, "up", [0.5, 1.0]), "q: expected 2 real numbers"),
+    ((0.0, [True, False], [0.5, 1.0]), "q: expected 2 real numbers"),
+    ((0.0, np.array([1 + 2j, 0.5]), [0.5, 1.0]), "q: expected 2 real numbers"),
+    ((True, [1.0, 0.5], [0.5, 1.0]), "t: expected a number"),
+    (("0.5", [1.0, 0.5], [0.5, 1.0]), "t: expected a number"),
 ])
 def test_bad_arguments_are_a_value_error_naming_them(args, message):
     p = manipctl.policy(load("paper"), rate_hz=1000)

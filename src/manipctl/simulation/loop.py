@@ -168,7 +168,10 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
                           on_compile=on_compile)
 
         def advance(k0, k1):
-            loop(plants_b, ctrl_b, sig_b, sched_b, carry, record, work, k0, k1)
+            # numpy's warnings off, as the compiled loop's error model has none: a NaN or
+            # inf is reported as the run's divergence
+            with np.errstate(all="ignore"):
+                loop(plants_b, ctrl_b, sig_b, sched_b, carry, record, work, k0, k1)
 
     bounds = np.linspace(0, n_steps, (chunks if progress else 1) + 1).astype(np.int64)
     from .interrupt import interruptible  # its handlers compiled once, then cached

@@ -160,10 +160,7 @@ class Policy:
         """The law's command at time t for the measured q, q' (arrays of n numbers);
         advances its state by one period. Raises ``LeftFunnel`` (a barrier law outside
         its funnel) and ValueError (wrong shape, NaN or inf, naming the argument)."""
-        try:
-            t = float(t)
-        except (TypeError, ValueError):
-            raise ValueError(f"t: expected a number (got {t!r})") from None
+        t = _real(t)
         if not math.isfinite(t):
             raise ValueError(f"t: must be finite (got {t})")
         q = self._vector(q, "q")
@@ -184,9 +181,13 @@ class Policy:
 
     def _vector(self, x, name: str) -> np.ndarray:
         try:
-            a = np.ascontiguousarray(x, dtype=np.float64)
+            given = np.asarray(x)
         except (TypeError, ValueError):
-            raise ValueError(f"{name}: expected {self._n} numbers (got {x!r})") from None
+            given = None
+        # a truth value, a string, a complex number or None is not a joint's value
+        if given is None or given.dtype.kind not in "iuf":
+            raise ValueError(f"{name}: expected {self._n} real numbers (got {_shown(x)})")
+        a = np.ascontiguousarray(given, dtype=np.float64)
         if a.shape != (self._n,):
             raise ValueError(f"{name}: expected shape ({self._n},), one value per joint "
                              f"(got {a.shape})")
@@ -232,6 +233,26 @@ class Policy:
     def __repr__(self) -> str:
         rate = f"{self.rate_hz:g} Hz" if self.rate_hz else "no state"
         return f"<Policy {self.controller.name} on {self.scenario.name}, {rate}>"
+
+
+def _real(t) -> float:
+    """The time of a call: a real number (a numpy scalar too), not a truth value or a
+    string, which ``float`` would take."""
+    try:
+        given = np.asarray(t)
+    except (TypeError, ValueError):
+        given = None
+    if given is None or given.ndim != 0 or given.dtype.kind not in "iuf":
+        raise ValueError(f"t: expected a number (got {_shown(t)})")
+    return float(given)
+
+
+def _shown(x) -> str:
+    """A value in an error's one line: an array by its type and shape, else its repr, cut."""
+    if isinstance(x, np.ndarray):
+        return f"an array of {x.dtype} of shape {x.shape}"
+    text = repr(x).replace("\n", " ")
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def funnel_at(table: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
