@@ -151,8 +151,9 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
 
         def advance(k0, k1):
             if not bound:              # the law's address: its entry is compiled by now
+                own = eng.kind_of(ctrl)  # loaded (checked on disk) for the runs after
                 bound.extend(inputs.bundles(lawcheck.checked_address(ctrl) if checking
-                                            else eng.kind_of(ctrl)))
+                                            else own))
             eng.run(*bound, *buffers[4:], k0, k1)
 
         engine.first_call(eng, lambda: advance(np.int64(0), np.int64(0)),  # loads or compiles
