@@ -74,3 +74,35 @@ def test_ctrl_c_stops_a_law_that_loops_for_ever(tmp_path):
     assert log.read_text().rstrip().endswith("Aborted!")
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["err.txt",
                                                                                 "spins.py"]
+
+
+GRACEFUL = textwrap.dedent('''
+    import time
+    import manipctl
+    from manipctl.scenario import load
+    manipctl.simulate(load("paper", ["sim.horizon=0.01"]))
+    print("go", flush=True)
+    try:
+        for _ in range(1000):
+            manipctl.simulate(load("paper", ["sim.horizon=3"]))
+    except KeyboardInterrupt:
+        print("KeyboardInterrupt", flush=True)
+        time.sleep(2.0)          # the alarm, cancelled, must not end the process
+        print("alive", flush=True)
+''')
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the handlers are Linux's")
+def test_ctrl_c_during_compiled_runs_that_return_is_a_keyboard_interrupt(tmp_path):
+    """The usual way out stays the usual one: a compiled call that returns within the
+    second raises KeyboardInterrupt where the caller can handle it, and nothing ends the
+    process after."""
+    env = dict(os.environ, PYTHONPATH=str(Path(manipctl.__file__).parents[1]))
+    proc = subprocess.Popen([sys.executable, "-c", GRACEFUL], env=env, text=True,
+                            stdout=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    assert proc.stdout.readline().strip() == "go"
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    assert (out.split(), proc.returncode) == (["KeyboardInterrupt", "alive"], 0)

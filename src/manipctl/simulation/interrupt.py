@@ -90,6 +90,21 @@ def interruptible():
     try:
         yield
     finally:
-        libc.signal(signal.SIGINT, previous)
-        libc.alarm(0)
-        libc.signal(signal.SIGALRM, previous_alarm)
+        _restore(libc, previous, previous_alarm)
+
+
+def _restore(libc, previous, previous_alarm) -> None:
+    """The alarm cancelled and the handlers put back, all of it even when the Ctrl-C that
+    the SIGINT handler passed on to Python raises KeyboardInterrupt in between (raised
+    again once they are back)."""
+    interrupted = None
+    for _ in range(3):                 # Python raises a Ctrl-C once: a second pass ends it
+        try:
+            libc.alarm(0)
+            libc.signal(signal.SIGINT, previous)
+            libc.signal(signal.SIGALRM, previous_alarm)
+            break
+        except KeyboardInterrupt as err:
+            interrupted = err
+    if interrupted is not None:
+        raise interrupted
