@@ -49,3 +49,17 @@ def test_a_command_mujoco_cannot_use_stops_the_run_at_its_step(law, time, step):
         compiled = manipctl.simulate(s.with_overrides(['plant.engine="manipctl"']), c)
         assert compiled.status == "diverged"
         assert compiled.event["time"] == pytest.approx(time, abs=1e-12)
+
+
+def test_a_nan_action_at_the_first_step_of_a_mujoco_episode_terminates_it():
+    """The gym environment on MuJoCo: terminated, status diverged at t = 0, reward -1,
+    the arm where it was (not reset by MuJoCo near q = 0)."""
+    pytest.importorskip("gymnasium")
+    from manipctl.envs import TrackingEnv
+
+    s = load("panda", ['plant.engine="mujoco"', "control.rate_hz=500", "sim.horizon=0.1"])
+    env = TrackingEnv(s)
+    obs, _ = env.reset()
+    obs, reward, terminated, truncated, info = env.step(np.full(7, np.nan))
+    assert (reward, terminated, truncated, info["status"]) == (-1.0, True, False, "diverged")
+    assert info["t"] == 0.0 and np.allclose(obs[:7], s.initial.q)
