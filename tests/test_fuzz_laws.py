@@ -26,6 +26,16 @@ from manipctl.errors import ConfigError
 from manipctl.scenario import load
 from manipctl.simulation.policy import LeftFunnel
 
+
+@pytest.fixture(autouse=True)
+def _registry_as_it_was(monkeypatch):
+    """The laws a test loads leave the session's registry as it was (a study's resolved
+    scenario holds the gains of every registered law)."""
+    from manipctl import controllers as _c
+
+    monkeypatch.setattr(_c.catalog, "_REGISTRY", dict(_c.catalog._REGISTRY))
+
+
 EXAMPLES = int(os.environ.get("MANIPCTL_FUZZ_EXAMPLES", "40"))
 LONG = "MANIPCTL_FUZZ_EXAMPLES" in os.environ
 SCENARIO = load("paper", ["sim.horizon=0.01", "sim.dt=1e-3"])

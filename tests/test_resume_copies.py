@@ -17,6 +17,16 @@ import manipctl
 from manipctl.cli import main
 from manipctl.studies.store import VOLATILE
 
+
+@pytest.fixture(autouse=True)
+def _registry_as_it_was(monkeypatch):
+    """The laws a test loads leave the session's registry as it was (a study's resolved
+    scenario holds the gains of every registered law)."""
+    from manipctl import controllers as _c
+
+    monkeypatch.setattr(_c.catalog, "_REGISTRY", dict(_c.catalog._REGISTRY))
+
+
 ENV = dict(os.environ, PYTHONPATH=str(Path(manipctl.__file__).parents[1]))
 
 LAW = textwrap.dedent('''
@@ -68,8 +78,10 @@ def test_resume_runs_the_stored_law_and_table_not_the_files_now(tmp_path):
     args = ["study", "sweep", str(scenario), "--grid", "initial.q.0=0.05,0.1,0.15",
             "-c", "pd-resume", "--law", str(law), "--jobs", "1", "--no-figures",
             "--out", str(out)]
-    first = CliRunner().invoke(main, args)
-    assert first.exit_code == 0, first.output
+    # fresh processes, as a user runs them (this one may hold other laws)
+    first = subprocess.run([sys.executable, "-m", "manipctl", *args], capture_output=True,
+                           text=True, env=ENV)
+    assert first.returncode == 0, first.stderr
     whole = frame(out)
     assert len(whole) == 3 and set(whole["status"]) == {"ok"}
     with sqlite3.connect(out / "results.sqlite") as db:    # as an interruption leaves it

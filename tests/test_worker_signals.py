@@ -6,10 +6,21 @@ from __future__ import annotations
 import json
 import textwrap
 
+import pytest
 from click.testing import CliRunner
 
 import manipctl
 from manipctl.cli import main
+
+
+@pytest.fixture(autouse=True)
+def _registry_as_it_was(monkeypatch):
+    """The laws a test loads leave the session's registry as it was (a study's resolved
+    scenario holds the gains of every registered law)."""
+    from manipctl import controllers as _c
+
+    monkeypatch.setattr(_c.catalog, "_REGISTRY", dict(_c.catalog._REGISTRY))
+
 
 LAW = textwrap.dedent('''
     import os
