@@ -126,6 +126,32 @@ def test_a_read_the_check_cannot_see_gets_nan_not_zeros(paper):
                              declared).status != "diverged"
 
 
+def test_a_gain_named_g0_is_not_the_laws_input(tmp_path):
+    """``G.G0`` with ``G`` the module's gains layout is a gain, not inp.G0; the same name
+    bound to the input inside the law is."""
+    text = HEAD.replace("    pass", "    G0: float = 3.0") + textwrap.dedent('''
+        G = NoGains.layout()
+
+        @kernel
+        def law(g, inp, s, out, work):
+            for i in range(inp.q.size):
+                out.tau[i] = g[G.G0, 0] * (inp.qd[i] - inp.q[i])
+
+        def shadowing(g, inp, s, out, work):
+            G = inp
+            out.tau[:] = G.G0
+
+        LAW = Controller(name="gain-g0", law=law, gains=NoGains, title="x")
+        SHADOW = Controller(name="gain-g0-shadow", law=shadowing, gains=NoGains, title="x")
+    ''')
+    path = tmp_path / "gain_g0.py"
+    path.write_text(text)
+    module = plugins.module_from_file(path)
+    assert plugins.undeclared_needs(module.LAW) == []
+    line = text.splitlines().index("    out.tau[:] = G.G0") + 1
+    assert plugins.undeclared_needs(module.SHADOW) == [(line, "G0")]
+
+
 def test_every_shipped_law_declares_what_it_reads():
     from pathlib import Path
 

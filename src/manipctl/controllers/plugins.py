@@ -196,8 +196,9 @@ _FIELD_AT = {10: "C0", 11: "G0"}
 def undeclared_needs(controller) -> list[tuple[int, str]]:
     """(line, field) of each read of ``inp.C0`` / ``inp.G0`` the law's ``needs`` does not
     cover, in its function and in the functions of its module it calls (by name,
-    transitively), as ``x.C0``, ``getattr(x, "C0")`` or ``inp[10]``. A law whose source
-    cannot be read (built in C, typed in a console) is not checked."""
+    transitively), as ``x.C0``, ``getattr(x, "C0")`` or ``inp[10]`` (``x`` any local name or
+    expression: a module's own global, e.g. a gains layout with a field G0, is not the law's
+    input). A law whose source cannot be read (typed in a console) is not checked."""
     fn = getattr(controller.law, "py_func", controller.law)
     module = sys.modules.get(getattr(fn, "__module__", "") or "")
     try:
@@ -206,6 +207,7 @@ def undeclared_needs(controller) -> list[tuple[int, str]]:
         return []
     functions = {node.name: node for node in ast.walk(tree)
                  if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef)}
+    globals_ = _module_names(tree)
     declared = {f for f, need in NEEDED_BY.items() if need in controller.needs}
     found, seen, todo = [], set(), [fn.__name__]
     while todo:
@@ -215,9 +217,11 @@ def undeclared_needs(controller) -> list[tuple[int, str]]:
         seen.add(name)
         node = functions[name]
         params = [a.arg for a in node.args.posonlyargs + node.args.args]
+        local = set(params) | {n.id for n in ast.walk(node)
+                               if isinstance(n, ast.Name) and isinstance(n.ctx, ast.Store)}
         inp = params[1] if name == fn.__name__ and len(params) > 1 else None
         for sub in ast.walk(node):
-            field = _read_field(sub, inp)
+            field = _read_field(sub, inp, globals_ - local)
             if field and field not in declared:
                 found.append((sub.lineno, field))
             if isinstance(sub, ast.Call) and isinstance(sub.func, ast.Name):
@@ -225,8 +229,25 @@ def undeclared_needs(controller) -> list[tuple[int, str]]:
     return sorted(found)
 
 
-def _read_field(node, inp: str | None) -> str | None:
+def _module_names(tree: ast.Module) -> set[str]:
+    """The names a module binds at its top level (assignments, imports, defs, classes)."""
+    names = set()
+    for node in tree.body:
+        if isinstance(node, ast.Assign | ast.AnnAssign | ast.AugAssign):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names |= {n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name)}
+        elif isinstance(node, ast.Import | ast.ImportFrom):
+            names |= {(a.asname or a.name).split(".")[0] for a in node.names}
+        elif isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef):
+            names.add(node.name)
+    return names
+
+
+def _read_field(node, inp: str | None, module_globals: set[str]) -> str | None:
     if isinstance(node, ast.Attribute) and node.attr in NEEDED_BY:
+        base = node.value
+        if isinstance(base, ast.Name) and base.id in module_globals:
+            return None                   # e.g. G.G0, a gain named G0 in the layout G
         return node.attr
     if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
             and node.func.id == "getattr" and len(node.args) >= 2
