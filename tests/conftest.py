@@ -58,6 +58,16 @@ class OnePartEngine:
 
 
 @pytest.fixture
+def registry_as_it_was(monkeypatch):
+    """The laws a test loads leave the session's registry as it was (a study's resolved
+    scenario holds the gains of every registered law: a law left registered changes the
+    studies of the tests after)."""
+    from manipctl import controllers
+
+    monkeypatch.setattr(controllers.catalog, "_REGISTRY", dict(controllers.catalog._REGISTRY))
+
+
+@pytest.fixture
 def one_part_engine():
     """``OnePartEngine``, the class: ``one_part_engine(family, title, controllers)``."""
     return OnePartEngine

@@ -17,14 +17,7 @@ import manipctl
 from manipctl.cli import main
 from manipctl.studies.store import VOLATILE
 
-
-@pytest.fixture(autouse=True)
-def _registry_as_it_was(monkeypatch):
-    """The laws a test loads leave the session's registry as it was (a study's resolved
-    scenario holds the gains of every registered law)."""
-    from manipctl import controllers as _c
-
-    monkeypatch.setattr(_c.catalog, "_REGISTRY", dict(_c.catalog._REGISTRY))
+pytestmark = pytest.mark.usefixtures("registry_as_it_was")
 
 
 ENV = dict(os.environ, PYTHONPATH=str(Path(manipctl.__file__).parents[1]))

@@ -4,11 +4,9 @@ leaves nothing of its own."""
 
 from __future__ import annotations
 
-import contextlib
 import os
 import shutil
 import signal
-import sqlite3
 import subprocess
 import sys
 import tempfile
@@ -16,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from test_montecarlo import stored_runs
 
 import manipctl
 
@@ -27,15 +26,6 @@ def request_cleanup(path: Path) -> None:
     import atexit
 
     atexit.register(shutil.rmtree, path, True)
-
-
-def stored(db: Path) -> int:
-    try:
-        with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True,
-                                                timeout=0.1)) as con:
-            return con.execute("SELECT count(*) FROM runs").fetchone()[0]
-    except sqlite3.Error:
-        return 0
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forkserver, /proc")
@@ -51,7 +41,7 @@ def test_a_killed_studys_temporary_folder_is_removed_by_the_next(tmp_path):
     with open(log, "w") as fh:
         proc = subprocess.Popen(cmd, env=env, stdout=fh, stderr=fh, start_new_session=True)
     deadline = time.time() + 120
-    while (proc.poll() is None and stored(out / "results.sqlite") < 1
+    while (proc.poll() is None and stored_runs(out / "results.sqlite") < 1
            and time.time() < deadline):
         time.sleep(0.05)
     assert proc.poll() is None, log.read_text()
