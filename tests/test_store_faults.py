@@ -200,8 +200,12 @@ def test_a_study_on_a_full_tmpfs_resumes_identical_to_an_uninterrupted_one(tmp_p
     loaded = int((tmp_path / "loaded.txt").read_text())
     assert 0 < loaded < 100
     assert f"{100 - loaded} computed, {loaded} already stored" in logs["resume.log"]
-    spec = builders.montecarlo("paper", ["sim.horizon=1.5"], runs=100, seed=3)
-    study.run(spec, tmp_path / "whole", jobs=1, figures=False)
+    # uninterrupted, in a fresh process too (this one may hold other laws, whose gains a
+    # resolved scenario holds)
+    whole = subprocess.run([sys.executable, "-m", "manipctl", "study", "montecarlo", "paper",
+                            *SMALL, "--out", str(tmp_path / "whole")], env=ENV,
+                           capture_output=True, text=True)
+    assert whole.returncode == 0, whole.stderr
     resumed = manipctl.load_study(tmp_path / "resumed.sqlite").drop(columns=list(VOLATILE))
     whole = manipctl.load_study(tmp_path / "whole").drop(columns=list(VOLATILE))
     assert resumed.equals(whole)
