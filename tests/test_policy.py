@@ -217,6 +217,7 @@ def test_a_rate_may_be_any_real_number_a_numpy_scalar_too(rate):
     assert manipctl.policy(load("paper"), rate_hz=rate).period == pytest.approx(1e-3)
 
 
+@pytest.mark.usefixtures("registry_as_it_was")
 def test_user_laws_compiled_and_pure_python_give_the_same_commands():
     from manipctl import controllers
 
