@@ -18,7 +18,9 @@ plain Python one). Each call is one sample of the closed loop's sampled-data pat
    and ``.state`` after a call is the state its command was computed from;
 3. a law that is undefined outside the funnel (``Controller.uses_funnel``, the letter's
    barrier law) raises ``LeftFunnel`` when |q_i - q_d,i(t)| >= rho_i(t), before computing
-   anything;
+   anything; a call that raises (``LeftFunnel``, a ``ValueError``) changes nothing: the
+   state is the last command's, and a later call inside the funnel goes on from there as
+   if the failed call had not been made;
 4. the nominal H0(q), C0(q, q') q' + G0(q) (and C0, G0 where the law needs them), then
    the law's command tau and the state's rate s'. Calls at t = 0, T, 2T, ... reproduce the
    sampled loop exactly.
@@ -54,8 +56,9 @@ from ..kernels import loop as kloop
 from ..kernels import policy as kpolicy
 from ..kernels import signals as ksignals
 from ..kernels import step as kstep
+from . import bounds as lawcheck
 from .inputs import prepare
-from .loop import bind_python, compiled_raise, law_arguments, raised_line
+from .loop import bind_python, blank_undeclared, compiled_raise, law_arguments, raised_line
 
 
 class LeftFunnel(Exception):  # noqa: N818 -- an outcome, like StopIteration
@@ -96,10 +99,12 @@ class Policy:
         #: the actuator limits of the scenario (inf: none); the policy does not saturate
         self.torque_limit = inputs.tau_limit.copy()
         self._n, self._m = n, m
-        work = kloop.workspace(n, m, k, law.scratch, ())
+        work = blank_undeclared(kloop.workspace(n, m, k, law.scratch, ()), law)
         self._y = np.zeros(2 * n + m)
         self._s0 = law.state_at_start(n)
+        self._s_before = self._s0.copy()
         self._ds = work.ds                  # the last sample's rate: the next call's step
+        self._ds_before = work.ds.copy()
         self._held = np.zeros((kstep.H_SIGNALS + k, n))
         self._slots = work.slots
         self._reference = inputs.signals["reference"]
@@ -117,7 +122,9 @@ class Policy:
         # law that does not compile is one line; a compilation is announced)
         def warm_up():
             if eng is not None:         # the law's address: its entry is compiled by now
-                flags[kpolicy.F_KIND] = eng.kind_of(law)
+                # bounds-checked for the policy's life where no run of the law was yet
+                flags[kpolicy.F_KIND] = (lawcheck.checked_address(law)
+                                         if lawcheck.unchecked(law) else eng.kind_of(law))
             self(0.0, inputs.y0[:n], inputs.y0[n:2 * n])
 
         if eng is not None:
@@ -153,29 +160,34 @@ class Policy:
         """The law's command at time t for the measured q, q' (arrays of n numbers);
         advances its state by one period. Raises ``LeftFunnel`` (a barrier law outside
         its funnel) and ValueError (wrong shape, NaN or inf, naming the argument)."""
-        try:
-            t = float(t)
-        except (TypeError, ValueError):
-            raise ValueError(f"t: expected a number (got {t!r})") from None
+        t = _real(t)
         if not math.isfinite(t):
             raise ValueError(f"t: must be finite (got {t})")
         q = self._vector(q, "q")
         dq = self._vector(dq, "dq")
+        np.copyto(self._s_before, self._y[2 * self._n:])
+        np.copyto(self._ds_before, self._ds)
         try:
             code = self._step(t, q, dq, *self._args)
         except Exception as err:
             if not compiled_raise(err, self.controller):
                 raise
             raise raised_line(err, self.controller, f"at t = {t:.6g} s") from err
-        if code != -1:
+        if code != -1:          # the held step it took is undone: a failed call changes nothing
+            self._y[2 * self._n:] = self._s_before
+            self._ds[:] = self._ds_before
             self._fail(code, t, q, dq)
         return self._held[kstep.H_APPLIED].copy()
 
     def _vector(self, x, name: str) -> np.ndarray:
         try:
-            a = np.ascontiguousarray(x, dtype=np.float64)
+            given = np.asarray(x)
         except (TypeError, ValueError):
-            raise ValueError(f"{name}: expected {self._n} numbers (got {x!r})") from None
+            given = None
+        # a truth value, a string, a complex number or None is not a joint's value
+        if given is None or given.dtype.kind not in "iuf":
+            raise ValueError(f"{name}: expected {self._n} real numbers (got {_shown(x)})")
+        a = np.ascontiguousarray(given, dtype=np.float64)
         if a.shape != (self._n,):
             raise ValueError(f"{name}: expected shape ({self._n},), one value per joint "
                              f"(got {a.shape})")
@@ -221,6 +233,26 @@ class Policy:
     def __repr__(self) -> str:
         rate = f"{self.rate_hz:g} Hz" if self.rate_hz else "no state"
         return f"<Policy {self.controller.name} on {self.scenario.name}, {rate}>"
+
+
+def _real(t) -> float:
+    """The time of a call: a real number (a numpy scalar too), not a truth value or a
+    string, which ``float`` would take."""
+    try:
+        given = np.asarray(t)
+    except (TypeError, ValueError):
+        given = None
+    if given is None or given.ndim != 0 or given.dtype.kind not in "iuf":
+        raise ValueError(f"t: expected a number (got {_shown(t)})")
+    return float(given)
+
+
+def _shown(x) -> str:
+    """A value in an error's one line: an array by its type and shape, else its repr, cut."""
+    if isinstance(x, np.ndarray):
+        return f"an array of {x.dtype} of shape {x.shape}"
+    text = repr(x).replace("\n", " ")
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def funnel_at(table: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@ finish chunks nobody would store. The runs to do are enumerated lazily, so the m
 the bookkeeping grows with the stored runs, not with the size of the study.
 
 Layer: ``manipctl.studies``, above ``spec``, ``store`` and ``worker``; imports ``extras`` (the
-cluster extra) and ``errors``. Used by ``study`` and the ``study`` commands.
+cluster extra), ``io`` and ``errors``. Used by ``study`` and the ``study`` commands.
 """
 
 from __future__ import annotations
@@ -21,11 +21,16 @@ from __future__ import annotations
 import itertools
 import multiprocessing as mp
 import os
+import shutil
+import signal
+import tempfile
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 
+from .. import io
 from ..errors import ManipctlError
 from . import worker
 from .spec import StudySpec
@@ -102,7 +107,37 @@ def execute(spec: StudySpec, store: Store, *, jobs: int | None = None,
     return {"total": total, "already": already, "computed": counter["stored"]}
 
 
+def own_temp_dir() -> None:
+    """Make multiprocessing's temporary folder (``/tmp/pymp-*``: the forkserver's socket;
+    removed at exit, but left by a SIGKILL) inside one named for this process, which a
+    later study removes once this process is gone (``io.remove_stale``), as it removes
+    those that killed studies left. A no-op where this process made that folder already."""
+    from multiprocessing import util
+
+    root = Path(tempfile.gettempdir())
+    io.remove_stale(root)
+    try:
+        parent = io.temp_directory(root, "mp")
+    except OSError:                       # no temporary folder to write: multiprocessing's
+        return
+    # the socket's path (PARENT/pymp-*/listener-*) must fit AF_UNIX's 108 bytes
+    if len(os.fsencode(parent)) + len("/pymp-12345678/listener-12345678") >= 100:
+        parent.rmdir()
+        return
+    saved, tempfile.tempdir = tempfile.tempdir, str(parent)
+    try:
+        used = Path(util.get_temp_dir())
+    finally:
+        tempfile.tempdir = saved
+    if used.parent == parent:        # after multiprocessing's own removal of its folder
+        util.Finalize(None, shutil.rmtree, args=(parent,), kwargs={"ignore_errors": True},
+                      exitpriority=-101)
+    else:
+        parent.rmdir()
+
+
 def _processes(spec, todo, jobs, size, retries, keep):
+    own_temp_dir()
     ctx = mp.get_context("forkserver" if "forkserver" in mp.get_all_start_methods()
                          else "spawn")
     if ctx.get_start_method() == "forkserver":
@@ -125,10 +160,12 @@ def _processes(spec, todo, jobs, size, retries, keep):
                                        initializer=worker.install,
                                        initargs=(spec_json, lifeline))
             inflight: dict = {}
+            workers: dict = {}           # every process of this pool (its exit code)
             try:
                 while True:
                     while len(inflight) < 2 * jobs and (c := next_chunk()) is not None:
                         inflight[pool.submit(worker.run_chunk, c)] = c
+                        workers.update(pool._processes or {})
                     if not inflight:
                         return
                     finished, _ = wait(inflight, return_when=FIRST_COMPLETED)
@@ -138,6 +175,8 @@ def _processes(spec, todo, jobs, size, retries, keep):
                         for row in rows:
                             keep(row, attempts.get(c[0], 0) + 1)
             except BrokenProcessPool:
+                pool.shutdown(wait=True, cancel_futures=True)
+                killed = killed_by(workers.values())
                 for fut, c in inflight.items():
                     if fut.done() and not fut.cancelled() and fut.exception() is None:
                         for row in fut.result():
@@ -146,8 +185,10 @@ def _processes(spec, todo, jobs, size, retries, keep):
                     attempts[c[0]] = attempts.get(c[0], 0) + 1
                     if attempts[c[0]] > retries:
                         for run in c:
+                            law = spec.locate(run)[2]
                             keep(failed_row(spec, run, f"worker process died "
-                                                       f"{attempts[c[0]]} times"),
+                                                       f"{attempts[c[0]]} times{killed}, "
+                                                       f"running the law '{law}'"),
                                  attempts[c[0]])
                     else:
                         retry.appendleft(c)
@@ -159,6 +200,25 @@ def _processes(spec, todo, jobs, size, retries, keep):
     finally:
         keepalive.close()
         lifeline.close()
+
+
+def killed_by(processes) -> str:
+    """' (killed by SIGSEGV, ...)': the signals that ended the processes of a broken pool
+    (the pool itself ends the others with SIGTERM: named only when no other is seen)."""
+    codes = {-p.exitcode for p in processes if p.exitcode is not None and p.exitcode < 0}
+    named = sorted(codes - {signal.SIGTERM}) or sorted(codes)
+    if not named:
+        return ""
+    return f" (killed by {', '.join(_signal_name(s) for s in named)})"
+
+
+def _signal_name(number: int) -> str:
+    try:
+        sig = signal.Signals(number)
+    except ValueError:
+        return f"signal {number}"
+    description = signal.strsignal(sig) or ""
+    return f"{sig.name}: {description.lower()}" if description else sig.name
 
 
 def _kill_workers(pool: ProcessPoolExecutor) -> None:
