@@ -50,7 +50,6 @@ from . import funnel, signals
 from .bundles import NEEDS_CORIOLIS, NEEDS_GRAVITY, LawInput, LawOutput, Scratch
 from .jit import kernel, rebind
 from .linalg import cholesky_solve
-from .vmath import clamp
 from .step import (  # the carry, the flags and the step's formulas, for the drivers too
     C_SAMPLE,
     C_STEP,
@@ -71,6 +70,7 @@ from .step import (  # the carry, the flags and the step's formulas, for the dri
     rk4_update,
     sync_length,
 )
+from .vmath import clamp
 
 # rows of a time-signal slot: everything that depends on t alone (the reference and its
 # two rates, the disturbance, the effectiveness, the additive torque, the funnel and its rate)

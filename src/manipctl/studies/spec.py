@@ -301,7 +301,7 @@ def simulate_runs(spec: StudySpec, runs) -> list[tuple[dict, object | None, obje
                     result, share = results[row["run"]]
                     start -= share
                 elif spec.batch:    # alone: the one lane of a batch of the study's
-                    from ..simulation import simulate_many     # width (the same bits)
+                    from ..simulation import simulate_many  # width (the same bits)
 
                     result = simulate_many([scenario], row["controller"],
                                            record_every=spec.record_every,
