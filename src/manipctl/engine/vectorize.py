@@ -46,8 +46,9 @@ def _names(code: types.CodeType) -> set[str]:
 
 
 def vector_math(fn):
-    """``fn``, an inlined numba kernel, with its exp, log, sin, cos and arctan (``np.*``,
-    ``math.*`` or imported by name) and those of every inlined kernel it calls (directly or
+    """``fn``, an inlined numba kernel, with its exp, log, sin, cos, arctan and sqrt
+    (``np.*``, ``math.*`` or imported by name) and its builtin min and max of two arguments
+    (``_pairwise``), and those of every inlined kernel it calls (directly or
     through a module attribute) computed by ``kernels.vmath``: the same code, rebuilt with
     globals where those names are vmath's. A kernel without such calls is returned as it
     is; so is anything that is not an inlined kernel (a compiled routine, a closure's

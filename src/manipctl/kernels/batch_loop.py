@@ -14,9 +14,9 @@ knows it, and whose strides are multiples of B). The literal joint count lets LL
 the laws' joint loops, so that the lane loop's body is straight-line code it vectorizes;
 strides derived from B let it prove that lanes never touch each other's rows.
 
-What does not depend on the law is written with the lanes innermost and compiled once for
-every engine (``jit.batch_routine``): the time signals (``kernels.batch_signals.time_lanes``)
-and, here, the RK4 update (``update_lanes``). Neither restates a formula: each lane loop
+What does not depend on the law is written with the lanes innermost: the time signals
+(``kernels.batch_signals.time_lanes``, bound per engine like this template) and, here, the
+RK4 update (``update_lanes``, compiled once for every engine: ``jit.batch_routine``). Neither restates a formula: each lane loop
 calls the scalar kernels of the single-run loop (``step.rk4_update``, ``step.diverged``;
 the signal terms and funnels of ``signals`` and ``funnel``), with ``vmath``'s sin, cos and
 exp in place of libm's so that LLVM can vectorize the loop.
@@ -39,14 +39,24 @@ columns, exactly as ``loop.advance`` records them; its slot keeps being computed
 lanes move together) and its results are discarded. The rare stops are found by a scalar
 scan of the lanes when the vector loop's count of them is not zero.
 
-A lane's arithmetic depends on its own data only: its bits do not depend on the other lanes,
-its position or the batch size (the driver pads B to a multiple of the vector width with
-copies of real lanes, so that no lane runs in the vectorized loops' scalar remainder).
+A lane's arithmetic depends on its own data only: its bits do not depend on the other lanes
+or its position (the engine's width B, the constant ``LANES``, is a multiple of the vector
+width, and the driver fills the lanes beyond its runs with copies of real ones, so that no
+lane runs in the vectorized loops' scalar remainder).
+
+What makes the lane loops vector code (``tests/test_batch_vector.py`` reads the stage loop's
+assembly): no call inside them (``vmath``'s math, min, max and sqrt as instructions), no
+exit but the loop's end (a stopped lane is a mask, found after the loop), and no row of a
+buffer written and read at a distance LLVM cannot prove: B is a compile-time constant, every
+buffer is indexed through lane views or ``lanes.fixed`` (rows a constant distance apart),
+and the stage's state ``y + c h k`` is formed in a loop of its own, before the stage loop
+that writes ``k``.
 
 ``advance(k_begin, k_end, stop_below)`` returns early, after a whole step, once no more than
-``stop_below`` lanes are running: the driver then compacts the batch and calls again.
+``stop_below`` lanes are running (0: once every lane has stopped).
 
-Imports: numpy and ``kernels`` (batch_signals, bundles, jit, lanes, loop, signals) only.
+Imports: numpy and ``kernels`` (batch_signals, bundles, jit, lanes, loop, signals, step)
+only.
 Used by the batch engines ``manipctl.engine`` generates (``bind_lanes``, ``bind_step``, the
 stand-ins ``no_*``) and its driver (the bundles, ``workspace``).
 """

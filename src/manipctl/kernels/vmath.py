@@ -23,9 +23,14 @@ sin/cos are fdlibm's reduction and kernels, the quadrant applied as factors; ata
 fdlibm's (four reduction intervals, chosen by selects, one division). Fast-math: only
 FMA contraction (``jit.FASTMATH``): re-association would break the reductions' exactness.
 
+``minimum``, ``maximum`` and ``sqrt`` are the builtins min and max of two numbers and the
+square root as instructions (a compare and a select; LLVM's sqrt, correctly rounded like
+libm's): numba compiles min and max as called functions and np.sqrt as libm's call, and a
+call keeps a loop over lanes scalar. ``clamp`` is min(max(x, low), high) with them.
+
 ``NUMPY`` and ``MATH`` stand in for the modules ``numpy`` and ``math`` (every attribute the
-module's own, but exp, log, sin, cos and arctan/atan these kernels), and ``SUBSTITUTES``
-maps the functions themselves: ``manipctl.engine.vectorize`` rebuilds a law and the kernels it calls
+module's own, but exp, log, sin, cos, arctan/atan and sqrt these kernels), ``SUBSTITUTES``
+maps the functions themselves and ``BUILTINS`` min and max by name: ``manipctl.engine.vectorize`` rebuilds a law and the kernels it calls
 with them, so a law written with ``np.exp`` gains without being edited.
 """
 

@@ -305,7 +305,7 @@ def lane_bytes(scenario, controller=None, record_every: int | None = None) -> in
     steps = inputs.grid.size - 1
     per_step = 2 + 2 * n + inputs.noise.shape[1]        # grid, flags, noise
     fixed = 64 * (2 * n + c.state_size(n)) + 40 * n * n + 8 * inputs.actual.params.size
-    # the record twice (a compaction copies it), the grid and flags, the rest
+    # the record twice (its copy into the results), the grid and flags, the rest
     return int(8 * (2 * -(-steps // every) * width + steps * per_step + fixed) + 4096)
 
 
