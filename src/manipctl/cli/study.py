@@ -52,9 +52,10 @@ def execution_options(f):
 
 batch_option = click.option(
     "--batch", type=int, default=None, metavar="N",
-    help="Advance N runs together in the lock-step batch engine (compiled once per law; "
-         "experimental: its loop is not vectorized yet: 1000 Monte Carlo runs took 0.77x the "
-         "speed of the per-run path, see docs/gpu.md). Default: one run at a time.")
+    help="Advance N runs together in the lock-step batch engine (vectorized, 8 runs per "
+         "instruction; compiled once per law and width, N rounded up to a multiple of 8; "
+         "about 3.4x the per-run kernel per core on the paper scenario, see docs/gpu.md). "
+         "Default: one run at a time.")
 
 
 def with_batch(spec, batch, jobs):
