@@ -54,25 +54,38 @@ batch_option = click.option(
     "--batch", type=int, default=None, metavar="N",
     help="Advance N runs together in the lock-step batch engine (vectorized, 8 runs per "
          "instruction; compiled once per law and width, N rounded up to a multiple of 8; "
-         "about 3.4x the per-run kernel per core on the paper scenario, see docs/gpu.md). "
-         "Default: one run at a time.")
+         "about 3.4x the per-run kernel per core on the paper scenario, see docs/gpu.md); "
+         "--batch 1: one run at a time. Default: batches of 32 where the study is large "
+         "enough to repay compiling the batch engine (said in one line).")
 
 
-def with_batch(spec, batch, jobs):
-    """``spec`` set to run in lock-step batches of ``batch`` runs (None: one by one), after
-    checking that the batches of every worker fit in memory (one line naming --batch and
-    what fits, before anything is written)."""
+def with_batch(spec, batch, jobs, resumed: bool = False):
+    """``spec`` set to run in lock-step batches of ``batch`` runs (1: one by one; None: the
+    batch engine where it wins, ``batch_choice``, said in one line on stderr; a resumed
+    study keeps its own), after checking that the batches of every worker fit in memory
+    (one line naming --batch and what fits, before anything is written)."""
     import dataclasses
 
     from ..simulation import batch as _batch
     from ..studies import executor
 
-    if batch is None:
+    workers = jobs or executor.default_jobs()
+    if resumed and batch is None:
         return spec
-    lanes = _batch.check_lanes(batch)
+    if batch is not None:
+        lanes = _batch.check_lanes(batch)
+        if lanes == 1:
+            return dataclasses.replace(spec, batch=None)
     scenario, _, _ = spec.build(0)
+    if batch is None:
+        lanes, line = _batch.batch_choice(scenario, spec.controllers,
+                                          spec.n_runs // max(len(spec.controllers), 1),
+                                          workers)
+        click.echo(f"manipctl: {line}", err=True)
+        if lanes is None:
+            return dataclasses.replace(spec, batch=None)
     per_lane = _batch.lane_bytes(scenario, spec.controllers[0], spec.record_every)
-    _batch.check_fits(lanes, per_lane, jobs or executor.default_jobs())
+    _batch.check_fits(lanes, per_lane, workers)
     return dataclasses.replace(spec, batch=lanes)
 
 
@@ -303,11 +316,12 @@ def montecarlo_command(scenario, runs, seed, controllers, overrides, out, batch,
                              overrides=overrides, runs=runs, seed=seed,
                              controllers=controllers, record_every=record_every,
                              batch=batch, laws=laws)
+    resumed = spec is not None
     if spec is None:
         load_laws(laws)
         spec = builders.montecarlo(scenario, overrides, runs=runs, seed=seed,
                                    controllers=controllers, record_every=record_every)
-    spec = with_batch(spec, batch, jobs)
+    spec = with_batch(spec, batch, jobs, resumed)
     directory, summary = _execute(spec, out, resume, overwrite, jobs, scheduler, chunk,
                                   no_figures, command)
     _report(spec, directory, summary, f"Monte Carlo, {runs} draws, seed {seed}", print_as)
@@ -335,11 +349,12 @@ def sweep_command(scenario, grid, runs, seed, controllers, overrides, out, batch
     command, spec = _resumed(out, resume, "sweep", scenario=scenario, overrides=overrides,
                              grid=grid, runs=runs, seed=seed, controllers=controllers,
                              record_every=record_every, batch=batch, laws=laws)
+    resumed = spec is not None
     if spec is None:
         load_laws(laws)
         spec = builders.sweep(scenario, overrides, grid_items=grid, runs=runs, seed=seed,
                               controllers=controllers, record_every=record_every)
-    spec = with_batch(spec, batch, jobs)
+    spec = with_batch(spec, batch, jobs, resumed)
     directory, summary = _execute(spec, out, resume, overwrite, jobs, scheduler, chunk,
                                   no_figures, command)
     _report(spec, directory, summary, "sweep", print_as)

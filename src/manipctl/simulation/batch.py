@@ -294,6 +294,48 @@ def compile_all(scenarios, laws, on_compile=None, workers: int | None = None, *,
                          workers)
 
 
+#: what the batch engine saves per run and step where it runs, on one core: the paper
+#: scenario's single-run kernel takes about 0.74 us a step, a lane of a batch of 32 about
+#: 0.22 us (benchmarks/bench_montecarlo.py, the 2-core development machine with AVX-512;
+#: about half of that saving on a CPU with 4-lane vectors)
+SAVING_S_PER_STEP = 0.5e-6
+
+
+def batch_choice(scenario, laws, runs: int, workers: int) -> tuple[int | None, str]:
+    """(lanes, or None for one run at a time; the line that says which and why) for a study
+    of ``runs`` runs of ``scenario`` per law of ``laws`` on ``workers`` processes: the batch
+    engine where every law is compiled, the plant is not MuJoCo and the signals batch, and
+    its expected saving (``SAVING_S_PER_STEP``) exceeds the compilation of the batch engines
+    it still needs (``engine.compile_estimate``)."""
+    if scenario.plant.engine == "mujoco":
+        return None, "one run at a time: MuJoCo is the plant (the batch engine integrates " \
+                     "the compiled arm)"
+    compile_s, steps = 0.0, 0
+    for law in laws:
+        inputs = inputs_for(scenario, law, record=False)
+        c = inputs.controller
+        if not c.compiled:
+            return None, (f"one run at a time: '{c.name}' is a Python law (the batch engine "
+                          f"runs compiled laws)")
+        if not batchable(inputs):
+            return None, ("one run at a time: the reference is a sampled trajectory (a "
+                          "table per run, which the batch engine does not take)")
+        eng = engine.batch_engine(c, inputs.actual.kind, inputs.actual.dof,
+                                  inputs.sample_period > 0.0, DEFAULT_LANES)
+        if eng.needs_compiling():
+            compile_s += engine.compile_estimate(eng.family)[0]
+        steps = max(steps, inputs.grid.size - 1)
+    saving = runs * len(laws) * steps * SAVING_S_PER_STEP / max(workers, 1)
+    if saving <= compile_s:
+        return None, (f"one run at a time: lock-step batches would save about {saving:.0f} s "
+                      f"here, less than compiling their engine (about {compile_s:.0f} s; "
+                      f"--batch {DEFAULT_LANES} to use them anyway)")
+    cost = f", after compiling it (about {compile_s:.0f} s)" if compile_s else ""
+    return DEFAULT_LANES, (f"lock-step batches of {DEFAULT_LANES} runs (the vectorized batch "
+                           f"engine: about {saving:.0f} s saved{cost}; --batch 1 for one run "
+                           f"at a time)")
+
+
 def lane_bytes(scenario, controller=None, record_every: int | None = None) -> int:
     """The memory a lane of ``scenario``'s batch takes (its record dominates), for the check
     of a batch size against the memory available."""

@@ -1,0 +1,54 @@
+"""Where a study uses the lock-step batch engine by default (``batch.batch_choice``): only
+where every law is compiled, the plant is not MuJoCo and the expected saving repays the
+compilation the batch engine still needs; the line says which and why. Nothing is
+compiled here (the engines' compile state and estimates are set by the tests)."""
+
+import pytest
+
+from manipctl import engine as _engine
+from manipctl.engine import engines
+from manipctl.scenario import load
+from manipctl.simulation import batch
+
+PAPER = load("paper")            # 10 s at dt 1e-4: 100,000 steps a run
+
+
+@pytest.fixture
+def uncompiled(monkeypatch):
+    """Batch engines not compiled yet, each about 90 s to compile."""
+    monkeypatch.setattr(engines.Engine, "needs_compiling", lambda self: True)
+    monkeypatch.setattr(_engine, "compile_estimate", lambda family: (90.0, True))
+
+
+def test_a_large_study_uses_the_batch_engine(uncompiled):
+    # 10,000 runs x 100,000 steps x 0.5 us / 2 workers = 250 s saved > 90 s compiling
+    lanes, line = batch.batch_choice(PAPER, ["ftnhc-ppc"], 10_000, 2)
+    assert lanes == batch.DEFAULT_LANES
+    assert "lock-step batches of 32" in line and "about 250 s saved" in line
+    assert "after compiling it (about 90 s)" in line
+
+
+def test_a_small_study_does_not_repay_the_compilation(uncompiled):
+    # 1000 runs: 25 s saved < 90 s compiling
+    lanes, line = batch.batch_choice(PAPER, ["ftnhc-ppc"], 1000, 2)
+    assert lanes is None
+    assert line.startswith("one run at a time: lock-step batches would save about 25 s")
+    assert "--batch 32 to use them anyway" in line
+
+
+def test_a_compiled_batch_engine_wins_from_a_few_runs(monkeypatch):
+    monkeypatch.setattr(engines.Engine, "needs_compiling", lambda self: False)
+    lanes, line = batch.batch_choice(PAPER, ["ftnhc-ppc"], 100, 2)
+    assert lanes == batch.DEFAULT_LANES and "after compiling" not in line
+
+
+def test_a_python_law_runs_one_run_at_a_time(monkeypatch):
+    from pathlib import Path
+
+    from manipctl.controllers import plugins
+
+    path = Path(__file__).parent.parent / "examples" / "laws" / "pd_gravity_python.py"
+    (controller,) = plugins.laws_in(plugins.module_from_file(path)).values()
+    monkeypatch.setattr(engines.Engine, "needs_compiling", lambda self: False)
+    lanes, line = batch.batch_choice(PAPER, [controller], 10_000, 2)
+    assert lanes is None and f"'{controller.name}' is a Python law" in line
