@@ -57,6 +57,19 @@ class OnePartEngine:
         self.recorded.append(seconds)
 
 
+@pytest.fixture(autouse=True, scope="module")
+def registry_per_module():
+    """Every test file starts from the registry as the files before it found it (a study's
+    resolved scenario holds the gains of every registered law: a law that a file leaves
+    registered would change the studies, and the study ids, of the files after it)."""
+    from manipctl.controllers import catalog
+
+    saved = dict(catalog._REGISTRY)
+    yield
+    catalog._REGISTRY.clear()
+    catalog._REGISTRY.update(saved)
+
+
 @pytest.fixture
 def registry_as_it_was(monkeypatch):
     """The laws a test loads leave the session's registry as it was (a study's resolved
