@@ -6,7 +6,7 @@ more imports it through ``require``, which turns a missing module into one line 
 
 Layer: foundation; imports only ``errors``. Used by the modules that need an extra
 (``plants.urdf``, ``plants.mujoco_plant``, ``figures_arm``, ``simulation.mujoco``, ``envs``,
-``studies.executor``, ``verification``).
+``studies.executor``, ``verification``, ``paper.tuning``).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ EXTRAS = {
     "cluster": "--scheduler needs it",
     "gym": "the gymnasium environment needs it",
     "docs": "the documentation site needs it",
+    "tune": "manipctl tune needs it",
 }
 
 

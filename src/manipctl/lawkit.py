@@ -53,16 +53,17 @@ Building blocks: ``power(x, p)`` (x^p, x >= 0), ``sig(x, p)`` (|x|^p sgn x), ``s
 division by zero gives inf or NaN, which the loop reports as divergence, instead of raising
 inside compiled code); a law outside the package is not cached on its own (its engine is).
 
-Imports: ``config``, ``controllers.base`` and ``kernels`` only (this module is a facade: it
+Imports: ``config``, ``controllers.base``, ``controllers.space`` and ``kernels`` only (this module is a facade: it
 defines nothing). Used by law files (``examples/laws``, a user's ``--law FILE.py``).
 """
 
 from .config import Invalid, require
 from .controllers.base import Configured, Controller, Gains, PerJoint, nonnegative, positive
+from .controllers.space import Range, Ratio, Space
 from .kernels.blocks import computed_torque, errors, power, sat, sig, switch
 from .kernels.bundles import LawInput, LawOutput, Scratch
 from .kernels.jit import kernel
 
 __all__ = ["Configured", "Controller", "Gains", "Invalid", "LawInput", "LawOutput",
-           "PerJoint", "Scratch", "computed_torque", "errors", "kernel", "nonnegative",
+           "PerJoint", "Range", "Ratio", "Scratch", "Space", "computed_torque", "errors", "kernel", "nonnegative",
            "positive", "power", "require", "sat", "sig", "switch"]

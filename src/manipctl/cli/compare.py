@@ -216,54 +216,71 @@ def _comment(text: str) -> str:
 @controller_option
 @law_option
 @set_option
+@click.option("--budget", type=int, default=None,
+              help="Evaluations per law, the same for every law (default 200).")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="The seed of every law's sampler (with the law's name).")
+@click.option("--objective", default=None,
+              help="What each trial minimizes: metric names, comma-separated (one: TPE; "
+                   "several: NSGA-II), or FILE.py:function of the metrics dict. Default: "
+                   "max_abs_error_after_Ts,max_abs_torque (each law's trade-off front).")
 @click.option("--write", "write_path", type=click.Path(dir_okay=False), default=None,
               help="Update the [controllers.<name>] sections of this scenario file in place "
-                   "(comments, links and mode kept).")
+                   "(comments, links and mode kept; the letter's law keeps its printed gains).")
 @click.option("--out", "out", type=click.Path(dir_okay=False), default=None,
-              help="Write every candidate and the choice as JSON.")
+              help="Write every trial, the fronts and the choice as JSON (atomically).")
 @click.option("--jobs", type=int, default=None,
-              help="Worker processes (default: every core).")
-def tune_command(scenario, names, laws, overrides, write_path, out, jobs):
-    """Choose the comparison laws' gains on SCENARIO: each law's design rule and a grid
-    around it, under one objective and the same budget of evaluations for every law (see
-    manipctl.paper.tuning); print the chosen gains as scenario sections (TOML on stdout,
-    progress on stderr). Default: every controller but the letter's law, the laws of --law
-    included."""
-    from ..paper import tuning
+              help="Laws tuned side by side (default 1; the result does not depend on it).")
+def tune_command(scenario, names, laws, overrides, budget, seed, objective, write_path, out,
+                 jobs):
+    """Tune the laws' gains on SCENARIO by optimization (Optuna): every law, the letter's
+    included, searched over its own declared space with the same budget, under the
+    funnel, the torque cap, no chattering and the law's own conditions (see
+    manipctl.paper.tuning). Print the tuned gains as scenario sections (TOML on stdout,
+    progress on stderr). Default: every controller, the laws of --law included."""
+    from ..paper import fronts, tuning
 
+    budget = tuning.BUDGET if budget is None else budget
+    tuning.check_budget(budget, seed)
     _at_least(jobs, 1, "--jobs")
+    goal = tuning.parse_objective(objective)
     load_laws(laws)
     sc = load(scenario, overrides)
-    chosen = controller_names(names) or [n for n in controllers.names()
-                                         if n != tuning.REFERENCE]
+    chosen = controller_names(names) or controllers.names()
     check_conditions(sc, chosen)
     if write_path:
         io.check_editable(Path(write_path))       # before any tuning
-    err_console.print(f"objective: {tuning.OBJECTIVE}; budget {tuning.BUDGET} evaluations "
-                      "per law")
+    if out and Path(out).parent and not Path(out).parent.is_dir():
+        raise ConfigError(f"--out {out}: no such directory {Path(out).parent}")
+    err_console.print(f"objective: {goal.text}; budget {budget} evaluations per law, "
+                      f"seed {seed}")
+    start = time.perf_counter()
     with progress(None, "tune") as shown:
-        tuned = tuning.tune(sc, chosen, jobs=jobs, progress=_Count(shown).study,
-                            on_compile=compile_status)
-    head = [f"manipctl tune: scenario {sc.name} ({sc.plant.model} plant)",
-            f"objective: {tuning.OBJECTIVE}",
-            f"budget: {tuning.BUDGET} evaluations per law (its design-rule point and a grid "
-            "around it)",
-            f"reference peak |tau_n| (ftnhc-ppc): {fmt(tuned[0].reference_peak) if tuned else '-'} "
-            "N m"]
+        tuned = tuning.tune(sc, chosen, budget=budget, seed=seed, objective=goal, jobs=jobs,
+                            progress=_Count(shown).study, on_compile=compile_status)
+    seconds = time.perf_counter() - start
+    cap = tuned[0].cap if tuned else []
+    head = [f"manipctl tune: scenario {sc.name} ({sc.plant.model} plant), "
+            f"{budget} evaluations per law, seed {seed}, {seconds:.0f} s",
+            f"objective: {goal.text}",
+            "constraints: the law's conditions, the funnel kept, no chattering, peak "
+            f"|tau_i| <= the cap {fmt(cap)} N m (ftnhc-ppc's, printed gains)"]
     sections, lines = {}, [_comment("\n".join(head)), ""]
     for t in tuned:
-        if not t.candidates and t.rule is None:
+        if not t.trials:
             lines += [f"# {t.controller}: keeps its gains ({t.origin})", ""]
             continue
-        sections[t.controller] = tuning.toml_section(t.controller, t.gains, t.origin)
-        lines.append(sections[t.controller])
+        section = tuning.toml_section(t.controller, t.gains, t.origin)
+        if t.controller == tuning.REFERENCE:
+            # the letter's law keeps its printed gains in the scenario; its tuned gains are
+            # reported beside them
+            lines += [_comment(section.rstrip("\n")), ""]
+            continue
+        sections[t.controller] = section
+        lines.append(section)
     click.echo("\n".join(lines).rstrip("\n"))
     if out:
-        io.write_json(Path(out), {"objective": tuning.OBJECTIVE, "budget": tuning.BUDGET,
-                                  "results": [
-            {"controller": t.controller, "origin": t.origin, "feasible": t.feasible,
-             "gains": t.gains.values(), "rule": t.rule, "reference_peak": t.reference_peak,
-             "candidates": [c.__dict__ for c in t.candidates]} for t in tuned]})
+        io.write_json(Path(out), fronts.document(sc, tuned, goal, budget, seed, seconds))
     if write_path:
         path = Path(write_path)
         io.edit_text(path, tuning.update_sections(path.read_text(), sections))

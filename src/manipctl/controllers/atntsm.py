@@ -31,7 +31,16 @@ from ..config import require
 from ..kernels.jit import kernel
 from . import design
 from .base import Controller
-from .ntsm_feng2002 import FENG, TUNING, SurfaceGains, surface_law, surface_rule
+from .ntsm_feng2002 import (
+    FENG,
+    SURFACE_FIXED,
+    SURFACE_RANGES,
+    SURFACE_RATIOS,
+    SurfaceGains,
+    surface_law,
+    surface_rule,
+)
+from .space import Range, Space
 
 
 @dataclass(frozen=True)
@@ -63,7 +72,8 @@ CONTROLLER = Controller(
     source=FENG + "; sgn replaced by (2/pi) arctan(s/epsilon) (our stand-in, gains ours)",
     equations="as ntsm-feng2002 with sw(s) = (2/pi) arctan(s/epsilon)",
     stand_in_for="ATNTSM [34] (not the original law: [34] is not available)",
-    tuning={**TUNING, "epsilon": [0.0005, 0.002, 0.01]},
+    space=Space(ranges={**SURFACE_RANGES, "epsilon": Range(1e-5, 0.05, log=True)},
+                fixed=SURFACE_FIXED, ratios=SURFACE_RATIOS),
     design_rule=design_rule,
     gains_origin="tuned: 16 of 36 feasible",
 )

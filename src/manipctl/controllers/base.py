@@ -27,8 +27,9 @@ written twice. Fields are numbers (float, int, bool: packed as 0/1), per-joint n
 Calling a controller with gains gives a configured one: ``CTC(kp=25.0)`` is what
 ``manipctl.simulate(scenario, CTC(kp=25.0))`` runs.
 
-Layer: ``manipctl.controllers``, its bottom; imports ``config``, ``errors`` and
-``kernels.bundles`` only. Used by every law module, the registry and plug-ins, and ``lawkit``.
+Layer: ``manipctl.controllers``, its bottom; imports ``config``, ``errors``,
+``kernels.bundles`` and ``controllers.space`` only. Used by every law module, the registry
+and plug-ins, and ``lawkit``.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ import functools
 import typing
 from collections import namedtuple
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal, get_args, get_origin
 
 import numpy as np
@@ -46,6 +47,7 @@ import numpy as np
 from ..config import parse
 from ..errors import ConfigError
 from ..kernels.bundles import NEEDS
+from .space import Space
 
 PerJoint = float | tuple[float, ...]
 
@@ -111,7 +113,9 @@ class Controller:
     scratch        rows of the (rows x n) scratch vectors the law may use
     uses_funnel    the law is undefined outside the funnel: the run stops at its boundary
     stand_in_for   the letter's comparison law this one stands in for (labels in reports)
-    tuning         the grid ``manipctl tune`` searches: {field: [values]}
+    space          its search space (``controllers.space.Space``): the range of every gain
+                   its theory leaves free, the others fixed with the reason;
+                   ``manipctl tune`` searches it (None: the law is not tuned)
     design_rule    a function(scenario) -> {field: value}: the gains the law's own design
                    rules give for a scenario (see manipctl.paper.tuning)
     gains_origin   where the default gains come from, for reports: "source: ...",
@@ -137,7 +141,7 @@ class Controller:
     scratch: int = 8
     uses_funnel: bool = False
     stand_in_for: str = ""
-    tuning: dict = field(default_factory=dict)
+    space: Space | None = None
     design_rule: Callable | None = None
     gains_origin: str = "default"
     metrics: Callable | None = None
@@ -165,11 +169,12 @@ class Controller:
         if self.adaptive_gain is not None and self.adaptive_gain not in self.state:
             raise ConfigError(f"controller '{self.name}': adaptive_gain "
                               f"{self.adaptive_gain!r} is not one of its state blocks")
-        fields = {f.name for f in dataclasses.fields(self.gains)}
-        for key in self.tuning:
-            if key not in fields:
-                raise ConfigError(f"controller '{self.name}': tuning grid key {key!r} is not "
-                                  "a gain")
+        if self.space is not None:
+            if not isinstance(self.space, Space):
+                raise ConfigError(f"controller '{self.name}': space must be a "
+                                  "manipctl.lawkit.Space (got "
+                                  f"{type(self.space).__name__})")
+            self.space.check(self.name, self.gains)
 
     # ------------------------------------------------------------------ derived
     @property

@@ -31,6 +31,7 @@ from ..kernels.blocks import computed_torque, errors
 from ..kernels.jit import kernel
 from . import design
 from .base import Controller, Gains, PerJoint, positive
+from .space import Range, Space
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,7 @@ CONTROLLER = Controller(
     source=("M. W. Spong, S. Hutchinson, M. Vidyasagar, 'Robot Modeling and Control', "
             "Wiley, 2006, chapter 8"),
     equations="tau = H0 (q''_d - Kd e' - Kp e) + C0 q' + G0",
-    tuning={"kp": [4, 9, 16, 25, 36, 49, 64], "kd": [4, 6, 8, 10, 12, 16]},
+    space=Space(ranges={"kp": Range(1.0, 1e4, log=True), "kd": Range(0.5, 200.0, log=True)}),
     design_rule=design_rule,
     gains_origin="tuned: 15 of 36 feasible",
 )

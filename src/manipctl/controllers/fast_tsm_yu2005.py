@@ -48,6 +48,7 @@ from ..kernels.blocks import computed_torque, errors, power, sig
 from ..kernels.jit import kernel
 from . import design
 from .base import Controller, Gains
+from .space import Range, Space
 
 
 @dataclass(frozen=True)
@@ -136,8 +137,10 @@ CONTROLLER = Controller(
     equations=("s = e' + C1 e + C2 beta(e), beta = sig^r(e) for |e| > mu, "
                "r1 e + r2 sgn(e) e^2 within; tau = H0[q''_d - C1 e' - C2 beta'(e) - K1 s - "
                "K2 sig^rho(s)] + C0 q' + G0"),
-    tuning={"C1": [0.5, 1, 2, 3], "C2": [0.5, 1, 2, 3], "K1": [1, 3, 10], "K2": [2, 5, 15],
-            "r": [0.5, 0.7]},
+    space=Space(ranges={"C1": Range(0.1, 30.0, log=True), "C2": Range(0.1, 30.0, log=True),
+                        "r": Range(0.1, 0.95), "mu": Range(1e-4, 0.5, log=True),
+                        "K1": Range(0.1, 100.0, log=True), "K2": Range(0.1, 500.0, log=True),
+                        "rho": Range(0.1, 0.95)}),
     design_rule=design_rule,
     gains_origin="tuned: 21 of 36 feasible",
 )

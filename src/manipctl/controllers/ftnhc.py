@@ -16,12 +16,15 @@ from ..kernels.jit import kernel
 from .base import Controller
 from .ftnhc_ppc import (
     LETTER,
+    LETTER_FIXED,
+    LETTER_RANGES,
     FtnhcGains,
     backstepping,
     letter_l2,
     letter_metrics,
     virtual_control,
 )
+from .space import Space
 
 
 @kernel
@@ -41,6 +44,7 @@ CONTROLLER = Controller(
     equations="(12)-(15) with eta = sigma = 0",
     signals=("xi",),
     stand_in_for="FTHC [28]",
+    space=Space(ranges=LETTER_RANGES, fixed=LETTER_FIXED),
     gains_origin="source: the letter's gains (ablation, eta = 0)",
     metrics=letter_metrics,
     performance=letter_l2,

@@ -31,6 +31,7 @@ from ..config import require
 from ..kernels.blocks import computed_torque, errors, power, sig
 from ..kernels.jit import kernel
 from .base import Controller, Gains
+from .space import Range, Space
 
 LETTER = ("the letter: 'Finite-time nonlinear H-infinity control of robot manipulators "
           "with prescribed performance'")
@@ -197,6 +198,17 @@ def letter_metrics(result) -> dict:
     }
 
 
+#: the search space of the letter's gains (shared by its ablation and its guarded variant):
+#: k0 > 1/2 + w2^2/2 and k0 - 1/2 >= w1^2/2 (Theorem 1, eq. 22) are the gains' own checks;
+#: w1, w2 weigh the performance vector z = [w1 x1; w2 xi] and so define what the L2 claim
+#: measures: they are the specification, not a gain to search
+LETTER_RANGES = {"alpha": Range(0.5, 0.99), "gamma": Range(0.1, 3.0, log=True),
+                 "beta": Range(1e-5, 0.1, log=True), "k0": Range(1.01, 50.0, log=True),
+                 "k1": Range(0.05, 30.0, log=True), "k2": Range(0.05, 30.0, log=True)}
+LETTER_FIXED = {"w1": "weighs x1 in the performance vector z (the L2 claim's specification)",
+                "w2": "weighs xi in the performance vector z (the L2 claim's specification)"}
+
+
 CONTROLLER = Controller(
     name="ftnhc-ppc",
     law=ftnhc_ppc,
@@ -208,6 +220,7 @@ CONTROLLER = Controller(
     adaptive_gain="eta",
     signals=("xi",),
     uses_funnel=True,
+    space=Space(ranges=LETTER_RANGES, fixed=LETTER_FIXED),
     gains_origin="source: the letter, Section IV",
     metrics=letter_metrics,
     performance=letter_l2,

@@ -33,6 +33,8 @@ from ..kernels.blocks import errors
 from ..kernels.jit import kernel
 from .base import Controller
 from .ftnhc_ppc import (
+    LETTER_FIXED,
+    LETTER_RANGES,
     FtnhcGains,
     backstepping,
     funnel_rate,
@@ -40,6 +42,7 @@ from .ftnhc_ppc import (
     letter_metrics,
     virtual_control,
 )
+from .space import Range, Space
 
 
 @dataclass(frozen=True)
@@ -94,6 +97,8 @@ CONTROLLER = Controller(
     signals=("xi",),
     uses_funnel=True,
     design_rule=design_rule,
+    space=Space(ranges={**LETTER_RANGES, "eta_max": Range(10.0, 1e5, log=True)},
+                fixed=LETTER_FIXED),
     gains_origin="default: the letter's gains and eta_max = 1000 (ours)",
     metrics=letter_metrics,
     performance=letter_l2,

@@ -61,6 +61,7 @@ from ..kernels.blocks import errors
 from ..kernels.jit import kernel
 from ..plants import dynamics
 from .base import Controller, Gains
+from .space import Range, Space
 
 
 @dataclass(frozen=True)
@@ -204,7 +205,9 @@ CONTROLLER = Controller(
                "sigma = e' + lambda e, lambda = q2/q1"),
     needs=("coriolis",),
     stand_in_for="FTHC [28] (a published H-infinity law of that family)",
-    tuning={"r_fraction": [0.02, 0.05, 0.1, 0.25, 0.5, 0.8], "q2": [1, 2, 3, 5, 7, 10]},
+    space=Space(ranges={"gamma": Range(0.05, 5.0, log=True),
+                        "r_fraction": Range(0.005, 0.95, log=True),
+                        "q1": Range(0.05, 50.0, log=True), "q2": Range(0.05, 100.0, log=True)}),
     design_rule=design_rule,
     gains_origin="tuned: 27 of 36 feasible",
     metrics=chen_metrics,

@@ -42,6 +42,7 @@ from ..kernels.blocks import computed_torque, errors, power, sig
 from ..kernels.jit import kernel
 from . import design
 from .base import Controller, Gains
+from .space import Range, Ratio, Space
 
 
 @dataclass(frozen=True)
@@ -116,7 +117,11 @@ CONTROLLER = Controller(
             "(surface; the continuous reaching law is this project's choice)"),
     equations=("s = e + k1 sig^g1(e) + k2 sig^g2(e'), tau = H0[q''_d - (k2 g2)^-1 "
                "sig^(2-g2)(e')(1 + k1 g1 |e|^(g1-1)) - K1 s - K2 sig^r(s)] + C0 q' + G0"),
-    tuning={"k2": [0.05, 0.1, 0.2], "K1": [0.3, 1, 3], "K2": [10, 20, 40, 80]},
+    space=Space(ranges={"k1": Range(0.05, 20.0, log=True), "k2": Range(0.002, 10.0, log=True),
+                        "g1": Range(1.06, 5.8), "g2": Range(1.05, 1.95),
+                        "K1": Range(0.05, 100.0, log=True), "K2": Range(0.5, 1000.0, log=True),
+                        "r": Range(0.1, 0.95)},
+                ratios=(Ratio("g1", "g2", 1.0, 3.0),)),          # g1 > g2
     design_rule=design_rule,
     gains_origin="tuned: 9 of 36 feasible",
 )

@@ -48,6 +48,7 @@ from ..kernels.blocks import computed_torque, errors, sig, switch
 from ..kernels.jit import kernel
 from . import design
 from .base import Controller, Gains
+from .space import Range, Ratio, Space
 
 FENG = ("Y. Feng, X. Yu, Z. Man, 'Non-singular terminal sliding mode control of rigid "
         "manipulators', Automatica 38(12):2159-2167, 2002")
@@ -139,7 +140,15 @@ def design_rule(scenario) -> dict:
 
 
 #: the grid of the surface and switching gains (the bound's terms are the rule's)
-TUNING = {"b": [3, 5, 8, 12, 20], "k": [0.5, 2, 5, 12, 20]}
+#: the search space of the NTSM surface (shared with ``atntsm``): p, q odd with 1 < p/q < 2;
+#: b0, b1, b2 are the bound of the lumped uncertainty the theorem needs (``design_rule``'s,
+#: from the scenario), not free gains
+SURFACE_RANGES = {"q": Range(3, 21, integer=True, odd=True),
+                  "p": Range(5, 41, integer=True, odd=True),
+                  "b": Range(0.2, 100.0, log=True), "k": Range(0.05, 100.0, log=True)}
+SURFACE_FIXED = {key: "the uncertainty bound of Feng et al.'s theorem (the design rule's, "
+                      "from the scenario)" for key in ("b0", "b1", "b2")}
+SURFACE_RATIOS = (Ratio("p", "q", 1.0, 2.0),)
 
 CONTROLLER = Controller(
     name="ntsm-feng2002",
@@ -149,7 +158,8 @@ CONTROLLER = Controller(
     source=FENG,
     equations=("s = e + (1/b) sig^(p/q)(e'), tau = H0[q''_d - b (q/p) sig^(2-p/q)(e')] "
                "+ C0 q' + G0 - (k + rho) H0 sw(s), sw = sgn or sat(s/phi)"),
-    tuning={**TUNING, "phi": [0.0005, 0.002, 0.01]},
+    space=Space(ranges={**SURFACE_RANGES, "phi": Range(1e-5, 0.05, log=True)},
+                fixed=SURFACE_FIXED, ratios=SURFACE_RATIOS),
     design_rule=design_rule,
     gains_origin="tuned: 14 of 36 feasible",
 )

@@ -56,6 +56,7 @@ from ..kernels.blocks import errors
 from ..kernels.jit import kernel
 from . import design
 from .base import Controller, Gains
+from .space import Range, Ratio, Space
 
 #: R3's factor between the inner loop's rate and the funnel's contraction rate
 INNER_LOOP_FACTOR = 4.0
@@ -171,8 +172,11 @@ CONTROLLER = Controller(
     equations=("xi1 = e/rho1, alpha = -k1 T(xi1), xi2 = (e' - alpha)/rho2, tau = -k2 T(xi2), "
                "T(x) = ln((1+x)/(1-x))"),
     uses_funnel=True,
-    tuning={"k1": [0.62, 0.8, 1], "k2": [30, 60, 100, 200], "rho2_inf": [0.01, 0.05, 0.2],
-            "l2": [2, 5, 10]},
+    space=Space(ranges={"k1": Range(0.05, 20.0, log=True), "k2": Range(1.0, 3000.0, log=True),
+                        "rho2_0": Range(0.1, 30.0, log=True),
+                        "rho2_inf": Range(1e-3, 10.0, log=True),
+                        "l2": Range(0.05, 200.0, log=True)},
+                ratios=(Ratio("rho2_inf", "rho2_0", 0.0, 1.0),)),  # rho2_inf < rho2_0
     design_rule=design_rule,
     gains_origin="tuned: 9 of 36 feasible",
 )

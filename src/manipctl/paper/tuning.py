@@ -1,43 +1,51 @@
-"""Gains for the comparison laws: each law's own design rule, and a grid around it searched
-under one stated objective with the same budget of evaluations for every law.
+"""Gains for the comparison by optimization: every law, the letter's included, searched over
+its own declared space (``Controller.space``) by Optuna with the same budget of evaluations.
 
-OBJECTIVE (the same for every law): among the candidates whose run on the scenario (i)
-reaches the horizon without diverging, (ii) is not flagged as chattering and (iii) commands
-on every joint a peak |tau_n| not above that of the letter's law ``ftnhc-ppc`` on the same
-scenario, the smallest max_i max_{t >= T_s} |x1_i| (ties: the smallest RMS).
+SEARCH: one Optuna study per law, seeded by (``seed``, the law's name), so a law's trials
+do not depend on the other laws, on their order or on ``jobs``. One objective: TPE; several:
+NSGA-II. The first trials are the law's starting points (the scenario's gains -- the letter's
+printed gains for its law -- and its design rule's), so the tuned point is never worse than
+they are; a fixed field keeps the design rule's value, else the scenario's. Trials are asked ``BATCH`` at a time and evaluated by one call of ``evaluate`` (a list of
+gains in, their metrics out: the one place a batch engine replaces).
 
-BUDGET: every law is evaluated ``BUDGET`` times: its design-rule point
-(``Controller.design_rule``, computed from the scenario) and ``BUDGET - 1`` points of its grid
-(``Controller.tuning``; a seeded subsample when the grid is larger, every point when it is
-not). A grid point takes the design rule's value for every field the grid does not list (the
-scenario's, for a law without a rule); points that break the law's own rules (its gains
-dataclass, or its scenario conditions, ``compare.check_conditions``) are not candidates.
+OBJECTIVE (default ``FRONT``): max_i max_{t>=T_s} |x1_i| and max_i max_t |tau_i| (NSGA-II:
+each law's own trade-off front); or ``--objective``: named metrics (``METRICS``, worst joint),
+or ``FILE.py:function`` of the metrics dict returning a number.
 
-The result is the best feasible candidate, with the origin "tuned: k of n feasible"; when no
-candidate is feasible, the law keeps its design-rule gains and the origin says so ("design
-rule (0 of n feasible)"); a law with a rule and no grid gets the rule ("design rule"); a law
-with neither keeps the scenario's gains and its own origin. The candidates run as one study
-per law (``manipctl.studies``) on the local cores.
+CONSTRAINTS (a trial is feasible when all hold; infeasible trials are kept and counted):
+the law's own conditions (its gains dataclass and its scenario conditions,
+``compare.check_conditions``: the theorem's), the funnel kept for the whole run (violation:
+the share of the horizon left after the exit), no chattering, and -- for a single objective
+only, where the peak is not an objective -- the peak |tau_i| at most the cap on every joint
+(for the front: at most ``FRONT_CAP`` times the cap, the region the front is drawn in). The
+cap is the peak of the letter's law with its printed gains on the same scenario. A run
+that diverges or raises is an infeasible trial.
 
-Layer: ``manipctl.paper``, above ``compare``; imports the core's ``simulation``, ``scenario``,
-``controllers``, ``studies`` and ``metrics``. Used by the ``tune`` command and the report
-(``BUDGET``, ``OBJECTIVE``).
+THE TUNED POINT: the feasible trial within the cap with the smallest first objective (ties:
+the trial's number); none such: the scenario's gains, the origin saying so.
+
+Layer: ``manipctl.paper``, above ``compare``; imports the core's ``simulation``,
+``scenario``, ``controllers``, ``metrics``, ``extras`` (Optuna: the ``tune`` extra).
+Used by the ``tune`` command, ``fronts`` and the report.
 """
 
 from __future__ import annotations
 
-import itertools
+import hashlib
 import math
+import multiprocessing as mp
 import re
-import tempfile
+import runpy
+import warnings
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from .. import controllers
 from ..config import as_table
+from ..controllers.base import Configured
+from ..controllers.design import round_sig
 from ..errors import ConfigError
 from ..metrics import worst_joint
 from ..scenario import Scenario
@@ -45,161 +53,403 @@ from ..simulation import compile_all, simulate
 from .compare import check_conditions, with_gains
 
 REFERENCE = "ftnhc-ppc"
-BUDGET = 36
-OBJECTIVE = ("the smallest max_i max_{t>=T_s} |x1_i| (ties: RMS) among the gains whose run "
-             "reaches the horizon without diverging or chattering and whose peak |tau_n| on "
-             "every joint does not exceed that of ftnhc-ppc on the same scenario")
+#: evaluations per law (the same for every law)
+BUDGET = 200
+#: trials asked and evaluated together
+BATCH = 10
+#: NSGA-II's population
+POPULATION = 20
+#: the default objectives: tracking after T_s against peak torque
+FRONT = ("max_abs_error_after_Ts", "max_abs_torque")
+#: the metrics an objective may name (worst joint of a per-joint one), all minimized
+METRICS = {
+    "max_abs_error_after_Ts": "max_i max_{t>=T_s} |x1_i| (rad)",
+    "rms_error_after_Ts": "max_i RMS_{t>=T_s} x1_i (rad)",
+    "max_abs_error": "max_i max_t |x1_i| (rad)",
+    "max_abs_torque": "max_i max_t |tau_i| (N m)",
+    "rms_torque": "max_i RMS tau_i (N m)",
+    "torque_tv_rate": "max_i total variation of tau_i per second (N m/s)",
+    "control_energy": "max_i int tau_i^2 dt",
+    "settling_time": "max_i settling time (s)",
+    "max_abs_error_fault_window": "max_i max |x1_i| in the 1 s after the last fault (rad)",
+}
+#: an objective's value where the run has none (it stopped, diverged, or was not run)
+PENALTY = 1e6
+CONSTRAINTS = ("conditions", "funnel", "chattering", "cap")
+#: the front is searched up to this multiple of the cap
+FRONT_CAP = 3.0
 
 
+# ------------------------------------------------------------------- the objective
 @dataclass(frozen=True)
-class Candidate:
+class Objective:
+    """What a trial minimizes: named metrics, or ``function(metrics) -> number``."""
+
+    names: tuple = FRONT
+    function: Callable | None = None
+    label: str = ""
+
+    @property
+    def size(self) -> int:
+        return 1 if self.function is not None else len(self.names)
+
+    @property
+    def text(self) -> str:
+        if self.function is not None:
+            return self.label
+        return ", ".join(f"{n} ({METRICS[n]})" for n in self.names)
+
+    @property
+    def capped(self) -> bool:
+        """The peak-torque cap is a constraint (it is not an objective)."""
+        return self.function is not None or "max_abs_torque" not in self.names
+
+    def values(self, metrics: dict) -> tuple:
+        if self.function is None:
+            return tuple(_number(metrics.get(n)) for n in self.names)
+        try:
+            value = self.function(metrics)
+        except Exception as err:  # noqa: BLE001 - the user's function, named in one line
+            raise ConfigError(f"--objective {self.label}: raised {type(err).__name__}: "
+                              f"{err}") from None
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"--objective {self.label}: returned {type(value).__name__} "
+                              f"({value!r}), expected a number")
+        return (float(value) if math.isfinite(value) else PENALTY,)
+
+
+def _number(value) -> float:
+    v = worst_joint(value, missing="none") if value is not None else None
+    return float(v) if v is not None and math.isfinite(v) else PENALTY
+
+
+def parse_objective(text: str | None) -> Objective:
+    """``--objective``: metric names, comma-separated, or ``FILE.py:function``."""
+    if not text:
+        return Objective()
+    if ":" in text and text.split(":", 1)[0].endswith(".py"):
+        file, name = text.rsplit(":", 1)
+        path = Path(file)
+        if not path.is_file():
+            raise ConfigError(f"--objective {text}: no such file {file}")
+        try:
+            namespace = runpy.run_path(str(path))
+        except Exception as err:  # noqa: BLE001 - the user's file, named in one line
+            raise ConfigError(f"--objective {text}: importing {file} raised "
+                              f"{type(err).__name__}: {err}") from None
+        fn = namespace.get(name)
+        if not callable(fn):
+            raise ConfigError(f"--objective {text}: {file} defines no function {name!r}")
+        return Objective((), fn, text)
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    unknown = [n for n in names if n not in METRICS]
+    if not names or unknown:
+        raise ConfigError(f"--objective: unknown metric {', '.join(unknown) or repr(text)}; "
+                          f"expected {', '.join(METRICS)}, or FILE.py:function")
+    if len(set(names)) != len(names):
+        raise ConfigError(f"--objective: {text}: a metric named twice")
+    return Objective(names, None, text)
+
+
+def check_budget(budget: int, seed: int) -> None:
+    if budget < 1:
+        raise ConfigError(f"--budget: must be >= 1 (got {budget})")
+    if seed < 0:
+        raise ConfigError(f"--seed: must be >= 0 (got {seed})")
+
+
+# ------------------------------------------------------------------- a trial
+@dataclass(frozen=True)
+class Trial:
+    """One evaluated candidate: its gains, what it measured and its constraints."""
+
+    number: int
     values: dict
+    objectives: tuple
+    violations: dict            # constraint -> amount (> 0: violated)
     status: str
-    chattering: bool
     final_time: float
-    error: float | None          # max_i max_{t>=T_s} |x1_i|
-    rms: float | None
+    error: float | None         # max_i max_{t>=T_s} |x1_i|
     peak: list
-    feasible: bool
-    rule: bool = False           # the design-rule point
+    within_cap: bool
+    message: str = ""
+
+    @property
+    def feasible(self) -> bool:
+        return all(v <= 0.0 for v in self.violations.values())
+
+    def document(self) -> dict:
+        return {**self.__dict__, "feasible": self.feasible}
 
 
+def judge(number: int, values: dict, metrics: dict, cap, objective: Objective,
+          horizon: float) -> Trial:
+    """A trial from its run's metrics (``status`` "invalid": its gains broke the law's own
+    conditions and it was not run), against the constraints (module docstring)."""
+    status = metrics.get("status", "error")
+    peak = list(metrics.get("max_abs_torque") or [None] * len(cap))
+    within = all(p is not None and p <= c * (1 + 1e-9) for p, c in zip(peak, cap, strict=True))
+    kept = status == "ok" and bool(metrics.get("horizon_reached"))
+    exit_time = metrics.get("first_violation_time", metrics.get("final_time")) or 0.0
+    violations = {
+        "conditions": 1.0 if status == "invalid" else 0.0,
+        "funnel": 0.0 if kept else (1.0 if status in ("invalid", "error", "diverged")
+                                    else max(1e-6, 1.0 - float(exit_time) / horizon)),
+        "chattering": 1.0 if metrics.get("chattering") else 0.0,
+    }
+    limit = 1.0 if objective.capped else FRONT_CAP
+    worst = max((p / c for p, c in zip(peak, cap, strict=True) if p is not None),
+                default=math.inf)
+    violations["cap"] = max(0.0, worst / limit - 1.0) if peak and None not in peak else 1.0
+    runnable = status not in ("invalid", "error")
+    objectives = objective.values(metrics) if runnable else (PENALTY,) * objective.size
+    return Trial(number, values, objectives, violations, status,
+                 float(metrics.get("final_time") or 0.0),
+                 worst_joint(metrics.get("max_abs_error_after_Ts"), missing="none")
+                 if runnable else None, peak, within and runnable,
+                 metrics.get("message", ""))
+
+
+# ------------------------------------------------------------------- evaluation
+def evaluate(scenario: Scenario, name: str, points: list[dict]) -> list[dict]:
+    """The metrics of a run of law ``name`` with each set of gains of ``points`` on
+    ``scenario`` ({"status": "invalid", "message"} where the gains break the law's own
+    conditions, {"status": "error", ...} where the run raised): the one evaluation of the
+    tuning, a list in and a list out, so that a batch engine can replace it."""
+    ctrl = controllers.get(name)
+    out = []
+    for values in points:
+        try:
+            gains = ctrl.make_gains(values)
+            check_conditions(with_gains(scenario, name, **values), [name])
+        except ConfigError as err:
+            out.append({"status": "invalid", "message": str(err)})
+            continue
+        try:
+            out.append(simulate(scenario, Configured(ctrl, gains)).metrics)
+        except Exception as err:  # noqa: BLE001 - a trial that fails is counted, not fatal
+            out.append({"status": "error", "message": f"{type(err).__name__}: {err}"})
+    return out
+
+
+# ------------------------------------------------------------------- the search
 @dataclass(frozen=True)
 class Tuned:
     controller: str
-    gains: object
+    values: dict
     origin: str
-    feasible: bool
-    candidates: list = field(default_factory=list)
-    reference_peak: list = field(default_factory=list)
-    rule: dict | None = None
+    trials: list = field(default_factory=list)
+    cap: list = field(default_factory=list)
+    seed: int = 0
+    sampler: str = ""
+    start: dict = field(default_factory=dict)
+    best: int | None = None            # the number of the tuned trial
+
+    @property
+    def gains(self):
+        return controllers.get(self.controller).make_gains(self.values)
 
     @property
     def n_feasible(self) -> int:
-        return sum(c.feasible for c in self.candidates)
+        return sum(t.feasible for t in self.trials)
+
+    def document(self) -> dict:
+        return {"controller": self.controller, "gains": self.values, "origin": self.origin,
+                "seed": self.seed, "sampler": self.sampler, "start": self.start,
+                "best": self.best, "cap": self.cap, "feasible": self.n_feasible,
+                "trials": [t.document() for t in self.trials]}
 
 
-def judge(values: dict, metrics: dict, reference_peak, rule: bool = False) -> Candidate:
-    """A candidate from its run's metrics, against the objective's constraints."""
-    peak = metrics.get("max_abs_torque") or [None] * len(reference_peak)
-    reached = bool(metrics.get("horizon_reached")) and metrics.get("status") != "diverged"
-    within = all(p is not None and p <= r * (1 + 1e-9)
-                 for p, r in zip(peak, reference_peak, strict=True))
-    chattering = bool(metrics.get("chattering"))
-    return Candidate(values=values, status=metrics.get("status", "error"),
-                     chattering=chattering, final_time=metrics.get("final_time") or 0.0,
-                     error=worst_joint(metrics.get("max_abs_error_after_Ts"), missing="none"),
-                     rms=worst_joint(metrics.get("rms_error_after_Ts"), missing="none"),
-                     peak=peak, feasible=bool(reached and not chattering and within),
-                     rule=rule)
+def law_seed(seed: int, name: str) -> int:
+    """The seed of law ``name``'s sampler: stable across runs, laws and job counts."""
+    return int.from_bytes(hashlib.sha256(f"{seed}:{name}".encode()).digest()[:4], "big")
 
 
-def _key(c: Candidate):
-    inf = math.inf
-    return (c.error if c.error is not None else inf, c.rms if c.rms is not None else inf)
+def _optuna():
+    from ..extras import require
+
+    optuna = require("tune", "optuna")
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    return optuna
 
 
-def select(candidates: list[Candidate]) -> Candidate | None:
-    """The best feasible candidate (the objective), or None."""
-    feasible = [c for c in candidates if c.feasible]
-    return min(feasible, key=_key) if feasible else None
+def _violations(trial) -> list:
+    return list(trial.user_attrs.get("violations", [1.0]))
 
 
-def _admissible(scenario: Scenario, name: str, values: dict) -> bool:
-    try:
-        check_conditions(with_gains(scenario, name, **values), [name])
-    except ConfigError:
-        return False
-    return True
+def sampler_for(objective: Objective, seed: int, budget: int):
+    optuna = _optuna()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")          # constraints_func is "experimental"
+        if objective.size == 1:
+            return optuna.samplers.TPESampler(
+                seed=seed, constraints_func=_violations, constant_liar=True,
+                n_startup_trials=max(1, min(20, budget // 5)))
+        return optuna.samplers.NSGAIISampler(
+            seed=seed, constraints_func=_violations,
+            population_size=max(2, min(POPULATION, budget // 4)))
 
 
-def candidates(scenario: Scenario, name: str, budget: int = BUDGET) -> tuple[dict | None,
-                                                                              list[dict]]:
-    """(the design-rule point or None, the grid points evaluated with it): at most
-    ``budget`` points in all (module docstring)."""
+def _bounds(space, ratio) -> tuple[float, float]:
+    """The range of num/den searched for ``ratio`` (strict ends nudged inside)."""
+    num, den = space.ranges[ratio.num], space.ranges[ratio.den]
+    lo = max(ratio.low, num.low / den.high)
+    hi = num.high / den.low if ratio.high is None else min(ratio.high, num.high / den.low)
+    eps = 1e-9 * max(1.0, abs(lo), abs(hi))
+    return (lo + eps if lo == ratio.low else lo), (hi - eps if hi == ratio.high else hi)
+
+
+def _suggest_range(trial, key, rng):
+    if rng.integer:
+        low = math.ceil(rng.low)
+        step = 2 if rng.odd else 1
+        if rng.odd and low % 2 == 0:
+            low += 1
+        high = low + step * ((math.floor(rng.high) - low) // step)
+        return trial.suggest_int(key, low, high, step=step)
+    # 4 significant figures: the gains as a scenario file writes them, run as written
+    return rng.clip(round_sig(trial.suggest_float(key, rng.low, rng.high, log=rng.log)))
+
+
+def suggest(trial, space, base: dict) -> tuple[dict, str]:
+    """(gains for ``trial`` from ``space``, the fixed fields from ``base``; "" or why the
+    sample has no valid gains)."""
+    values = dict(base)
+    for key, rng in space.ranges.items():
+        if space.ratio_of(key) is None:
+            values[key] = _suggest_range(trial, key, rng)
+    for ratio in space.ratios:
+        rng, den = space.ranges[ratio.num], values[ratio.den]
+        lo, hi = _bounds(space, ratio)
+        u = trial.suggest_float(f"{ratio.num}/{ratio.den}", lo, hi,
+                                log=rng.log or space.ranges[ratio.den].log)
+        if rng.integer:
+            found = rng.values_between(ratio.low * den,
+                                       math.inf if ratio.high is None else ratio.high * den)
+            if not found:
+                return values, f"no {ratio.num} in its range meets {ratio.text()} at " \
+                               f"{ratio.den} = {den}"
+            values[ratio.num] = min(found, key=lambda v: (abs(v - u * den), v))
+        else:
+            values[ratio.num] = rng.clip(round_sig(u * den))
+            if not ratio.holds(values[ratio.num], den):
+                return values, f"no {ratio.num} in its range meets {ratio.text()} at " \
+                               f"{ratio.den} = {den:g}"
+    return values, ""
+
+
+def start_params(space, start: dict) -> dict:
+    """The trial parameters that give the gains ``start`` (enqueued as the first trial)."""
+    params = {k: start[k] for k in space.ranges if space.ratio_of(k) is None}
+    for ratio in space.ratios:
+        params[f"{ratio.num}/{ratio.den}"] = start[ratio.num] / start[ratio.den]
+    return params
+
+
+def starting_points(scenario: Scenario, name: str) -> list[dict]:
+    """The gains the search starts from: the scenario's (the letter's printed gains for its
+    law, the shipped tuned ones for the others) and the law's design rule's, when it has
+    one and they differ."""
     ctrl = controllers.get(name)
-    rule = ctrl.design_rule(scenario) if ctrl.design_rule else None
-    if rule is not None and not _admissible(scenario, name, rule):
-        raise ConfigError(f"controllers.{name}: its design rule gives gains that break its "
-                          f"own conditions on this scenario ({rule})")
-    base = rule or scenario.gains(name).values()
-    grid = dict(ctrl.tuning)
-    points = [{**base, **dict(zip(grid, combo, strict=True))}
-              for combo in itertools.product(*grid.values())] if grid else []
-    points = [p for p in points if p != rule and _admissible(scenario, name, p)]
-    room = budget - (rule is not None)
-    if len(points) > room:
-        picks = np.sort(np.random.default_rng(0).choice(len(points), room, replace=False))
-        points = [points[i] for i in picks]
-    return rule, points
+    own = scenario.gains(name).values()
+    rule = {**own, **ctrl.design_rule(scenario)} if ctrl.design_rule else None
+    return [own] + ([rule] if rule is not None and rule != own else [])
 
 
-def _override(name: str, key: str, value) -> str:
-    return f"controllers.{name}.{key}={_toml_value(value)}"
+def search(scenario: Scenario, name: str, cap, *, budget: int = BUDGET, seed: int = 0,
+           objective: Objective | None = None,
+           progress: Callable[[int, int], None] | None = None,
+           evaluator: Callable = evaluate) -> Tuned:
+    """One law's study (module docstring)."""
+    optuna = _optuna()
+    objective = objective or Objective()
+    ctrl = controllers.get(name)
+    starts = starting_points(scenario, name)
+    start = starts[0]
+    if ctrl.space is None:
+        return Tuned(name, scenario.gains(name).values(), ctrl.gains_origin, [], list(cap),
+                     seed, "", start)
+    s = law_seed(seed, name)
+    sampler = sampler_for(objective, s, budget)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        study = optuna.create_study(directions=["minimize"] * objective.size, sampler=sampler)
+        for point in starts:
+            study.enqueue_trial(start_params(ctrl.space, point))
+        trials: list[Trial] = []
+        while len(trials) < budget:
+            asked = [study.ask() for _ in range(min(BATCH, budget - len(trials)))]
+            points = [suggest(t, ctrl.space, starts[-1]) for t in asked]
+            runnable = [p for p, why in points if not why]
+            measured = iter(evaluator(scenario, name, runnable))
+            for t, (values, why) in zip(asked, points, strict=True):
+                metrics = ({"status": "invalid", "message": why} if why else next(measured))
+                trial = judge(t.number, values, metrics, cap, objective,
+                              scenario.sim.horizon)
+                t.set_user_attr("violations", [trial.violations[k] for k in CONSTRAINTS
+                                               if k in trial.violations])
+                study.tell(t, list(trial.objectives))
+                trials.append(trial)
+            if progress:
+                progress(len(trials), budget)
+    best = select(trials)
+    if best is None:
+        origin = (f"the scenario's gains (none of {len(trials)} trials feasible within the "
+                  f"cap; {type(sampler).__name__.removesuffix('Sampler')} seed {seed})")
+        values = start
+    else:
+        origin = (f"tuned: {type(sampler).__name__.removesuffix('Sampler')} seed {seed}, "
+                  f"{sum(t.feasible for t in trials)} of {len(trials)} feasible")
+        values = best.values
+    return Tuned(name, values, origin, trials, list(cap), seed,
+                 type(sampler).__name__, start, best.number if best else None)
 
 
-def evaluate(scenario: Scenario, name: str, points: list[dict], reference_peak,
-             rule_index: int | None = None, jobs: int | None = None,
-             progress: Callable[[int, int], None] | None = None,
-             on_compile=None) -> list[Candidate]:
-    """Run every point (one study on the local cores) and judge it."""
-    from ..studies import builders, study
-    from ..studies.spec import StudySpec
-    from ..studies.store import Store
-
-    if not points:
-        return []
-    spec = StudySpec(kind="sweep", scenario=scenario.to_table(), controllers=(name,),
-                     points=tuple(tuple(_override(name, k, v) for k, v in as_table(p).items())
-                                  for p in points),
-                     record_every=scenario.sim.record_every,
-                     laws=builders.law_sources([name]))
-    spec.validate()
-    with tempfile.TemporaryDirectory(prefix="manipctl-tune-") as tmp:
-        out = Path(tmp) / "study"
-        study.run(spec, out, jobs=jobs, progress=progress, figures=False,
-                  on_compile=on_compile)
-        with Store(out) as store:
-            rows = {r["point"]: r for r in store.rows()}
-    return [judge(p, rows[i]["metrics"] or {"status": rows[i]["status"]}, reference_peak,
-                  rule=i == rule_index) for i, p in enumerate(points)]
+def select(trials: list[Trial]) -> Trial | None:
+    """The tuned trial: feasible, within the cap, the smallest first objective."""
+    fit = [t for t in trials if t.feasible and t.within_cap]
+    return min(fit, key=lambda t: (t.objectives[0], t.number)) if fit else None
 
 
-def tune(scenario: Scenario, names=None, budget: int = BUDGET, jobs: int | None = None,
+def reference_cap(scenario: Scenario, on_compile=None) -> tuple[list, dict]:
+    """(the peak |tau_i| of the letter's law with the scenario's gains, its metrics)."""
+    metrics = simulate(scenario, REFERENCE, on_compile=on_compile).metrics
+    return list(metrics["max_abs_torque"]), metrics
+
+
+def tune(scenario: Scenario, names=None, *, budget: int = BUDGET, seed: int = 0,
+         objective: Objective | None = None, jobs: int | None = None,
          progress: Callable[[str, int, int], None] | None = None,
          on_compile=None) -> list[Tuned]:
-    """The gains of every controller in ``names`` (default: every registered one but the
-    letter's law) by its design rule and the objective (module docstring); ``on_compile``
-    around a first compilation (``engine.first_call``)."""
-    names = list(names or [n for n in controllers.names() if n != REFERENCE])
-    # the arm's loop and every law's entry, side by side on the cores, announced once
-    compile_all(scenario, [REFERENCE, *names], on_compile)
-    reference = simulate(scenario, REFERENCE, on_compile=on_compile).metrics["max_abs_torque"]
-    out = []
-    for name in names:
-        ctrl = controllers.get(name)
-        rule, grid = candidates(scenario, name, budget)
-        if rule is None and not grid:
-            out.append(Tuned(name, scenario.gains(name), ctrl.gains_origin, True, [],
-                             reference))
-            continue
-        points = ([rule] if rule is not None else []) + grid
-        cands = evaluate(scenario, name, points, reference,
-                         rule_index=0 if rule is not None else None, jobs=jobs,
-                         progress=(lambda d, t, n=name: progress(n, d, t)) if progress
-                         else None, on_compile=on_compile) if grid else []
-        best = select(cands)
-        if best is not None:
-            origin = f"tuned: {sum(c.feasible for c in cands)} of {len(cands)} feasible"
-            values = best.values
-        else:
-            origin = ("design rule" if not cands else
-                      f"design rule (0 of {len(cands)} feasible)")
-            values = rule if rule is not None else scenario.gains(name).values()
-        gains = ctrl.make_gains(values)
-        out.append(Tuned(name, gains, origin, best is not None or not cands, cands,
-                         reference, rule))
-    return out
+    """Every law of ``names`` (default: every registered one, the letter's included) tuned
+    with the same budget (module docstring); ``jobs`` laws side by side (each law's study
+    is sequential, so the result does not depend on ``jobs``)."""
+    check_budget(budget, seed)
+    _optuna()                                  # a missing extra is one line, before any run
+    objective = objective or Objective()
+    names = list(names or controllers.names())
+    compile_all(scenario, list(dict.fromkeys([REFERENCE, *names])), on_compile)
+    cap, ref_metrics = reference_cap(scenario, on_compile)
+    objective.values(ref_metrics)              # a user's objective checked before tuning
+    tasks = [n for n in names if controllers.get(n).space is not None]
+    jobs = max(1, min(jobs or 1, len(tasks) or 1))
+    done = {}
+    if jobs == 1:
+        for n in tasks:
+            done[n] = search(scenario, n, cap, budget=budget, seed=seed, objective=objective,
+                             progress=(lambda d, t, n=n: progress(n, d, t)) if progress
+                             else None)
+    else:
+        # fork: the workers inherit the compiled loop and the laws loaded from files
+        with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
+            futures = {n: pool.submit(search, scenario, n, cap, budget=budget, seed=seed,
+                                      objective=objective) for n in tasks}
+            for n, fut in futures.items():
+                done[n] = fut.result()
+                if progress:
+                    progress(n, budget, budget)
+    return [done.get(n) or search(scenario, n, cap, budget=budget, seed=seed,
+                                  objective=objective) for n in names]
 
 
 # ---------------------------------------------------------------------- TOML

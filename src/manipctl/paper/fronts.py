@@ -1,0 +1,147 @@
+"""Each law's trade-off front from its tuning trials: tracking after T_s against peak torque,
+the front's hypervolume against one stated reference point, and the best-so-far curve.
+
+FRONT: the feasible trials of a law (its conditions, the funnel kept, no chattering, peak
+within ``tuning.FRONT_CAP`` times the cap) that no other such trial beats in both
+max_i max_{t>=T_s} |x1_i| and max_i max_t |tau_i|.
+
+HYPERVOLUME (``REFERENCE_POINT``): the area a front dominates in the plane
+(u, v) = (log10(e / rho_T), peak / cap), with e the error after T_s, rho_T the funnel's final
+width and cap the largest joint's cap (the letter's printed law's peak), up to the reference
+point (0, FRONT_CAP): e = rho_T (the funnel's width) and three times the cap. Errors below
+rho_T / 10^4 count as rho_T / 10^4 (u >= -4), so the largest value is 4 x FRONT_CAP = 12.
+
+BEST SO FAR: after each evaluation, the smallest error after T_s among the trials so far
+that are feasible within the cap (the tuned point's criterion): flat at the end means the
+budget was enough for that criterion.
+
+Layer: ``manipctl.paper``, above ``tuning`` (its trials) and ``plots``'s siblings; imports
+``style``, ``io`` and ``figures`` for the figure. Used by the ``tune`` command (its JSON) and
+the report.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .tuning import FRONT_CAP, REFERENCE
+
+#: the hypervolume's reference point in (log10(e / rho_T), peak / cap)
+REFERENCE_POINT = (0.0, FRONT_CAP)
+#: the smallest u counted (e = rho_T / 10^4)
+FLOOR = -4.0
+
+
+def _point(t: dict, rho_T: float, cap: float) -> tuple[float, float] | None:
+    err, peak = t.get("error"), t.get("peak") or []
+    if err is None or not peak or None in peak:
+        return None
+    return max(FLOOR, math.log10(max(err, 1e-300) / rho_T)), max(peak) / cap
+
+
+def front(trials: list[dict]) -> list[dict]:
+    """The non-dominated feasible trials (error after T_s, worst-joint peak), by peak."""
+    pts = [(t["error"], max(t["peak"]), t) for t in trials
+           if t.get("feasible") and t.get("error") is not None and None not in t["peak"]]
+    out = [t for e, p, t in pts
+           if not any((e2 <= e and p2 <= p) and (e2 < e or p2 < p) for e2, p2, _ in pts)]
+    return sorted(out, key=lambda t: (max(t["peak"]), t["error"]))
+
+
+def hypervolume(points, reference=REFERENCE_POINT) -> float:
+    """The area dominated by ``points`` (minimized, 2-D) up to ``reference``."""
+    rx, ry = reference
+    inside = sorted((x, y) for x, y in points if x < rx and y < ry)
+    area, best_y = 0.0, ry
+    for i, (x, y) in enumerate(inside):
+        best_y = min(best_y, y)
+        nxt = inside[i + 1][0] if i + 1 < len(inside) else rx
+        area += (nxt - x) * (ry - best_y)
+    return area
+
+
+def best_so_far(trials: list[dict]) -> list[float | None]:
+    """After each trial, the smallest error after T_s of the feasible trials within the
+    cap so far (None until the first)."""
+    out, best = [], None
+    for t in trials:
+        if t.get("feasible") and t.get("within_cap") and t.get("error") is not None:
+            best = t["error"] if best is None else min(best, t["error"])
+        out.append(best)
+    return out
+
+
+def summary(law: dict, rho_T: float) -> dict:
+    """A law's front, hypervolume and best-so-far curve from its tuning document."""
+    cap = max(law["cap"]) if law.get("cap") else math.nan
+    fr = front(law["trials"])
+    pts = [p for p in (_point(t, rho_T, cap) for t in fr) if p is not None]
+    return {"front": [{"number": t["number"], "error": t["error"], "peak": max(t["peak"]),
+                       "values": t["values"]} for t in fr],
+            "hypervolume": hypervolume(pts) if law["trials"] else None,
+            "best_so_far": best_so_far(law["trials"]),
+            "evaluations": len(law["trials"]),
+            "feasible": sum(bool(t.get("feasible")) for t in law["trials"]),
+            "infeasible": {k: sum(t["violations"].get(k, 0) > 0 for t in law["trials"])
+                           for k in ("conditions", "funnel", "chattering", "cap")}}
+
+
+def document(scenario, tuned, objective, budget: int, seed: int, seconds: float) -> dict:
+    """The tuning results file: the settings, every law's trials, gains and front."""
+    rho_T = float(min(scenario.funnel_table(len(scenario.initial.q))[:, 2]))
+    laws = {t.controller: t.document() for t in tuned}
+    for name, law in laws.items():
+        law.update(summary(law, rho_T) if law["trials"] else {})
+    return {"scenario": scenario.name, "model": scenario.plant.model, "budget": budget,
+            "seed": seed, "objective": objective.text, "reference": REFERENCE,
+            "rho_T": rho_T, "front_cap": FRONT_CAP,
+            "hypervolume_reference": {"point": list(REFERENCE_POINT),
+                                      "axes": "(log10(e / rho_T), peak / cap)",
+                                      "floor": FLOOR},
+            "wall_time_s": seconds, "laws": laws}
+
+
+def figure(doc: dict):
+    """All laws' fronts on one plane, and each law's best-so-far curve."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .. import figures, style
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(figures.WIDTH * 1.6, 3.8),
+                                 layout="constrained")
+    for name, law in doc["laws"].items():
+        if not law.get("trials"):
+            continue
+        colour = style.colour(name)
+        fr = law.get("front") or []
+        if fr:
+            ax.step([p["peak"] for p in fr], [p["error"] for p in fr], "o-", where="post",
+                    color=colour, ms=3, lw=1.0,
+                    label=f"{name} (HV {law['hypervolume']:.2f})")
+        curve = law.get("best_so_far") or []
+        xs = [i + 1 for i, v in enumerate(curve) if v is not None]
+        if xs:
+            bx.step(xs, [v for v in curve if v is not None], where="post", color=colour,
+                    lw=1.0, label=name)
+    caps = [max(law["cap"]) for law in doc["laws"].values() if law.get("cap")]
+    if caps:
+        ax.axvline(caps[0], color=style.REFERENCE, ls="--", lw=0.8)
+        ax.annotate("cap", (caps[0], 1), xycoords=("data", "axes fraction"),
+                    ha="left", va="top", fontsize=8)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(r"peak $|\tau_i|$, worst joint (N m)")
+    ax.set_ylabel(r"max $|x_{1,i}|$ after $T_s$, worst joint (rad)")
+    ax.set_title("each law's front (feasible trials)", fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    bx.set_yscale("log")
+    bx.set_xlabel("evaluations")
+    bx.set_ylabel(r"best max $|x_{1,i}|$ after $T_s$ within the cap (rad)")
+    bx.set_title("best so far", fontsize=9)
+    fig.suptitle(f"Tuning on {doc['scenario']} ({doc['model']} plant): {doc['budget']} "
+                 f"evaluations per law, seed {doc['seed']}; HV reference point "
+                 f"(e = rho_T, {doc['front_cap']:g} x cap)", fontsize=9)
+    return fig
