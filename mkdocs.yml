@@ -28,6 +28,7 @@ nav:
       - Reading of the letter: reading/letter.md
       - Reading of the comparison laws: reading/laws.md
   - The comparison: comparison/report.md
+  - Tuning by optimization: tuning.md
   - Studies: studies.md
   - Batches and the GPU route: gpu.md
   - Reference trajectories: trajectories.md

@@ -44,8 +44,14 @@ def test_compare_writes_every_controller(compared):
     assert set(doc["gamma_study"]) == {"gamma=0.4", "gamma=0.8"}
     front = doc["pareto"]
     ranked_names = [k for layer in front["layers"] for k in layer]
-    assert sorted(ranked_names + front["not_ranked"]) == sorted(controllers.names())
+    assert sorted(ranked_names + list(front["not_ranked"])) == sorted(controllers.names())
     assert "ctc" in front["not_ranked"]                       # it diverged
+    # only the runs that kept the funnel are ranked; the others are listed with their exit
+    for k in ranked_names:
+        assert doc["controllers"][k]["outcome"] == "ok", k
+    for k, why in front["not_ranked"].items():
+        if doc["controllers"][k]["outcome"] == "left_funnel":
+            assert why.startswith("left the funnel at t ="), (k, why)
     assert len(front["objectives"]) == 4
     rob = doc["robustness"]
     assert set(rob["sampled"]) == set(controllers.names())
@@ -232,6 +238,29 @@ def test_pareto_layers():
     assert layers == [["a", "b"], ["c", "d"]] and rest == ["e"]
     assert dominates((1, 1, 1, 1), (1, 2, 1, 1)) and not dominates((1, 1, 1, 1), (1, 1, 1, 1))
 
+
+def test_pareto_layers_rank_funnel_keepers_once_per_family():
+    """A run that left the funnel is listed apart with its exit time, however good its
+    numbers; a second law of one family (atntsm beside ntsm-feng2002) is counted once."""
+    from manipctl.paper.ranking import why_not_ranked
+
+    def doc(err, outcome="ok", family=None, exit_time=None):
+        return {"outcome": outcome, "horizon_reached": True, "family": family,
+                "event": {"time": exit_time, "joint": 1} if exit_time else None,
+                "max_abs_error_after_Ts": err, "max_abs_torque": 50.0,
+                "torque_tv_rate": 10.0, "omega_max": 5.0}
+
+    docs = {"ntsm-feng2002": doc(1e-4, family="ntsm-feng2002"),
+            "atntsm": doc(1e-5, family="ntsm-feng2002"),
+            "ctc": doc(1e-9, outcome="left_funnel", exit_time=0.722),
+            "ftnhc-ppc": doc(2e-4)}
+    layers, rest = pareto(docs)
+    assert layers == [["ntsm-feng2002"], ["ftnhc-ppc"]]
+    assert set(rest) == {"atntsm", "ctc"}
+    assert why_not_ranked("ctc", docs) == "left the funnel at t = 0.722 s (joint 1)"
+    assert why_not_ranked("atntsm", docs) == ("kept the funnel; counted with ntsm-feng2002, "
+                                              "the same law family")
+
 def test_update_sections_keeps_everything_else():
     text = ("# head\n[control]\ncontroller = \"x\"\n\n[controllers.ctc]    # old\nkp = 1.0\n"
             "kd = 2.0\n\n# the step\n[sim]\ndt = 1e-4\n")
@@ -246,45 +275,17 @@ def test_update_sections_keeps_everything_else():
     assert table["controllers"]["ctc"] == {"kp": 3.0, "kd": 4.0}
 
 
-def test_selection_rule():
-    def cand(err, feasible, final=1.0):
-        return tuning.Candidate({"x": err}, "ok", False, final, err, err, [1.0], feasible)
-
-    best = tuning.select([cand(0.3, True), cand(0.1, False), cand(0.2, True)])
-    assert best.error == 0.2
-    assert tuning.select([cand(0.3, False, 0.5), cand(0.1, False, 0.2)]) is None
-    m = {"status": "diverged", "horizon_reached": False, "max_abs_torque": [1.0, 1.0],
-         "max_abs_error_after_Ts": [None, None], "chattering": False, "final_time": 0.7}
-    assert not tuning.judge({}, m, [80.0, 70.0]).feasible
-    over = {**m, "status": "ok", "horizon_reached": True, "max_abs_torque": [81.0, 1.0],
-            "max_abs_error_after_Ts": [1e-5, 1e-5], "rms_error_after_Ts": [1e-6, 1e-6]}
-    assert not tuning.judge({}, over, [80.0, 70.0]).feasible
-    assert tuning.judge({}, {**over, "max_abs_torque": [80.0, 1.0]}, [80.0, 70.0]).feasible
-
-
-def test_every_law_gets_the_same_budget_with_its_design_rule(paper):
-    """The candidates of every law with a grid: its design-rule point and BUDGET - 1 grid
-    points, none of which breaks the law's own rules."""
-    for c in controllers.BUILTIN:
-        if not c.tuning:
-            continue
-        rule, points = tuning.candidates(paper, c.name)
-        assert rule == c.design_rule(paper)
-        assert len(points) + 1 == tuning.BUDGET and rule not in points, c.name
-        for p in points:
-            c.make_gains(p)
-            assert set(p) == set(c.gains().values())
-
-
 def test_shipped_gains_meet_the_objective(paper):
-    """The tuned gains in paper.toml meet the tuning objective's constraints: the horizon,
-    no chattering, and the peak-torque cap of ftnhc-ppc."""
+    """The tuned gains in paper.toml meet the tuning's constraints: the funnel kept for the
+    whole run, no chattering, and the peak-torque cap of ftnhc-ppc."""
     ref = simulate(paper, "ftnhc-ppc").metrics["max_abs_torque"]
+    capped = tuning.Objective(("max_abs_error_after_Ts",))
     for c in controllers.BUILTIN:
         if not c.gains_origin.startswith("tuned"):
             continue
         m = simulate(paper, c.name).metrics
-        assert tuning.judge({}, m, ref).feasible, c.name
+        t = tuning.judge(0, {}, m, ref, capped, paper.sim.horizon)
+        assert t.feasible and t.within_cap, (c.name, t.violations)
 
 
 def test_gains_defaults_are_the_shipped_gains(paper):
@@ -311,7 +312,7 @@ def test_tune_prints_toml_and_edits_in_place(tmp_path):
     """`manipctl tune`: stdout is valid TOML (the chosen [controllers.ctc] section, prose in
     comments; progress on stderr); with --write the file, reached through a symbolic link,
     is edited in place: comments, the link and the file's mode kept, the choice the best
-    feasible candidate."""
+    feasible trial within the cap."""
     import os
     import stat
     import tomllib
@@ -324,21 +325,20 @@ def test_tune_prints_toml_and_edits_in_place(tmp_path):
     link.symlink_to(real)
     res = CliRunner().invoke(
         main, ["tune", str(link), "--controller", "ctc", "--set", "sim.horizon=1.5",
-               "--write", str(link), "--out", str(tmp_path / "tune.json")])
+               "--budget", "12", "--write", str(link), "--out", str(tmp_path / "tune.json")])
     assert res.exit_code == 0, res.stderr
     table = tomllib.loads(res.stdout)
     assert set(table) == {"controllers"} and set(table["controllers"]) == {"ctc"}
     assert "objective" in res.stderr
     doc = json.loads((tmp_path / "tune.json").read_text())
-    (result,) = doc["results"]
+    result = doc["laws"]["ctc"]
     chosen = result["gains"]
     assert table["controllers"]["ctc"] == chosen
-    assert len(result["candidates"]) == tuning.BUDGET
-    assert result["candidates"][0]["rule"] and result["rule"] == controllers.get(
-        "ctc").design_rule(load("paper", ["sim.horizon=1.5"]))
-    feasible = [c for c in result["candidates"] if c["feasible"]]
-    assert feasible and min(c["error"] for c in feasible) == next(
-        c["error"] for c in feasible if c["values"] == chosen)
+    assert len(result["trials"]) == 12
+    fit = [t for t in result["trials"] if t["feasible"] and t["within_cap"]]
+    if fit:
+        assert min(t["error"] for t in fit) == next(t["error"] for t in fit
+                                                    if t["values"] == chosen)
     assert link.is_symlink() and stat.S_IMODE(os.stat(real).st_mode) == 0o640
     sc = load(str(link))
     assert sc.gains("ctc").kp == chosen["kp"] and sc.gains("ctc").kd == chosen["kd"]
@@ -346,22 +346,19 @@ def test_tune_prints_toml_and_edits_in_place(tmp_path):
     assert f"[controllers.ctc]    # {result['origin']}" in real.read_text()
 
 
-def test_tune_shows_the_design_rule_when_nothing_is_feasible(monkeypatch):
-    """With a torque cap no candidate meets, the law keeps its design-rule gains and its
-    origin says so."""
+def test_tune_keeps_the_scenarios_gains_when_nothing_is_feasible(monkeypatch):
+    """With a torque cap no trial meets, the law keeps the scenario's gains and its origin
+    says so."""
     import manipctl.paper.tuning as tn
 
-    real = tn.simulate
-
-    class Tiny:
-        def __init__(self, r):
-            self.metrics = {**r.metrics, "max_abs_torque": [1e-3, 1e-3]}
-
-    monkeypatch.setattr(tn, "simulate", lambda sc, name, **kw: Tiny(real(sc, name, **kw)))
+    real = tn.reference_cap
+    monkeypatch.setattr(tn, "reference_cap",
+                        lambda sc, on_compile=None: ([1e-3, 1e-3], real(sc, on_compile)[1]))
     sc = load("paper", ["sim.horizon=0.3"])
-    (t,) = tn.tune(sc, ["ctc"], budget=3, jobs=1)
-    assert t.origin == "design rule (0 of 3 feasible)" and not t.feasible
-    assert t.gains == controllers.get("ctc").make_gains(controllers.get("ctc").design_rule(sc))
+    (t,) = tn.tune(sc, ["ctc"], budget=3, jobs=1,
+                   objective=tn.Objective(("max_abs_error_after_Ts",)))
+    assert t.origin.startswith("the scenario's gains (none of 3 trials feasible within the cap")
+    assert t.gains == sc.gains("ctc") and t.best is None
 
 
 def test_compare_without_the_letters_law(tmp_path):

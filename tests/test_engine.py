@@ -18,6 +18,7 @@ import pytest
 
 from manipctl import controllers, engine
 from manipctl.controllers.base import Controller, Gains
+from manipctl.controllers.space import Range, Space
 from manipctl.errors import ConfigError
 from manipctl.kernels import loop
 from manipctl.plants import kinds
@@ -171,7 +172,8 @@ def _law(g, inp, s, out, work):
     ({"law": 3}, "law must be a function"),
     ({"needs": ("inertia",)}, "needs 'inertia': expected coriolis, gravity"),
     ({"state": ("a",), "adaptive_gain": "b"}, "adaptive_gain 'b' is not one of its state"),
-    ({"tuning": {"kq": [1, 2]}}, "tuning grid key 'kq' is not a gain"),
+    ({"space": Space(ranges={"kq": Range(1.0, 2.0)})}, "search space: 'kq' is not a gain"),
+    ({"space": {"k": [1, 2]}}, "space must be a manipctl.lawkit.Space"),
     ({"state": ("a", "b"), "initial_state": (1.0,)}, "initial_state has 1 values"),
 ])
 def test_a_controller_record_checks_itself(change, needle):

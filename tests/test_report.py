@@ -19,7 +19,8 @@ def m(**kw):
     base = {"status": "ok", "outcome": "ok", "horizon_reached": True,
             "first_violation_time": None, "min_funnel_margin": 5e-4, "event": None,
             "max_abs_error_after_Ts": [4e-4, 2e-4], "rms_error_after_Ts": [1e-4, 1e-4],
-            "settling_time": [0.7, 0.7], "max_abs_torque": [70.0, 60.0],
+            "settling_time": [0.7, 0.7], "time_within_2rhoT": [0.8, 0.8],
+            "max_abs_torque": [70.0, 60.0],
             "peak_torque_time": [0.48, 0.5],
             "control_energy": [1e4, 1e3], "control_energy_transient": [2e3, 1e2],
             "control_energy_steady": [8e3, 9e2], "torque_tv_rate": [100.0, 100.0],
@@ -44,7 +45,8 @@ def diverged(t=0.77, joint=1):
              settling_time=[None, None], max_abs_error_fault_window=[None, None])
 
 
-RIVAL = left(settling_time=[None, 2.0], max_abs_error_after_Ts=[0.2, 0.1],
+RIVAL = left(settling_time=[None, 2.0], time_within_2rhoT=[None, 2.0],
+             max_abs_error_after_Ts=[0.2, 0.1],
              max_abs_error_fault_window=[0.2, 0.1], control_energy_transient=[2.5e3, 1e2],
              control_energy_steady=[8e3, 9e2])
 
@@ -121,22 +123,29 @@ def test_a_priori_claim_varies_the_specification():
     assert verdict("a-priori", ev(apriori=[])).verdict == C.CAVEAT
 
 
-def test_faster_claim_compares_settling_times_of_finished_runs():
+def test_faster_claim_is_symmetric_on_a_measure_the_funnel_does_not_decide():
     assert verdict("faster", ev()).verdict == C.HOLDS
-    quick = ev(others={"ctc": m(settling_time=[0.5, 0.6])})
+    quick = ev(others={"ctc": m(time_within_2rhoT=[0.5, 0.6])})
     v = verdict("faster", quick)
     assert v.verdict == C.FAILS and "ctc" in v.detail
-    close = ev(others={"ctc": m(settling_time=[0.72, 0.6])})
-    assert verdict("faster", close).verdict == C.CAVEAT
-    stopped = ev(others={"ppc-br2014": {**diverged(), "settling_time": [0.3, 0.3]}})
+    # within 5 % either way is a caveat: a rival 2 % faster no longer fails it, the letter's
+    # law 2 % faster no longer holds
+    for t in (0.784, 0.816):
+        close = ev(others={"ctc": m(time_within_2rhoT=[t, 0.6])})
+        assert verdict("faster", close).verdict == C.CAVEAT, t
+    # the settling band (0.01 rad) is not the measure: same 0.7 s settling, 0.8 s vs 0.9 s
+    apart = ev(others={"ctc": m(settling_time=[0.7, 0.7], time_within_2rhoT=[0.9, 0.9])})
+    assert verdict("faster", apart).verdict == C.HOLDS
+    stopped = ev(others={"ppc-br2014": {**diverged(), "time_within_2rhoT": [0.3, 0.3]}})
     v = verdict("faster", stopped)
-    assert v.verdict == C.HOLDS and "not compared" in v.values["ppc-br2014"]
-    never = ev(others={"ctc": m(settling_time=[None, 0.6])})
-    assert verdict("faster", never).values["ctc"] == "never settles"
+    assert v.verdict == C.NOT_CHECKED and "not compared" in v.values["ppc-br2014"]
+    never = ev(others={"ctc": m(time_within_2rhoT=[None, 0.6])})
+    assert verdict("faster", never).values["ctc"] == "never within 2 rho_T"
 
 
-def test_effort_claim_judges_both_windows_against_the_median():
-    assert verdict("effort", ev()).verdict == C.HOLDS
+def test_effort_claim_judges_both_windows_against_the_funnel_keepers():
+    keepers = {k: m() for k in ("a", "b")}
+    assert verdict("effort", ev(others=keepers)).verdict == C.HOLDS
     lean = {k: m(control_energy_transient=[1e3, 1e2], control_energy_steady=[4e3, 4e2])
             for k in ("a", "b", "c")}
     assert verdict("effort", ev(others=lean)).verdict == C.FAILS
@@ -144,15 +153,36 @@ def test_effort_claim_judges_both_windows_against_the_median():
     v = verdict("effort", ev(others=transient_only))
     assert v.verdict == C.CAVEAT and "one window" in v.detail
     assert "peak 70 N m (joint 1) at t = 0.48 s" in v.detail      # the instant from the data
+    # laws that left the funnel are not the yardstick: lean ones that left do not fail it
+    gone = {k: left(control_energy_transient=[1e2, 1e1], control_energy_steady=[4e2, 4e1])
+            for k in ("a", "b", "c")}
+    v = verdict("effort", ev(others={**gone, "d": m()}))
+    assert v.verdict == C.HOLDS and "Not compared (did not keep the funnel): a" in v.detail
+    assert verdict("effort", ev(others=gone)).verdict == C.NOT_CHECKED
+    # one family counts once: two lean members of one family against one heavy other law
+    fam = {"x": m(family="f", control_energy_transient=[1e2, 1e1]),
+           "y": m(family="f", control_energy_transient=[1e2, 1e1]),
+           "z": m(family="z", control_energy_transient=[8e3, 1e3])}
+    # over families the transient median is that of (110, 9000) = 4555 (holds); counting
+    # x and y apart it would be 110, and the letter's 2100 twenty times it (a caveat)
+    assert verdict("effort", ev(others=fam)).verdict == C.HOLDS
 
 
-def test_l2_raw_claim():
+def test_l2_raw_claim_on_two_horizons():
     assert verdict("l2", ev()).verdict == C.HOLDS
     early = ev(ref=m(l2_ratio_above_gamma_until=3.4))
     assert verdict("l2", early).verdict == C.CAVEAT
-    gam = {0.2: m(gamma=0.2, l2_gain_ratio=0.21, l2_ratio_above_gamma_until=10.0)}
+    gam = {0.2: m(gamma=0.2, l2_gain_ratio=0.214, l2_ratio_above_gamma_until=10.0)}
     v = verdict("l2", ev(gamma=gam))
-    assert v.verdict == C.FAILS and "gamma=0.2" in v.detail
+    assert v.verdict == C.FAILS and "gamma=0.2" in v.detail and "not checked" in v.detail
+    # below gamma from 11.1 s on a 20 s run: the verdict depends on the horizon
+    long = {0.2: m(gamma=0.2, l2_gain_ratio=0.18, l2_ratio_above_gamma_until=11.1)}
+    v = verdict("l2", ev(gamma=gam, gamma_long=long))
+    assert v.verdict == C.CAVEAT and "depends on the horizon" in v.detail
+    assert "11.1 s" in v.detail
+    still = {0.2: m(gamma=0.2, l2_gain_ratio=0.205, l2_ratio_above_gamma_until=20.0)}
+    v = verdict("l2", ev(gamma=gam, gamma_long=still))
+    assert v.verdict == C.FAILS and "at 20 s" in v.detail
 
 
 def test_gamma_claims_need_monotonicity():
@@ -177,25 +207,34 @@ def test_gamma_claims_need_monotonicity():
     assert verdict("gamma-effort", ev(gamma=worse)).verdict == C.FAILS
 
 
-def test_faults_claim_compares_with_the_best_comparison_law():
-    assert verdict("faults", ev()).verdict == C.HOLDS
-    sharp = {"ntsm-feng2002": m(max_abs_error_fault_window=[6.6e-5, 3.9e-5])}
-    v = verdict("faults", ev(ref=m(max_abs_error_fault_window=[4.55e-4, 2.04e-4]),
-                             others=sharp))
+def test_faults_claim_is_the_fault_sensitivity():
+    """The window's error with the faults over the same window without them: the letter's
+    3.06e-4 rad without faults and 4.55e-4 with them is a sensitivity of 1.49."""
+    ref = m(max_abs_error_fault_window=[4.55e-4, 2.04e-4])
+    rival = {"ntsm-feng2002": m(max_abs_error_fault_window=[6.6e-5, 3.9e-5])}
+    # smaller error with faults, but the faults move it more: ratio 6.6e-5/2e-5 = 3.3
+    clean = {"ftnhc-ppc": [3.06e-4, 1.5e-4], "ntsm-feng2002": [2e-5, 1e-5]}
+    v = verdict("faults", ev(ref=ref, others=rival, faultless=clean))
+    assert v.verdict == C.HOLDS and "1.49" in v.detail and "3.3" in v.detail
+    calm = {**clean, "ntsm-feng2002": [6.0e-5, 3.9e-5]}            # sensitivity 1.1
+    v = verdict("faults", ev(ref=ref, others=rival, faultless=calm))
     assert v.verdict == C.FAILS and "ntsm-feng2002" in v.detail
-    near = {"ntsm-feng2002": m(max_abs_error_fault_window=[4.0e-4, 2e-4])}
-    v = verdict("faults", ev(ref=m(max_abs_error_fault_window=[4.55e-4, 2.04e-4]),
-                             others=near))
-    assert v.verdict == C.CAVEAT
-    assert verdict("faults", ev(ref=left(1.2))).verdict == C.FAILS
+    near = {**clean, "ntsm-feng2002": [5.0e-5, 3.9e-5]}            # sensitivity 1.32
+    assert verdict("faults", ev(ref=ref, others=rival, faultless=near)).verdict == C.CAVEAT
+    assert verdict("faults", ev(ref=left(1.2), faultless=clean)).verdict == C.FAILS
+    assert verdict("faults", ev(ref=ref, others=rival)).verdict == C.NOT_CHECKED
+    assert verdict("faults", ev(ref=m(fault_onsets=[]))).verdict == C.NOT_CHECKED
 
 
 def test_superior_claim():
     assert verdict("superior", ev()).verdict == C.HOLDS
-    sharp = {"ctc": m(max_abs_error_after_Ts=[1e-5, 1e-5])}
+    sharp = {"ctc": m(max_abs_error_after_Ts=[1e-5, 1e-5]), "ftnhc": RIVAL}
     assert verdict("superior", ev(others=sharp)).verdict == C.CAVEAT   # ctc is no stand-in
     stand = {"atntsm": m(max_abs_error_after_Ts=[1e-5, 1e-5])}
     assert verdict("superior", ev(others=stand)).verdict == C.FAILS
+    # no stand-in ran: not checked, never "better than the stand-ins ()"
+    v = verdict("superior", ev(others={"ctc": m(max_abs_error_after_Ts=[1e-5, 1e-5])}))
+    assert v.verdict == C.NOT_CHECKED and "()" not in v.detail
 
 
 def test_implementation_checks_can_fail():
@@ -216,6 +255,8 @@ def test_failed_runs_are_not_compared():
     for c in (*C.CLAIMS, *C.CONSISTENCY):
         c.check(ev(others=failed))                      # no check crashes on a failure
     v = verdict("superior", ev(others=failed))
+    assert v.verdict == C.NOT_CHECKED and "Not compared" in v.detail and "diverged at" in v.detail
+    v = verdict("superior", ev(others={**failed, "ftnhc": RIVAL}))
     assert v.verdict == C.HOLDS and "Not compared" in v.detail and "diverged at" in v.detail
 
 

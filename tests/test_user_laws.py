@@ -213,7 +213,7 @@ def test_run_compare_controllers_and_tune_take_a_law_file(tmp_path):
     assert set(doc["controllers"]) == {"ctc", "ctc-user"}
     assert "ctc-user" in (cmp / "report.md").read_text()
     res = runner.invoke(main, ["tune", "paper", "--law", CTC_USER, "-c", "ctc-user",
-                               "--set", "sim.horizon=1.2"])
+                               "--set", "sim.horizon=1.2", "--budget", "6"])
     assert res.exit_code == 0, res.output
     assert "[controllers.ctc-user]" in res.output
 

@@ -9,7 +9,17 @@ Modeling and Control", 2006, section 8.3), with Kp = diag(kp), Kd = diag(kd).
 
 from dataclasses import dataclass
 
-from manipctl.lawkit import Controller, Gains, PerJoint, computed_torque, kernel, positive, require
+from manipctl.lawkit import (
+    Controller,
+    Gains,
+    PerJoint,
+    Range,
+    Space,
+    computed_torque,
+    kernel,
+    positive,
+    require,
+)
 
 
 @dataclass(frozen=True)
@@ -39,5 +49,5 @@ CTC_USER = Controller(
     title="Computed torque (written as a user law)",
     source="M. W. Spong, S. Hutchinson, M. Vidyasagar, 'Robot Modeling and Control', 2006",
     equations="tau = H0 (q''_d - Kd e' - Kp e) + C0 q' + G0",
-    tuning={"kp": [9, 16, 25], "kd": [6, 8, 12]},
+    space=Space(ranges={"kp": Range(1.0, 400.0, log=True), "kd": Range(0.5, 60.0, log=True)}),
 )

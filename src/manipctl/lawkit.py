@@ -53,8 +53,9 @@ Building blocks: ``power(x, p)`` (x^p, x >= 0), ``sig(x, p)`` (|x|^p sgn x), ``s
 division by zero gives inf or NaN, which the loop reports as divergence, instead of raising
 inside compiled code); a law outside the package is not cached on its own (its engine is).
 
-Imports: ``config``, ``controllers.base``, ``controllers.space`` and ``kernels`` only (this module is a facade: it
-defines nothing). Used by law files (``examples/laws``, a user's ``--law FILE.py``).
+Imports: ``config``, ``controllers.base``, ``controllers.space`` and ``kernels`` only (this
+module is a facade: it defines nothing). Used by law files (``examples/laws``, a user's
+``--law FILE.py``).
 """
 
 from .config import Invalid, require
@@ -65,5 +66,5 @@ from .kernels.bundles import LawInput, LawOutput, Scratch
 from .kernels.jit import kernel
 
 __all__ = ["Configured", "Controller", "Gains", "Invalid", "LawInput", "LawOutput",
-           "PerJoint", "Range", "Ratio", "Scratch", "Space", "computed_torque", "errors", "kernel", "nonnegative",
-           "positive", "power", "require", "sat", "sig", "switch"]
+           "PerJoint", "Range", "Ratio", "Scratch", "Space", "computed_torque", "errors",
+           "kernel", "nonnegative", "positive", "power", "require", "sat", "sig", "switch"]

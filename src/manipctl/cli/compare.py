@@ -147,18 +147,22 @@ class _Count:
                    "(read it with manipctl.load_run(folder, label) or arm --controller).")
 @click.option("--check-convergence", is_flag=True,
               help="Also rerun every controller at dt/2 and report how much results move.")
+@click.option("--tuning", "tuning_file", type=click.Path(dir_okay=False), default=None,
+              help="Add the tuning section (each law's front, hypervolume, best-so-far "
+                   "curve) from a `manipctl tune --out` file.")
 @figure_options
 @overwrite_option
 def compare_command(scenario, names, laws, out, overrides, gammas, no_gamma, models, draws,
-                    no_robustness, jobs, no_figures, timeseries, check_convergence, formats,
-                    dpi, overwrite):
+                    no_robustness, jobs, no_figures, timeseries, check_convergence,
+                    tuning_file, formats, dpi, overwrite):
     """Run the controllers on the identical SCENARIO (default: every built-in one and the
     laws of --law), their robustness studies and the gamma study, and write metrics.json,
     the overlaid figures and report.md / report.html."""
-    from ..paper import report
+    from ..paper import fronts, report
     from ..paper.compare import run_study, write_study
 
     start = time.perf_counter()
+    tuned = fronts.read(tuning_file) if tuning_file else None
     _at_least(draws, 0, "--draws")
     _at_least(jobs, 1, "--jobs")
     formats, dpi = figure_settings(formats, dpi, embed=True)
@@ -200,7 +204,7 @@ def compare_command(scenario, names, laws, out, overrides, gammas, no_gamma, mod
         if not single:
             io.write_json(stage / "metrics.json",
                           {"models": {s.model: s.document() for s in studies}})
-        report.write(stage, studies, paths, prefixes)
+        report.write(stage, studies, paths, prefixes, tuned, figures=not no_figures)
     for s in studies:
         console.print(pareto_table(s))
     console.print(f"wrote {directory} (report.md, report.html) in "

@@ -72,6 +72,7 @@ CONTROLLER = Controller(
     source=FENG + "; sgn replaced by (2/pi) arctan(s/epsilon) (our stand-in, gains ours)",
     equations="as ntsm-feng2002 with sw(s) = (2/pi) arctan(s/epsilon)",
     stand_in_for="ATNTSM [34] (not the original law: [34] is not available)",
+    family="ntsm-feng2002",            # Feng et al.'s law with arctan for sgn
     space=Space(ranges={**SURFACE_RANGES, "epsilon": Range(1e-5, 0.05, log=True)},
                 fixed=SURFACE_FIXED, ratios=SURFACE_RATIOS),
     design_rule=design_rule,

@@ -113,6 +113,8 @@ class Controller:
     scratch        rows of the (rows x n) scratch vectors the law may use
     uses_funnel    the law is undefined outside the funnel: the run stops at its boundary
     stand_in_for   the letter's comparison law this one stands in for (labels in reports)
+    family         the law this one is a variant of (default: none, its own family): one
+                   family counts once in the comparison's medians and Pareto layers
     space          its search space (``controllers.space.Space``): the range of every gain
                    its theory leaves free, the others fixed with the reason;
                    ``manipctl tune`` searches it (None: the law is not tuned)
@@ -141,6 +143,7 @@ class Controller:
     scratch: int = 8
     uses_funnel: bool = False
     stand_in_for: str = ""
+    family: str = ""
     space: Space | None = None
     design_rule: Callable | None = None
     gains_origin: str = "default"

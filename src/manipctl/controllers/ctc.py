@@ -12,8 +12,11 @@ Departures: none in the law.
 Design rule (``design_rule``): the textbook's critical damping, kp = omega^2, kd = 2 omega,
 with the bandwidth omega the smallest for which the nominal, undisturbed error
 e(t) = (e(0) + (e'(0) + omega e(0)) t) exp(-omega t) of every joint stays within rho_T from
-T_s on: the letter's specification met by the linear law on the nominal arm. The rule
-ignores the torque this needs; the comparison's tuning objective then caps the torque.
+T_s on. That is the accuracy half of the letter's specification only: it says nothing of the
+funnel before T_s, and on the nominal arm the run leaves the funnel at t = 0.72 s (e'(0) =
+-e(0) on the paper scenario: the error decays as (1 + 2 omega t) exp(-omega t), slower
+there than rho(t) contracts); its error after T_s is also at the edge of rho_T in the
+discrete run (1.005 rho_T). The rule ignores the torque this needs; the tuning caps it.
 
 Layer: ``manipctl.controllers`` (a law module); imports ``controllers.base``,
 ``controllers.design``, ``config`` and the kernels. Used by the registry

@@ -36,6 +36,11 @@ skew-consistent (``lagrange``, URDF, planar), and the skew term 1/2 s^T (H0' - 2
 the ``printed`` model, whose C0 is not (the guarantee does not apply there; the run records
 which: ``skew_consistent``).
 
+What it is in the comparison: an asymptotic nonlinear H-infinity law (the error decays
+exponentially on s = 0; nothing in it is finite-time), so it is a baseline of the related
+H-infinity family, not a stand-in for the letter's finite-time FTHC [28] (``ftnhc``, the
+letter's law without its adaptive gain, stands in for that).
+
 Departures: the reference model (6) that generates q_r is replaced by the scenario's q_d;
 R = f gamma^2 I is this project's rule inside Step 2; the weights are scalar. The source
 simulates another arm (m2 = 10 kg, Q = I_4): it gives no gains for this one.
@@ -196,7 +201,8 @@ CONTROLLER = Controller(
     name="hinf-chen1994",
     law=hinf_chen1994,
     gains=HinfChenGains,
-    title="Nonlinear H-infinity tracking control (Chen, Lee and Feng 1994)",
+    title=("Nonlinear H-infinity tracking control (Chen, Lee and Feng 1994): asymptotic, a "
+           "related-family baseline, not a finite-time stand-in"),
     source=("B.-S. Chen, T.-S. Lee, J.-H. Feng, 'A nonlinear H-infinity control design in "
             "robotic systems under parameter perturbation and external disturbance', "
             "Int. J. Control 59(2):439-461, 1994"),
@@ -204,7 +210,6 @@ CONTROLLER = Controller(
                "H0 (q''_d - lambda e') - C0 sigma - sigma/(f gamma^2) + C0 q' + G0, "
                "sigma = e' + lambda e, lambda = q2/q1"),
     needs=("coriolis",),
-    stand_in_for="FTHC [28] (a published H-infinity law of that family)",
     space=Space(ranges={"gamma": Range(0.05, 5.0, log=True),
                         "r_fraction": Range(0.005, 0.95, log=True),
                         "q1": Range(0.05, 50.0, log=True), "q2": Range(0.05, 100.0, log=True)}),

@@ -20,8 +20,8 @@ is empty or inverted, a log range that reaches 0, and a range whose end the gain
 itself refuses (each end is tried with the other fields at their defaults, a ratio's partner
 moved to meet the ratio).
 
-Layer: ``manipctl.controllers``; imports ``errors`` only (the gains are checked through the
-dataclass the caller passes). Used by ``controllers.base`` and the tuning.
+Layer: ``manipctl.controllers``; imports ``config`` (to build the gains at a range's ends)
+and ``errors`` only. Used by ``controllers.base`` and the tuning.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Literal, get_origin
 
+from ..config import parse
 from ..errors import ConfigError
 
 
@@ -147,12 +148,10 @@ class Space:
                                   f" meets {ratio.text()}")
             values.update(partner)
         try:
-            gains(**{**_defaults(gains), **values})
+            parse(gains, {**_defaults(gains), **values}, f"controllers.{law}")
         except ConfigError as err:
             raise ConfigError(f"{where}: {key} = {end:g}, an end of its range, is refused by "
                               f"the law's gains: {err}") from None
-        except (TypeError, ValueError) as err:
-            raise ConfigError(f"{where}: {key} = {end:g}: {err}") from None
 
     def _partner(self, ratio: Ratio, key: str, value: float) -> dict | None:
         """A value of the other field of ``ratio`` that meets it with ``key`` = value."""

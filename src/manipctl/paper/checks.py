@@ -11,10 +11,29 @@ from __future__ import annotations
 import math
 
 from .ranking import status_text
-from .verdicts import CAVEAT, FAILS, HOLDS, Evidence, Verdict, g, kept, ran, ratio, worst
+from .verdicts import (
+    CAVEAT,
+    FAILS,
+    HOLDS,
+    NOT_CHECKED,
+    Evidence,
+    Verdict,
+    family,
+    g,
+    kept,
+    ran,
+    ratio,
+    worst,
+)
 
 #: how much worse than the best (or the median) comparison law still counts as a caveat
 TOLERANCE = 1.25
+#: the relative difference of convergence times within which two laws count as equally fast
+SAME_SPEED = 0.05
+#: the convergence measure of 'faster' (``compare.comparison_metrics``): per joint, the time
+#: from which |x1_i| <= 2 rho_T for good; the funnel does not force it (rho reaches 2 rho_T
+#: only just before T_s), unlike a band the funnel's own width passes through early
+REACH = "time_within_2rhoT"
 
 
 def stand_ins() -> tuple[str, ...]:
@@ -125,26 +144,36 @@ def prescribed_accuracy(ev: Evidence) -> Verdict:
 
 
 def faster_convergence(ev: Evidence) -> Verdict:
-    def settled(m) -> str:
-        t = worst(m.get("settling_time"))
-        return f"{g(t)} s" if math.isfinite(t) else "never settles"
+    def reach(m) -> float:
+        return worst(m.get(REACH))
 
-    values = {k: (settled(m) if ran(m) else f"not compared ({status_text(m)})")
+    def text(m) -> str:
+        return f"{g(reach(m))} s" if math.isfinite(reach(m)) else "never within 2 rho_T"
+
+    values = {k: (text(m) if ran(m) else f"not compared ({status_text(m)})")
               for k, m in ev.controllers.items()}
-    mine = worst(ev.ref.get("settling_time"))
-    faster = [k for k, m in ev.rivals().items() if worst(m.get("settling_time")) <= mine]
-    band = f"|x1_i| <= {g(ev.settling_band)} rad for good"
+    rule = f"the time from which max_i |x1_i| <= 2 rho_T = {g(2 * ev.rho_T)} rad for good"
+    rivals = {k: reach(m) for k, m in ev.rivals().items()}
+    if not rivals:
+        return Verdict(NOT_CHECKED, values, "no comparison law reached the horizon."
+                       + ev.dropped())
+    mine = reach(ev.ref)
     if not ran(ev.ref) or not math.isfinite(mine):
-        return Verdict(FAILS, values, f"{ev.reference} never settles ({band}).")
-    if faster:
-        return Verdict(FAILS, values, f"settling time ({band}) of {ev.reference} "
-                       f"{g(mine)} s is not below that of: {', '.join(faster)}." + ev.dropped())
-    nxt = min((worst(m.get("settling_time")) for m in ev.rivals().values()), default=math.inf)
-    if math.isfinite(nxt) and nxt < 1.05 * mine:
-        return Verdict(CAVEAT, values, f"fastest, but by less than 5% ({g(mine)} s against "
-                       f"{g(nxt)} s)." + ev.dropped())
-    return Verdict(HOLDS, values, f"{ev.reference} settles ({band}) at {g(mine)} s; the "
-                   f"fastest comparison law at {g(nxt)} s." + ev.dropped())
+        return Verdict(FAILS, values, f"{ev.reference} never stays within 2 rho_T ({rule}).")
+    nxt = min(rivals.values())
+    best = min(rivals, key=rivals.get)
+    lead = (nxt - mine) / mine if mine > 0 else math.inf
+    how = (f"{rule}: {ev.reference} {g(mine)} s, the fastest comparison law {best} "
+           f"{g(nxt)} s")
+    if lead > SAME_SPEED:
+        return Verdict(HOLDS, values, f"faster by more than {SAME_SPEED:.0%}: {how}."
+                       + ev.dropped())
+    if lead < -SAME_SPEED:
+        faster = [k for k, t in rivals.items() if (t - mine) / mine < -SAME_SPEED]
+        return Verdict(FAILS, values, f"slower by more than {SAME_SPEED:.0%} than "
+                       f"{', '.join(faster)}: {how}." + ev.dropped())
+    return Verdict(CAVEAT, values, f"as fast as the fastest comparison law within "
+                   f"{SAME_SPEED:.0%} either way: {how}." + ev.dropped())
 
 
 def _energy(m, key: str) -> float:
@@ -167,23 +196,34 @@ def _median(values) -> float:
     return vals[mid] if len(vals) % 2 else 0.5 * (vals[mid - 1] + vals[mid])
 
 
+def _family_median(runs: dict, value) -> float:
+    """The median over law families of each family's median of ``value``."""
+    by_family: dict = {}
+    for m in runs.values():
+        by_family.setdefault(family(m), []).append(value(m))
+    return _median([_median(v) for v in by_family.values()])
+
+
 def control_effort(ev: Evidence) -> Verdict:
     windows = (("control_energy_transient", "[0, T_s)"), ("control_energy_steady",
                                                           "[T_s, end]"))
     values = {k: ", ".join(f"E{w} = {g(_energy(m, key))}" for key, w in windows)
               + f" N^2 m^2 s; {_peak_text(m)}" for k, m in ev.controllers.items()}
-    rivals = ev.rivals()
+    rivals = ev.keepers()
     if not rivals:
-        return Verdict(CAVEAT, values, "no comparison law reached the horizon.")
+        return Verdict(NOT_CHECKED, values, "no comparison law kept the funnel: no effort to "
+                       "compare with.")
     within, ratios = [], []
     for key, w in windows:
-        median = _median([_energy(m, key) for m in rivals.values()])
+        median = _family_median(rivals, lambda m, key=key: _energy(m, key))
         ratio = _energy(ev.ref, key) / median if median > 0 else math.inf
         ratios.append(f"{g(ratio)}x the median on {w}")
         within.append(ratio <= TOLERANCE)
-    how = (f"{ev.reference} uses {' and '.join(ratios)} of the comparison laws that reached "
-           f"the horizon (energy int |tau_n|^2 dt, summed over joints); {_peak_text(ev.ref)}"
-           + ev.dropped())
+    gone = [f"{k} ({status_text(m)})" for k, m in ev.others().items() if k not in rivals]
+    how = (f"{ev.reference} uses {' and '.join(ratios)} of the comparison laws that kept "
+           f"the funnel (one value per law family; energy int |tau_n|^2 dt, summed over "
+           f"joints); {_peak_text(ev.ref)}"
+           + (f". Not compared (did not keep the funnel): {', '.join(gone)}" if gone else ""))
     if all(within):
         return Verdict(HOLDS, values, how + ".")
     if any(within):
@@ -218,25 +258,41 @@ def _own_runs(ev: Evidence) -> dict:
     return runs
 
 
+def _ends_above(m) -> bool:
+    m = _own(m)
+    r, gamma = m.get("l2_gain_ratio"), m.get("gamma")
+    return r is None or gamma is None or r >= gamma
+
+
 def l2_raw(ev: Evidence) -> Verdict:
     runs = _own_runs(ev)
     values = {k: _l2_text(m) for k, m in runs.items()}
-    ends_above, early = [], []
-    for k, m in runs.items():
-        m = _own(m)
-        ratio, gamma = m.get("l2_gain_ratio"), m.get("gamma")
-        if ratio is None or gamma is None or ratio >= gamma:
-            ends_above.append(k)
-        elif m.get("l2_ratio_above_gamma_until") is not None:
-            early.append(f"{k} until {g(m['l2_ratio_above_gamma_until'], 3)} s")
-    if ends_above:
+    long_runs = {f"{ev.reference}, gamma={gm:g}, {ev.l2_horizon:g} s": m
+                 for gm, m in sorted(ev.gamma_long.items())}
+    values.update({k: _l2_text(m) for k, m in long_runs.items()})
+    ends_above = [k for k, m in runs.items() if _ends_above(m)]
+    long_above = [k for k, m in long_runs.items() if _ends_above(m)]
+    early = [f"{k} until {g(_own(m)['l2_ratio_above_gamma_until'], 3)} s"
+             for k, m in {**runs, **long_runs}.items()
+             if not _ends_above(m) and _own(m).get("l2_ratio_above_gamma_until") is not None]
+    if long_above:
+        return Verdict(FAILS, values, f"the raw ratio is still above gamma at "
+                       f"{ev.l2_horizon:g} s for: " + ", ".join(long_above) + ".")
+    if ends_above and not long_runs:
         return Verdict(FAILS, values, "the raw ratio is still above gamma at the horizon for: "
-                       + ", ".join(ends_above) + ".")
+                       + ", ".join(ends_above) + " (not checked over a longer horizon).")
+    if ends_above:
+        return Verdict(CAVEAT, values, "the verdict depends on the horizon: the raw ratio is "
+                       "above gamma at the scenario's horizon for " + ", ".join(ends_above)
+                       + f", but below it at {ev.l2_horizon:g} s in every run ("
+                       + "; ".join(early) + "): the bound holds in the limit of a long run, "
+                       "not over every horizon.")
     if early:
         return Verdict(CAVEAT, values, "the raw ratio ends below gamma in every run of the "
                        "letter's law, but is above gamma early: " + "; ".join(early) + ".")
     return Verdict(HOLDS, values, "the raw ratio stays below gamma at all times in every run "
-                   "of the letter's law.")
+                   "of the letter's law" + (f", over {ev.l2_horizon:g} s too."
+                                            if long_runs else "."))
 
 
 def _monotone(pairs, increasing=True) -> bool:
@@ -287,34 +343,48 @@ def gamma_more_effort(ev: Evidence) -> Verdict:
     return Verdict(FAILS, values, f"effort is not monotone in gamma: {how}.")
 
 
+def fault_sensitivity(m, without) -> float:
+    """max|x1| in the fault window with the faults over the same window's without them
+    (worst joints); inf where either is missing."""
+    a, b = worst(m.get("max_abs_error_fault_window")), worst(without)
+    return a / b if math.isfinite(a) and math.isfinite(b) and b > 0 else math.inf
+
+
 def robust_to_faults(ev: Evidence) -> Verdict:
     onsets = ev.ref.get("fault_onsets") or []
-    values = {k: (f"max|x1| {g(worst(m.get('max_abs_error_fault_window')))} rad in the 1 s "
-                  f"after the last fault" if ran(m) else f"not compared ({status_text(m)})")
+    sens = {k: fault_sensitivity(m, ev.faultless[k]) for k, m in ev.controllers.items()
+            if k in ev.faultless and ran(m)}
+    values = {k: (f"max|x1| {g(worst(m.get('max_abs_error_fault_window')))} rad with the "
+                  f"faults, {g(worst(ev.faultless.get(k)))} rad without, in the 1 s after the "
+                  f"last fault onset: sensitivity {g(sens.get(k, math.inf))}"
+                  if k in sens else f"not compared ({status_text(m)})")
               for k, m in ev.controllers.items()}
     if not onsets:
-        return Verdict(CAVEAT, values, "the scenario has no faults.")
+        return Verdict(NOT_CHECKED, values, "the scenario has no faults.")
     when = ", ".join(f"{t:g} s" for t in onsets)
     if not kept(ev.ref):
         return Verdict(FAILS, values, f"{ev.reference} leaves the funnel (faults at {when}): "
                        f"{status_text(ev.ref)}.")
-    mine = worst(ev.ref.get("max_abs_error_fault_window"))
-    rivals = {k: worst(m.get("max_abs_error_fault_window")) for k, m in ev.rivals().items()}
-    if not rivals:
-        return Verdict(CAVEAT, values, f"{ev.reference} keeps the funnel through the faults at "
-                       f"{when}; no comparison law reached the horizon." + ev.dropped())
+    mine = sens.get(ev.reference, math.inf)
+    rivals = {k: v for k, v in sens.items() if k != ev.reference and math.isfinite(v)}
+    if not math.isfinite(mine) or not rivals:
+        return Verdict(NOT_CHECKED, values, f"{ev.reference} keeps the funnel through the "
+                       f"faults at {when}; no fault sensitivity to compare (the runs without "
+                       "faults are missing, or no comparison law reached the horizon)."
+                       + ev.dropped())
     best = min(rivals, key=rivals.get)
-    how = (f"{g(mine)} rad against {g(rivals[best])} rad for the best comparison law, "
-           f"{best} (ratio {g(mine / rivals[best] if rivals[best] > 0 else math.inf)})")
+    how = (f"fault sensitivity (the fault window's max|x1| with the faults over the same "
+           f"without them) {g(mine)} against {g(rivals[best])} for the least sensitive "
+           f"comparison law, {best}")
     if mine <= rivals[best]:
         return Verdict(HOLDS, values, f"{ev.reference} keeps the funnel through the faults "
-                       f"at {when} with the smallest error there: {how}.")
+                       f"at {when} and is the least sensitive to them: {how}.")
     if mine <= TOLERANCE * rivals[best]:
         return Verdict(CAVEAT, values, f"{ev.reference} keeps the funnel through the faults "
-                       f"at {when}, within {TOLERANCE:g}x of the best comparison law: {how}.")
+                       f"at {when}, within {TOLERANCE:g}x of the least sensitive law: {how}.")
     return Verdict(FAILS, values, f"{ev.reference} keeps the funnel through the faults at "
-                   f"{when}, but tracks worse there than a comparison law by more than "
-                   f"{TOLERANCE:g}x: {how}.")
+                   f"{when}, but the faults move its error more than {TOLERANCE:g}x as much "
+                   f"as they move a comparison law's: {how}.")
 
 
 def tracking_accuracy(ev: Evidence) -> Verdict:
@@ -324,15 +394,18 @@ def tracking_accuracy(ev: Evidence) -> Verdict:
     mine = worst(ev.ref.get("max_abs_error_after_Ts"))
     better = [k for k, m in ev.rivals().items()
               if worst(m.get("max_abs_error_after_Ts")) <= mine]
-    standing_in = stand_ins()
+    standing_in = [k for k in stand_ins() if k in ev.rivals()]
     stand_in_better = [k for k in better if k in standing_in]
+    if not standing_in:
+        return Verdict(NOT_CHECKED, values, "no stand-in for FTHC or ATNTSM reached the "
+                       "horizon: the claim is about them." + ev.dropped())
     if not better:
         return Verdict(HOLDS, values, f"{ev.reference} has the smallest max|x1| after T_s."
                        + ev.dropped())
     if not stand_in_better:
         return Verdict(CAVEAT, values, f"better than the stand-ins for FTHC and ATNTSM "
-                       f"({', '.join(k for k in standing_in if k in ev.controllers)}), but not "
-                       f"than {', '.join(better)}." + ev.dropped())
+                       f"({', '.join(standing_in)}), but not than {', '.join(better)}."
+                       + ev.dropped())
     return Verdict(FAILS, values, f"{', '.join(better)} track as well or better after T_s."
                    + ev.dropped())
 

@@ -1,9 +1,10 @@
 """The claims of the letter's Section IV and abstract, as small named checks that can fail.
 
 Each ``Claim`` names the metric that tests it and the rule that turns the measured values
-into a verdict: HOLDS, FAILS ("does not hold") or CAVEAT ("holds only with a caveat", the
-caveat stated). Checks read only metrics dictionaries (the entries of metrics.json and the
-robustness studies' runs) gathered in an ``Evidence``, so they are testable without
+into a verdict: HOLDS, FAILS ("does not hold"), CAVEAT ("holds only with a caveat", the
+caveat stated) or NOT_CHECKED (the comparison it needs is empty: never "holds"). Checks
+read only metrics dictionaries (the entries of metrics.json and the robustness studies'
+runs) gathered in an ``Evidence``, so they are testable without
 simulating, and each has a test in which it fails.
 
 ``CONSISTENCY`` holds checks of the implementation rather than of the letter: identities
@@ -24,6 +25,7 @@ from dataclasses import dataclass
 
 from .checks import (
     IDENTITY_TOLERANCE,
+    SAME_SPEED,
     TOLERANCE,
     chen_dissipation,
     control_effort,
@@ -37,10 +39,10 @@ from .checks import (
     robust_to_faults,
     tracking_accuracy,
 )
-from .verdicts import CAVEAT, FAILS, HOLDS, Evidence, Verdict
+from .verdicts import CAVEAT, FAILS, HOLDS, NOT_CHECKED, Evidence, Verdict
 
-__all__ = ["CAVEAT", "CLAIMS", "CONSISTENCY", "FAILS", "HOLDS", "Claim", "Evidence", "Verdict",
-           "evaluate"]
+__all__ = ["CAVEAT", "CLAIMS", "CONSISTENCY", "FAILS", "HOLDS", "NOT_CHECKED", "Claim",
+           "Evidence", "Verdict", "evaluate"]
 
 
 @dataclass(frozen=True)
@@ -70,23 +72,30 @@ CLAIMS: tuple[Claim, ...] = (
           "holds if every run keeps the funnel to the horizon and ends within its own rho_T "
           "after its own T_s", prescribed_accuracy),
     Claim("faster", "the proposed controller leads to a faster convergence rate",
-          "Section IV, Figs. 1-2", "settling time into the settling band (max over joints), "
-          "runs that reached the horizon", "holds if ftnhc-ppc settles strictly first "
-          "(caveat: by < 5%)", faster_convergence),
+          "Section IV, Figs. 1-2", "the time from which max_i |x1_i| <= 2 rho_T for good "
+          "(max over joints; the funnel itself reaches 2 rho_T only just before T_s, so it "
+          "does not decide this time), runs that reached the horizon",
+          f"holds if ftnhc-ppc is faster than every comparison law by more than "
+          f"{SAME_SPEED:.0%}; fails if a comparison law is faster by more than {SAME_SPEED:.0%}; "
+          "caveat within that either way; not checked without a comparison run",
+          faster_convergence),
     Claim("effort", "Although the novel control leads to better convergence behavior, it does "
           "not require large control effort", "Section IV, Figs. 7-8",
           "control energy int |tau_n|^2 dt on [0, T_s) and on [T_s, end] (sum over joints); "
           "peak |tau_n| and its instant",
-          f"holds if within {TOLERANCE:g}x the median of the comparison laws that reached "
-          "the horizon in both windows; caveat if in one; fails if in neither",
+          f"holds if within {TOLERANCE:g}x the median of the comparison laws that kept the "
+          "funnel (one value per law family) in both windows; caveat if in one; fails if in "
+          "neither; not checked when no comparison law kept the funnel",
           control_effort),
     Claim("l2", "the closed-loop L2 gain is less than a pre-specified value (gamma); the "
           "effect of the lumped disturbance on the performance vector is attenuated by the "
           "level gamma", "abstract; Section IV, Fig. 10",
           "raw running ratio (int |z|^2 / int |w|^2)^(1/2) of ftnhc-ppc, z = [w1 x1; w2 xi], "
-          "every gamma",
-          "holds if below gamma at all times; caveat if it ends below gamma but exceeds it "
-          "early; fails if it ends above gamma in some run", l2_raw),
+          "every gamma, at the scenario's horizon and over a longer one (20 s)",
+          "holds if below gamma at all times on both horizons; caveat if it ends below gamma "
+          "on the longer horizon but above it at the scenario's (the verdict depends on the "
+          "horizon: it holds in the limit only), or exceeds it early; fails if it ends above "
+          "gamma on the longer horizon", l2_raw),
     Claim("gamma-z", "the less the parameter gamma, the less ||z|| and the better "
           "performance", "Section IV, Fig. 9", "RMS |z| (whole run, after T_s) per gamma",
           "holds if RMS |z| grows with gamma on both spans", gamma_smaller_z),
@@ -95,14 +104,18 @@ CLAIMS: tuple[Claim, ...] = (
           "holds if both grow as gamma shrinks; caveat if not monotone but the smallest "
           "gamma costs the most", gamma_more_effort),
     Claim("faults", "robustness (to the loss of effectiveness from 0.8 s and the additive "
-          "fault from 1 s)", "Section IV; abstract", "max|x1| in the 1 s after the last fault",
-          f"holds if ftnhc-ppc keeps the funnel and tracks there no worse than the best "
-          f"comparison law that reached the horizon; caveat if within {TOLERANCE:g}x of it; "
-          "fails otherwise", robust_to_faults),
+          "fault from 1 s)", "Section IV; abstract",
+          "fault sensitivity per law: max|x1| in the 1 s after the last fault onset, with the "
+          "faults over the same window of the same run without them (the window is also "
+          "[T_s, T_s + 1]: the ordinary error there is not the faults' effect)",
+          f"holds if ftnhc-ppc keeps the funnel and is the least sensitive of the laws that "
+          f"reached the horizon; caveat if within {TOLERANCE:g}x of the least sensitive; "
+          "fails otherwise; not checked without faults or fault-free runs", robust_to_faults),
     Claim("superior", "the proposed control framework possesses substantial superiority over "
           "the FTHC and ATNTSM in terms of tracking accuracy", "Section IV, last sentence",
           "max_i max_{t>=T_s} |x1_i|",
-          "holds if smallest of all; caveat if better than the stand-ins only",
+          "holds if smallest of all; caveat if better than the stand-ins only; not checked "
+          "when no stand-in reached the horizon",
           tracking_accuracy),
 )
 

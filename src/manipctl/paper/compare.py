@@ -28,12 +28,14 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
+import numpy as np
+
 from .. import controllers
 from ..config import as_table
-from ..metrics import after, weights
+from ..metrics import FAULT_WINDOW, after, weights
 from ..scenario import Scenario
 from ..simulation import compile_all, simulate
-from .ranking import OBJECTIVES, layer_of, pareto
+from .ranking import OBJECTIVES, layer_of, pareto, why_not_ranked
 
 #: The gammas of the Figs. 9-10 study (the gain condition on k0 does not involve gamma).
 GAMMAS = (0.2, 0.4, 0.8, 1.6)
@@ -62,6 +64,8 @@ class Entry:
         doc = {**self.metrics, **self.extra}
         doc["outcome"] = self.outcome
         doc["controller"] = self.controller
+        if self.law is not None:
+            doc["family"] = self.law.controller.family or self.controller
         if self.law is not None:
             doc["gains_origin"] = origin(self.law, self.scenario)
         if self.message:
@@ -118,7 +122,30 @@ def comparison_metrics(result) -> dict:
     return {"control_energy_transient": window(~late),
             "control_energy_steady": window(late),
             "meets_specification": meets,
+            "time_within_2rhoT": time_within(result, 2.0 * rho_t),
             **bandwidth.local_bandwidth(result)}
+
+
+def time_within(result, band) -> list:
+    """Per joint, the time from which |x1_i| <= band_i to the end of the run (0 if always;
+    None if it ends outside, or the run did not reach the horizon)."""
+    e, t = np.abs(result.e), result.t
+    out = []
+    for i in range(e.shape[1]):
+        outside = np.flatnonzero(e[:, i] > band[i])
+        if not result.horizon_reached or (outside.size and outside[-1] == t.size - 1):
+            out.append(None)
+        else:
+            out.append(float(t[outside[-1] + 1]) if outside.size else 0.0)
+    return out
+
+
+def window_error(result, start: float, length: float = FAULT_WINDOW) -> list:
+    """Per joint, max |x1_i| over [start, start + length) (None where no sample)."""
+    mask = (result.t >= start - 1e-12) & (result.t < start + length)
+    if not mask.any():
+        return [None] * result.dof
+    return np.max(np.abs(result.e[mask]), axis=0).tolist()
 
 
 def run_one(scenario: Scenario, controller, label: str | None = None, *,
@@ -189,6 +216,28 @@ def variants(scenario: Scenario, *, on_compile=None) -> list[Entry]:
     return out
 
 
+#: the longer horizon of the gamma study (the 'l2' claim's ratio depends on the horizon)
+L2_HORIZON = 20.0
+
+
+def fault_free(scenario: Scenario, names, *, on_compile=None) -> dict:
+    """label -> per joint max|x1| in the fault window (the 1 s after the last fault onset)
+    of each law's run on ``scenario`` without its faults: the denominator of the fault
+    sensitivity ('faults' claim). Empty when the scenario has no faults."""
+    from ..metrics import fault_onsets
+
+    onsets = fault_onsets(scenario)
+    if not onsets:
+        return {}
+    clean = scenario.with_overrides(["faults.effectiveness=[]", "faults.additive=[]"])
+    out = {}
+    for name in names:
+        entry = run_one(clean, name, on_compile=on_compile)
+        if entry.result is not None and entry.result.horizon_reached:
+            out[entry.label] = window_error(entry.result, onsets[-1])
+    return out
+
+
 def timed(fn, *args, **kwargs):
     start = time.perf_counter()
     value = fn(*args, **kwargs)
@@ -207,6 +256,9 @@ class Study:
     seconds: dict
     convergence: dict = field(default_factory=dict)   # label -> ConvergenceReport.as_dict()
     robustness: object | None = None                  # robustness.Robustness
+    gamma_long: list = field(default_factory=list)    # the gamma study over L2_HORIZON
+    faultless: dict = field(default_factory=dict)     # label -> fault window's max|x1|,
+                                                      # the same run without the faults
 
     @property
     def model(self) -> str:
@@ -223,16 +275,19 @@ class Study:
         """metrics.json: one entry per controller under "controllers" (the keys of ``run``,
         the comparison's metrics, outcome, gains origin), the Pareto layers, the robustness
         studies, the gamma study and the variants."""
-        layers, rest = pareto({e.label: e.document() for e in self.entries})
+        docs = {e.label: e.document() for e in self.entries}
+        layers, rest = pareto(docs)
         return {
             "scenario": self.scenario.name,
             "plant": {"model": self.model},
             "control": {"rate_hz": self.scenario.control.rate_hz},
             "controllers": {e.label: self._doc(e) for e in self.entries},
             "pareto": {"objectives": [label for label, _ in OBJECTIVES], "layers": layers,
-                       "not_ranked": rest},
+                       "not_ranked": {k: why_not_ranked(k, docs) for k in rest}},
             "robustness": self.robustness.document() if self.robustness else None,
             "gamma_study": {e.label: self._doc(e) for e in self.gammas},
+            "gamma_study_long": {e.label: e.document() for e in self.gamma_long},
+            "fault_window_without_faults": self.faultless,
             "variants": {e.label: self._doc(e) for e in self.variants},
             "gains": {e.controller: {"values": as_table(e.scenario.gains(e.controller)),
                                      "origin": origin(e.law, e.scenario)}
@@ -283,10 +338,15 @@ def run_study(scenario: Scenario, names=None, gammas=GAMMAS, check_convergence: 
                                   reuse=entries, on_compile=on_compile
                                   ) if gammas else ([], 0.0)
         extra, t3 = timed(variants, scenario, on_compile=on_compile)
+        long_gammas, t4 = timed(gamma_study, scenario.with_overrides(
+            [f"sim.horizon={max(L2_HORIZON, scenario.sim.horizon):g}"]), gammas,
+            progress=progress, on_compile=on_compile) if gammas else ([], 0.0)
+        clean, t5 = timed(fault_free, scenario, names, on_compile=on_compile)
         if progress:
             progress("")
-        return entries, gamma_entries, extra, {"controllers": t1, "gamma_study": t2,
-                                               "variants": t3}
+        return entries, gamma_entries, extra, long_gammas, clean, {
+            "controllers": t1, "gamma_study": t2, "variants": t3, "gamma_study_long": t4,
+            "fault_free": t5}
 
     robust_result = None
     if robust:
@@ -310,16 +370,17 @@ def run_study(scenario: Scenario, names=None, gammas=GAMMAS, check_convergence: 
         worker.join()
         if "error" in done:
             raise done["error"]
-        entries, gamma_entries, extra, seconds = done["value"]
+        entries, gamma_entries, extra, long_gammas, clean, seconds = done["value"]
         seconds["robustness"] = robust_s
     else:
-        entries, gamma_entries, extra, seconds = here()
+        entries, gamma_entries, extra, long_gammas, clean, seconds = here()
     checks = {}
     if check_convergence:
         checks, seconds["convergence_check"] = timed(convergence,
                                                      entries + gamma_entries + extra,
                                                      on_compile=on_compile)
-    return Study(scenario, entries, gamma_entries, extra, seconds, checks, robust_result)
+    return Study(scenario, entries, gamma_entries, extra, seconds, checks, robust_result,
+                 long_gammas, clean)
 
 
 def plotted(entries) -> list:

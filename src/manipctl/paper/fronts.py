@@ -1,9 +1,9 @@
 """Each law's trade-off front from its tuning trials: tracking after T_s against peak torque,
 the front's hypervolume against one stated reference point, and the best-so-far curve.
 
-FRONT: the feasible trials of a law (its conditions, the funnel kept, no chattering, peak
-within ``tuning.FRONT_CAP`` times the cap) that no other such trial beats in both
-max_i max_{t>=T_s} |x1_i| and max_i max_t |tau_i|.
+FRONT: the trials of a law feasible on the front's terms (its conditions, the funnel kept,
+no chattering, peak within ``tuning.FRONT_CAP`` times the cap; both phases' trials) that no
+other such trial beats in both max_i max_{t>=T_s} |x1_i| and max_i max_t |tau_i|.
 
 HYPERVOLUME (``REFERENCE_POINT``): the area a front dominates in the plane
 (u, v) = (log10(e / rho_T), peak / cap), with e the error after T_s, rho_T the funnel's final
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 
-from .tuning import FRONT_CAP, REFERENCE
+from .tuning import FRONT_CAP, REFERENCE, feasible_for_front
 
 #: the hypervolume's reference point in (log10(e / rho_T), peak / cap)
 REFERENCE_POINT = (0.0, FRONT_CAP)
@@ -39,10 +39,11 @@ def _point(t: dict, rho_T: float, cap: float) -> tuple[float, float] | None:
     return max(FLOOR, math.log10(max(err, 1e-300) / rho_T)), max(peak) / cap
 
 
-def front(trials: list[dict]) -> list[dict]:
-    """The non-dominated feasible trials (error after T_s, worst-joint peak), by peak."""
+def front(trials: list[dict], cap) -> list[dict]:
+    """The non-dominated trials feasible on the front's terms (``tuning.feasible_for_front``)
+    in (error after T_s, worst-joint peak), by peak."""
     pts = [(t["error"], max(t["peak"]), t) for t in trials
-           if t.get("feasible") and t.get("error") is not None and None not in t["peak"]]
+           if t.get("error") is not None and feasible_for_front(t, cap)]
     out = [t for e, p, t in pts
            if not any((e2 <= e and p2 <= p) and (e2 < e or p2 < p) for e2, p2, _ in pts)]
     return sorted(out, key=lambda t: (max(t["peak"]), t["error"]))
@@ -74,7 +75,7 @@ def best_so_far(trials: list[dict]) -> list[float | None]:
 def summary(law: dict, rho_T: float) -> dict:
     """A law's front, hypervolume and best-so-far curve from its tuning document."""
     cap = max(law["cap"]) if law.get("cap") else math.nan
-    fr = front(law["trials"])
+    fr = front(law["trials"], law["cap"])
     pts = [p for p in (_point(t, rho_T, cap) for t in fr) if p is not None]
     return {"front": [{"number": t["number"], "error": t["error"], "peak": max(t["peak"]),
                        "values": t["values"]} for t in fr],
@@ -90,7 +91,7 @@ def document(scenario, tuned, objective, budget: int, seed: int, seconds: float)
     """The tuning results file: the settings, every law's trials, gains and front."""
     rho_T = float(min(scenario.funnel_table(len(scenario.initial.q))[:, 2]))
     laws = {t.controller: t.document() for t in tuned}
-    for name, law in laws.items():
+    for law in laws.values():
         law.update(summary(law, rho_T) if law["trials"] else {})
     return {"scenario": scenario.name, "model": scenario.plant.model, "budget": budget,
             "seed": seed, "objective": objective.text, "reference": REFERENCE,
@@ -129,8 +130,12 @@ def figure(doc: dict):
     caps = [max(law["cap"]) for law in doc["laws"].values() if law.get("cap")]
     if caps:
         ax.axvline(caps[0], color=style.REFERENCE, ls="--", lw=0.8)
-        ax.annotate("cap", (caps[0], 1), xycoords=("data", "axes fraction"),
+        ax.annotate(" cap (largest joint's)", (caps[0], 1), xycoords=("data", "axes fraction"),
                     ha="left", va="top", fontsize=8)
+    none = [n for n, law in doc["laws"].items() if law.get("trials") and not law.get("front")]
+    if none:
+        fig.text(0.01, 0.005, "no feasible trial (no front): " + ", ".join(none), fontsize=7,
+                 ha="left", va="bottom")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(r"peak $|\tau_i|$, worst joint (N m)")
@@ -145,3 +150,74 @@ def figure(doc: dict):
                  f"evaluations per law, seed {doc['seed']}; HV reference point "
                  f"(e = rho_T, {doc['front_cap']:g} x cap)", fontsize=9)
     return fig
+
+
+def read(path) -> dict:
+    """A tuning results file (``manipctl tune --out``), checked: one line if it is not one."""
+    import json
+    from pathlib import Path
+
+    from ..errors import ConfigError
+
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as err:
+        raise ConfigError(f"--tuning {path}: cannot read a tuning results file "
+                          f"({type(err).__name__}: {err})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("laws"), dict) or any(
+            not isinstance(v, dict) or "hypervolume" not in v and v.get("trials")
+            for v in doc["laws"].values()):
+        raise ConfigError(f"--tuning {path}: not a tuning results file (manipctl tune --out)")
+    return doc
+
+
+def write_figure(directory, doc: dict, formats=("png",), dpi: float = 150) -> str:
+    """figures/tuning_fronts.<fmt> under ``directory``; the path of the first, relative."""
+    from pathlib import Path
+
+    from ..io import write_figure as write
+
+    fig = figure(doc)
+    path = Path(directory) / "figures" / "tuning_fronts"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write(path, fig, formats=formats, dpi=dpi)
+    return f"figures/tuning_fronts.{formats[0]}"
+
+
+def section(doc: dict, image: str | None) -> list:
+    """The report's section on the tuning: settings, per law its counts, hypervolume and
+    tuned point, the fronts figure."""
+    from .document import Heading, Image, Para, Table
+
+    rows = []
+    for name, law in doc["laws"].items():
+        if not law.get("trials"):
+            rows.append((name, "-", "-", "-", "-", law.get("origin", "")))
+            continue
+        bad = law.get("infeasible") or {}
+        best = next((t for t in law["trials"] if t["number"] == law.get("best")), None)
+        rows.append((name, f"{law['feasible']} of {law['evaluations']}",
+                     ", ".join(f"{k} {v}" for k, v in bad.items() if v) or "none",
+                     f"{law['hypervolume']:.3g}",
+                     (f"{best['error']:.3g} rad, {max(best['peak']):.3g} N m"
+                      if best else "none within the cap"), law.get("origin", "")))
+    ref = doc["hypervolume_reference"]
+    blocks = [Heading("Tuning: each law's trade-off front", 2),
+              Para(f"`manipctl tune {doc['scenario']}` on the {doc['model']} plant: "
+                   f"{doc['budget']} evaluations per law (the same for every law, the "
+                   f"letter's law included), seed {doc['seed']}, objective: "
+                   f"{doc['objective']}; {doc['wall_time_s']:.0f} s. Constraints: the law's "
+                   f"own conditions, the funnel kept for the whole run, no chattering, peak "
+                   f"|tau| at most {doc['front_cap']:g}x the cap on the front and at most the "
+                   f"cap (the letter's law's peak with its printed gains) for the tuned point. "
+                   f"Infeasible trials are kept and counted (a trial can break several "
+                   f"constraints). Hypervolume in the plane {ref['axes']} against the "
+                   f"reference point {tuple(ref['point'])} (errors below rho_T/10^4 count as "
+                   f"rho_T/10^4; at most {-ref['floor'] * ref['point'][1]:g})."),
+              Table(("law", "feasible", "infeasible by", "hypervolume",
+                     "tuned point: max|x1| after T_s, peak", "origin"), tuple(rows))]
+    if image:
+        blocks.append(Image(image, "Each law's front (feasible trials: error after T_s "
+                            "against peak torque) and its best-so-far curve: flat at the end "
+                            "means the budget sufficed for the tuned point."))
+    return blocks

@@ -45,8 +45,9 @@ def status_text(m: dict, short: bool = False) -> str:
 
 def objectives(doc: dict) -> tuple[float, ...] | None:
     """The Pareto objectives of an entry document (worst joint), or None when the run is
-    not ranked: it did not reach the horizon, diverged, raised, or lacks a value."""
-    if doc.get("outcome") in ("diverged", "error") or not doc.get("horizon_reached"):
+    not ranked: it left the funnel (the specification's constraint), did not reach the
+    horizon, diverged, raised, or lacks a value."""
+    if doc.get("outcome", doc.get("status")) != "ok" or not doc.get("horizon_reached"):
         return None
     values = tuple(worst_joint(doc.get(key), missing="none") for _, key in OBJECTIVES)
     if any(v is None or not np.isfinite(v) for v in values):
@@ -60,11 +61,24 @@ def dominates(a, b) -> bool:
         x < y for x, y in zip(a, b, strict=True))
 
 
+def _family(doc: dict, label: str) -> str:
+    return doc.get("family") or doc.get("controller") or label
+
+
 def pareto(docs: dict) -> tuple[list[list[str]], list[str]]:
     """(the Pareto layers of the ranked documents, label -> document: layer 1 is the front,
     layer 2 the front of the rest, and so on; labels alphabetical within a layer; the labels
-    not ranked, by outcome then label)."""
-    points = {k: objectives(d) for k, d in docs.items()}
+    not ranked, by outcome then label). Only runs that kept the funnel are ranked, and one
+    run per law family (the first of the documents; the others are not ranked,
+    ``why_not_ranked``)."""
+    points, seen = {}, set()
+    for k, d in docs.items():
+        p = objectives(d)
+        if p is not None and _family(d, k) in seen:
+            p = None
+        elif p is not None:
+            seen.add(_family(d, k))
+        points[k] = p
     left = {k: v for k, v in points.items() if v is not None}
     layers = []
     while left:
@@ -75,6 +89,17 @@ def pareto(docs: dict) -> tuple[list[list[str]], list[str]]:
             del left[k]
     rest = [k for k, v in points.items() if v is None]
     return layers, sorted(rest, key=lambda k: (_outcome_rank(docs[k]), k))
+
+
+def why_not_ranked(label: str, docs: dict) -> str:
+    """Why ``label`` is not in the Pareto layers: its status (with the exit time), or the
+    family member ranked in its place."""
+    doc = docs[label]
+    if objectives(doc) is None:
+        return status_text(doc)
+    first = next(k for k, d in docs.items() if _family(d, k) == _family(doc, label)
+                 and objectives(d) is not None)
+    return f"kept the funnel; counted with {first}, the same law family"
 
 
 def _outcome_rank(doc: dict) -> int:

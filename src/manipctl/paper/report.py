@@ -44,7 +44,11 @@ def evidence(study) -> C.Evidence:
         long_run=rob.long_run if rob else None, long_horizon=LONG_HORIZON,
         long_run_fine=rob.long_run_fine if rob else None,
         montecarlo=rob.montecarlo if rob else {}, ladder=rob.ladder if rob else {},
-        apriori=rob.apriori if rob else [], sampled=rob.sampled if rob else {})
+        apriori=rob.apriori if rob else [], sampled=rob.sampled if rob else {},
+        gamma_long={float(e.scenario.gains(e.controller).gamma): e.document()
+                    for e in study.gamma_long},
+        l2_horizon=max((e.scenario.sim.horizon for e in study.gamma_long), default=0.0),
+        faultless=study.faultless)
 
 
 def claim_section(verdicts, level: int = 4) -> list:
@@ -114,10 +118,11 @@ def _notes(study) -> list[str]:
 
 def _caveats(study) -> list[str]:
     docs = {e.label: e.document() for e in study.entries}
-    out = ["The comparison laws' gains are their design rules' or the best of a grid around "
-           "them under one stated objective (the tuning objective below, the same budget of "
-           "evaluations for every law); the letter's law keeps the letter's gains, untuned. "
-           "A tuned letter's law could do better: see the gamma study."]
+    out = ["The comparison laws' gains are those `manipctl tune` shipped (each law searched "
+           "over its own declared space by Optuna, the same budget of evaluations for every "
+           "law, the letter's law included; see 'Where the gains come from'); the letter's "
+           "law runs here with the letter's printed gains, its tuned gains are in the tuning "
+           "results. A tuned letter's law could do better: see the gamma study."]
     if study.gammas:
         best = min(study.gammas, key=lambda e: worst(e.metrics.get("max_abs_error_after_Ts")))
         out.append(f"In the gamma study the letter's law reaches max|x1| after T_s = "
@@ -132,9 +137,12 @@ def _caveats(study) -> list[str]:
                    f"rho = rho_T): the loop's bandwidth keeps rising for as long as the run "
                    f"lasts (omega_max {cell(ref, 'omega_max')} rad/s at "
                    f"t = {cell(ref, 'omega_time')} s).")
-    out.append("'ftnhc', 'hinf-chen1994' and 'atntsm' stand in for the letter's FTHC [28] and "
-               "ATNTSM [34], which are not printed; a verdict against them is a verdict against "
-               "these stand-ins, not against the original laws.")
+    out.append("'ftnhc' and 'atntsm' stand in for the letter's FTHC [28] and ATNTSM [34], "
+               "which are not printed; a verdict against them is a verdict against these "
+               "stand-ins, not against the original laws. 'hinf-chen1994' is an asymptotic "
+               "nonlinear H-infinity law: a baseline of the related family, not a finite-time "
+               "stand-in. 'atntsm' is 'ntsm-feng2002' with arctan for sgn: one law family, "
+               "counted once in medians and Pareto layers.")
     out.append("A law that does not need the funnel keeps running after leaving it (status "
                "'left_funnel' with the time and joint of its first exit); its errors after "
                "T_s are still compared. A law undefined outside it (ppc-br2014) stops there. "
@@ -270,7 +278,7 @@ def differences(studies, verdicts_by_model) -> list:
 
 
 def build(studies, figure_paths: dict, prefixes: dict) -> list:
-    from .tuning import BUDGET, OBJECTIVE
+    from .tuning import BUDGET, FRONT
 
     first = studies[0]
     sc = first.scenario
@@ -297,15 +305,15 @@ def build(studies, figure_paths: dict, prefixes: dict) -> list:
               departures_table(first),
               Para(f"**Where the gains come from.** 'source': published for this arm "
                    f"(the letter's law and its ablation); 'design rule': computed from the "
-                   f"scenario by the law's own rules (docs/laws/); 'tuned: k of n feasible': "
-                   f"the best of n = {BUDGET} candidates (the design-rule point and a grid "
-                   f"around it, the same budget for every law) of which k met the "
-                   f"objective's constraints; 'design rule (0 of n feasible)': no candidate "
-                   f"met them, and the law is shown with its design-rule gains. **Tuning "
-                   f"objective** (the same for every law): {OBJECTIVE}. The shipped values in "
-                   f"`scenarios/paper.toml` are the output of `manipctl tune paper --write "
+                   f"scenario by the law's own rules (docs/laws/); 'tuned: SAMPLER seed s, k "
+                   f"of n feasible': the best of n = {BUDGET} trials of an Optuna search over "
+                   f"the law's own declared space (the same budget for every law), of which k "
+                   f"met the constraints. **Tuning objective** (the same for every law): "
+                   f"{', '.join(FRONT)} (each law's front; the tuned point is the least error "
+                   f"after T_s within the cap). The shipped values in `scenarios/paper.toml` "
+                   f"are the output of `manipctl tune paper --write "
                    f"src/manipctl/scenarios/paper.toml` on the printed plant; the same gains "
-                   f"are used on the lagrange plant.")]
+                   f"are used on the lagrange plant; `make run` does not re-tune.")]
     blocks += [Heading("How to read the comparison (fairness caveats)", 2),
                Bullets(tuple(_caveats(first)))]
     verdicts_by_model = {}
@@ -326,9 +334,17 @@ def build(studies, figure_paths: dict, prefixes: dict) -> list:
     return blocks
 
 
-def write(directory, studies, figure_paths, prefixes) -> tuple[Path, Path]:
+def write(directory, studies, figure_paths, prefixes, tuning: dict | None = None,
+          figures: bool = True) -> tuple[Path, Path]:
+    """report.md and report.html; ``tuning`` (a ``manipctl tune --out`` document) adds the
+    tuning section and its fronts figure."""
+    from . import fronts
+
     directory = Path(directory)
     blocks = build(studies, figure_paths, prefixes)
+    if tuning is not None:
+        image = fronts.write_figure(directory, tuning) if figures else None
+        blocks += fronts.section(tuning, image)
     md = write_text(directory / "report.md", to_markdown(blocks))
     html = write_text(directory / "report.html",
                       to_html(blocks, directory, title="manipctl comparison report"))

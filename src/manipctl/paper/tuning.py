@@ -1,12 +1,16 @@
 """Gains for the comparison by optimization: every law, the letter's included, searched over
 its own declared space (``Controller.space``) by Optuna with the same budget of evaluations.
 
-SEARCH: one Optuna study per law, seeded by (``seed``, the law's name), so a law's trials
-do not depend on the other laws, on their order or on ``jobs``. One objective: TPE; several:
-NSGA-II. The first trials are the law's starting points (the scenario's gains -- the letter's
+SEARCH: per law, seeded by (``seed``, the law's name), so a law's trials do not depend on
+the other laws, on their order or on ``jobs``. One objective: TPE on the whole budget.
+Several (the default): NSGA-II on the first half of the budget (the law's front), then TPE
+on the second half for the first objective under the cap, told the first half's results
+before it asks (nothing run twice): NSGA-II spreads over the front, TPE then closes in on
+the tuned point. The first trials are the law's starting points (the scenario's gains -- the letter's
 printed gains for its law -- and its design rule's), so the tuned point is never worse than
-they are; a fixed field keeps the design rule's value, else the scenario's. Trials are asked ``BATCH`` at a time and evaluated by one call of ``evaluate`` (a list of
-gains in, their metrics out: the one place a batch engine replaces).
+they are; a fixed field keeps the design rule's value, else the scenario's. Trials are
+asked ``BATCH`` at a time and evaluated by one call of ``evaluate`` (a list of gains in,
+their metrics out: the one place a batch engine replaces).
 
 OBJECTIVE (default ``FRONT``): max_i max_{t>=T_s} |x1_i| and max_i max_t |tau_i| (NSGA-II:
 each law's own trade-off front); or ``--objective``: named metrics (``METRICS``, worst joint),
@@ -16,8 +20,9 @@ CONSTRAINTS (a trial is feasible when all hold; infeasible trials are kept and c
 the law's own conditions (its gains dataclass and its scenario conditions,
 ``compare.check_conditions``: the theorem's), the funnel kept for the whole run (violation:
 the share of the horizon left after the exit), no chattering, and -- for a single objective
-only, where the peak is not an objective -- the peak |tau_i| at most the cap on every joint
-(for the front: at most ``FRONT_CAP`` times the cap, the region the front is drawn in). The
+and the point phase, where the peak is not an objective -- the peak |tau_i| at most the cap
+on every joint (in the front phase: at most ``FRONT_CAP`` times the cap, the region the front
+is drawn in). The
 cap is the peak of the letter's law with its printed gains on the same scenario. A run
 that diverges or raises is an infeasible trial.
 
@@ -173,6 +178,7 @@ class Trial:
     peak: list
     within_cap: bool
     message: str = ""
+    phase: str = ""             # "front" (NSGA-II) or "point" (TPE, under the cap)
 
     @property
     def feasible(self) -> bool:
@@ -183,7 +189,7 @@ class Trial:
 
 
 def judge(number: int, values: dict, metrics: dict, cap, objective: Objective,
-          horizon: float) -> Trial:
+          horizon: float, phase: str = "") -> Trial:
     """A trial from its run's metrics (``status`` "invalid": its gains broke the law's own
     conditions and it was not run), against the constraints (module docstring)."""
     status = metrics.get("status", "error")
@@ -207,7 +213,7 @@ def judge(number: int, values: dict, metrics: dict, cap, objective: Objective,
                  float(metrics.get("final_time") or 0.0),
                  worst_joint(metrics.get("max_abs_error_after_Ts"), missing="none")
                  if runnable else None, peak, within and runnable,
-                 metrics.get("message", ""))
+                 metrics.get("message", ""), phase)
 
 
 # ------------------------------------------------------------------- evaluation
@@ -356,59 +362,106 @@ def starting_points(scenario: Scenario, name: str) -> list[dict]:
     return [own] + ([rule] if rule is not None and rule != own else [])
 
 
+def _run_phase(study, scenario, name, space, base, cap, objective, phase, n, trials,
+               replay=(), evaluator=evaluate, progress=None, total=0) -> list:
+    """Tell ``study`` the ``replay`` trials' known results (no run), then ask, evaluate and
+    tell ``n`` new trials, ``BATCH`` at a time; append them to ``trials``. Returns the
+    metrics of the new trials (for a later phase's replay)."""
+    horizon = scenario.sim.horizon
+
+    def tell(t, values, metrics):
+        trial = judge(len(trials), values, metrics, cap, objective, horizon, phase)
+        t.set_user_attr("violations", [trial.violations[k] for k in CONSTRAINTS
+                                       if k in trial.violations])
+        study.tell(t, list(trial.objectives))
+        return trial
+
+    for params, values, metrics in replay:
+        study.enqueue_trial(params)
+        t = study.ask()
+        suggest(t, space, base)
+        judged = judge(0, values, metrics, cap, objective, horizon, phase)
+        t.set_user_attr("violations", [judged.violations[k] for k in CONSTRAINTS
+                                       if k in judged.violations])
+        study.tell(t, list(judged.objectives))
+    new = []
+    while len(new) < n:
+        asked = [study.ask() for _ in range(min(BATCH, n - len(new)))]
+        points = [suggest(t, space, base) for t in asked]
+        measured = iter(evaluator(scenario, name, [p for p, why in points if not why]))
+        for t, (values, why) in zip(asked, points, strict=True):
+            metrics = {"status": "invalid", "message": why} if why else next(measured)
+            trials.append(tell(t, values, metrics))
+            new.append((t.params, values, metrics))
+        if progress:
+            progress(len(trials), total)
+    return new
+
+
 def search(scenario: Scenario, name: str, cap, *, budget: int = BUDGET, seed: int = 0,
            objective: Objective | None = None,
            progress: Callable[[int, int], None] | None = None,
            evaluator: Callable = evaluate) -> Tuned:
-    """One law's study (module docstring)."""
+    """One law's search (module docstring): one objective, TPE on the whole budget; several,
+    NSGA-II on the first half (the front) and TPE on the second half for the first
+    objective under the cap, told the first half's results first (no run repeated)."""
     optuna = _optuna()
     objective = objective or Objective()
     ctrl = controllers.get(name)
     starts = starting_points(scenario, name)
-    start = starts[0]
     if ctrl.space is None:
         return Tuned(name, scenario.gains(name).values(), ctrl.gains_origin, [], list(cap),
-                     seed, "", start)
+                     seed, "", starts[0])
     s = law_seed(seed, name)
-    sampler = sampler_for(objective, s, budget)
+    point = objective if objective.size == 1 else Objective(objective.names[:1])
+    n_front = 0 if objective.size == 1 else budget - budget // 2
+    trials: list[Trial] = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        study = optuna.create_study(directions=["minimize"] * objective.size, sampler=sampler)
-        for point in starts:
-            study.enqueue_trial(start_params(ctrl.space, point))
-        trials: list[Trial] = []
-        while len(trials) < budget:
-            asked = [study.ask() for _ in range(min(BATCH, budget - len(trials)))]
-            points = [suggest(t, ctrl.space, starts[-1]) for t in asked]
-            runnable = [p for p, why in points if not why]
-            measured = iter(evaluator(scenario, name, runnable))
-            for t, (values, why) in zip(asked, points, strict=True):
-                metrics = ({"status": "invalid", "message": why} if why else next(measured))
-                trial = judge(t.number, values, metrics, cap, objective,
-                              scenario.sim.horizon)
-                t.set_user_attr("violations", [trial.violations[k] for k in CONSTRAINTS
-                                               if k in trial.violations])
-                study.tell(t, list(trial.objectives))
-                trials.append(trial)
-            if progress:
-                progress(len(trials), budget)
+        replay = []
+        if n_front:
+            front = optuna.create_study(directions=["minimize"] * objective.size,
+                                        sampler=sampler_for(objective, s, n_front))
+            for p in starts:
+                front.enqueue_trial(start_params(ctrl.space, p))
+            replay = _run_phase(front, scenario, name, ctrl.space, starts[-1], cap, objective,
+                                "front", n_front, trials, evaluator=evaluator,
+                                progress=progress, total=budget)
+        single = optuna.create_study(direction="minimize",
+                                     sampler=sampler_for(point, s, budget - n_front))
+        if not n_front:
+            for p in starts:
+                single.enqueue_trial(start_params(ctrl.space, p))
+        _run_phase(single, scenario, name, ctrl.space, starts[-1], cap, point, "point",
+                   budget - n_front, trials, replay, evaluator, progress, budget)
+    sampler = "NSGA-II front + TPE" if n_front else "TPE"
     best = select(trials)
     if best is None:
         origin = (f"the scenario's gains (none of {len(trials)} trials feasible within the "
-                  f"cap; {type(sampler).__name__.removesuffix('Sampler')} seed {seed})")
-        values = start
+                  f"cap; {sampler} seed {seed})")
+        values = starts[0]
     else:
-        origin = (f"tuned: {type(sampler).__name__.removesuffix('Sampler')} seed {seed}, "
-                  f"{sum(t.feasible for t in trials)} of {len(trials)} feasible")
+        origin = (f"tuned: {sampler} seed {seed}, {sum(t.feasible for t in trials)} of "
+                  f"{len(trials)} feasible")
         values = best.values
-    return Tuned(name, values, origin, trials, list(cap), seed,
-                 type(sampler).__name__, start, best.number if best else None)
+    return Tuned(name, values, origin, trials, list(cap), seed, sampler, starts[0],
+                 best.number if best else None)
 
 
 def select(trials: list[Trial]) -> Trial | None:
     """The tuned trial: feasible, within the cap, the smallest first objective."""
     fit = [t for t in trials if t.feasible and t.within_cap]
     return min(fit, key=lambda t: (t.objectives[0], t.number)) if fit else None
+
+
+def feasible_for_front(t: dict, cap) -> bool:
+    """A trial document on the front's terms: every constraint but the cap met, and the
+    peak within ``FRONT_CAP`` times the cap (a trial of the point phase is judged against
+    the cap itself)."""
+    peak = t.get("peak") or []
+    return (all(v <= 0 for k, v in t["violations"].items() if k != "cap")
+            and bool(peak) and None not in peak
+            and all(p <= FRONT_CAP * c * (1 + 1e-9) for p, c in zip(peak, cap, strict=True)))
 
 
 def reference_cap(scenario: Scenario, on_compile=None) -> tuple[list, dict]:
@@ -444,6 +497,8 @@ def tune(scenario: Scenario, names=None, *, budget: int = BUDGET, seed: int = 0,
         with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
             futures = {n: pool.submit(search, scenario, n, cap, budget=budget, seed=seed,
                                       objective=objective) for n in tasks}
+            for n in futures if progress else ():
+                progress(n, 0, budget)
             for n, fut in futures.items():
                 done[n] = fut.result()
                 if progress:

@@ -17,6 +17,8 @@ from .ranking import status_text
 HOLDS = "holds"
 FAILS = "does not hold"
 CAVEAT = "holds only with a caveat"
+#: the comparison the claim needs is empty (no run to compare with): never "holds"
+NOT_CHECKED = "not checked"
 
 
 @dataclass(frozen=True)
@@ -37,6 +39,10 @@ class Evidence:
     ladder: dict = field(default_factory=dict)       # rate (Hz) -> the letter's law's metrics
     apriori: list = field(default_factory=list)      # {"rho_T", "T_s", "metrics"}
     sampled: dict = field(default_factory=dict)      # label -> metrics at the sampled rate
+    gamma_long: dict = field(default_factory=dict)   # gamma -> the letter's law over l2_horizon
+    l2_horizon: float = 20.0
+    faultless: dict = field(default_factory=dict)    # label -> max|x1| per joint in the fault
+                                                     # window of the same run without faults
 
     @property
     def ref(self) -> dict:
@@ -49,6 +55,11 @@ class Evidence:
         """The comparison runs that reached the horizon (a run that stopped or diverged
         has no settled value to compare; it is reported, not ranked)."""
         return {k: v for k, v in self.others().items() if ran(v)}
+
+    def keepers(self) -> dict:
+        """The comparison runs that kept the funnel to the horizon (the laws that met the
+        specification's constraint: the set effort is compared against)."""
+        return {k: v for k, v in self.others().items() if kept(v)}
 
     def dropped(self) -> str:
         gone = [f"{k} ({status_text(v)})" for k, v in self.others().items() if not ran(v)]
@@ -83,6 +94,12 @@ def ran(m) -> bool:
     """Reached the horizon and neither diverged nor raised: a run with values to compare."""
     return bool(m.get("horizon_reached")) and m.get("outcome", m.get("status")) not in (
         "error", "diverged")
+
+
+def family(m) -> str:
+    """The law family of a run (``Controller.family``; a law is its own family by default):
+    one family counts once in medians and Pareto layers."""
+    return m.get("family") or m.get("controller") or ""
 
 
 def kept(m) -> bool:
