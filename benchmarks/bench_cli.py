@@ -8,8 +8,8 @@ user runs them (compiled kernels cached on disk by a first, untimed run):
   models, their robustness studies (1 kHz sampling, 100 Monte Carlo draws each, the letter's
   law's sampling ladder, a-priori settings and 40 s runs), the gamma study, the step-halving
   checks and the report (the command that made docs/comparison; issue 11's budget: 120 s);
-- ``manipctl tune paper``: every comparison law's design-rule point and grid, 36 runs each
-  (issue 11's budget: 5 minutes).
+- ``manipctl tune paper --jobs 2``: every law (the letter's included) searched by Optuna, 200
+  evaluations each (issue 20's budget: 5 minutes).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ COMMANDS = {
     "manipctl run paper": ["run", "paper"],
     "manipctl compare paper (2 models, convergence)": [
         "compare", "paper", "--models", "printed,lagrange", "--check-convergence"],
-    "manipctl tune paper (every law)": ["tune", "paper"],      # --out: its JSON record
+    "manipctl tune paper (every law)": ["tune", "paper", "--jobs", "2"],   # --out: its JSON
 }
 
 

@@ -357,7 +357,7 @@ def test_tune_keeps_the_scenarios_gains_when_nothing_is_feasible(monkeypatch):
     sc = load("paper", ["sim.horizon=0.3"])
     (t,) = tn.tune(sc, ["ctc"], budget=3, jobs=1,
                    objective=tn.Objective(("max_abs_error_after_Ts",)))
-    assert t.origin.startswith("the scenario's gains (none of 3 trials feasible within the cap")
+    assert t.origin.startswith("kept: none of 3 trials feasible within the cap (TPE seed 0)")
     assert t.gains == sc.gains("ctc") and t.best is None
 
 

@@ -325,8 +325,8 @@ def test_ctc_design_rule_meets_the_accuracy_not_the_funnel_on_the_nominal_arm():
     with its gains on the nominal, undisturbed arm leaves the funnel before T_s (0.72 s):
     the docs no longer say the rule meets the letter's specification there."""
     import numpy as np
-
     from conftest import nominal_scenario
+
     from manipctl import simulate
     from manipctl.controllers import ctc
     from manipctl.controllers.design import setting
@@ -353,3 +353,27 @@ def test_hinf_chen_is_a_related_family_baseline_and_atntsm_one_family_with_ntsm(
     from manipctl.paper.checks import stand_ins
 
     assert set(stand_ins()) >= {"ftnhc", "atntsm"} and "hinf-chen1994" not in stand_ins()
+
+
+def test_compare_takes_the_tuning_results_into_the_report(tmp_path):
+    """`compare --tuning FILE`: the report gets the tuning section (every law's counts,
+    hypervolume, tuned point) and the fronts figure; a file that is not a tuning results
+    file is one line, exit 2."""
+    tuned = tmp_path / "tune.json"
+    res = CliRunner().invoke(main, ["tune", "paper", "-c", "ctc", "--set", "sim.horizon=1.2",
+                                    "--budget", "8", "--out", str(tuned)])
+    assert res.exit_code == 0, res.stderr
+    out = tmp_path / "cmp"
+    res = CliRunner().invoke(main, ["compare", "paper", "-c", "ctc,ftnhc-ppc", "--no-gamma",
+                                    "--no-robustness", "--set", "sim.horizon=1.2",
+                                    "--tuning", str(tuned), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    text = (out / "report.md").read_text()
+    assert "Tuning: each law's trade-off front" in text and "hypervolume" in text
+    assert (out / "figures" / "tuning_fronts.png").is_file()
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"laws": 3}')
+    res = CliRunner().invoke(main, ["compare", "paper", "-c", "ctc", "--tuning", str(bad),
+                                    "--out", str(tmp_path / "no")])
+    assert res.exit_code == 2 and "not a tuning results file" in res.output
+    assert not (tmp_path / "no").exists()

@@ -76,5 +76,5 @@ CONTROLLER = Controller(
     space=Space(ranges={**SURFACE_RANGES, "epsilon": Range(1e-5, 0.05, log=True)},
                 fixed=SURFACE_FIXED, ratios=SURFACE_RATIOS),
     design_rule=design_rule,
-    gains_origin="tuned: 16 of 36 feasible",
+    gains_origin="tuned: NSGA-II front + TPE seed 0, 4 of 200 feasible",
 )

@@ -142,5 +142,5 @@ CONTROLLER = Controller(
                         "K1": Range(0.1, 100.0, log=True), "K2": Range(0.1, 500.0, log=True),
                         "rho": Range(0.1, 0.95)}),
     design_rule=design_rule,
-    gains_origin="tuned: 21 of 36 feasible",
+    gains_origin="kept: none of 200 trials feasible within the cap (NSGA-II front + TPE seed 0)",
 )

@@ -123,5 +123,5 @@ CONTROLLER = Controller(
                         "r": Range(0.1, 0.95)},
                 ratios=(Ratio("g1", "g2", 1.0, 3.0),)),          # g1 > g2
     design_rule=design_rule,
-    gains_origin="tuned: 9 of 36 feasible",
+    gains_origin="kept: none of 200 trials feasible within the cap (NSGA-II front + TPE seed 0)",
 )

@@ -6,9 +6,9 @@ the other laws, on their order or on ``jobs``. One objective: TPE on the whole b
 Several (the default): NSGA-II on the first half of the budget (the law's front), then TPE
 on the second half for the first objective under the cap, told the first half's results
 before it asks (nothing run twice): NSGA-II spreads over the front, TPE then closes in on
-the tuned point. The first trials are the law's starting points (the scenario's gains -- the letter's
-printed gains for its law -- and its design rule's), so the tuned point is never worse than
-they are; a fixed field keeps the design rule's value, else the scenario's. Trials are
+the tuned point. The first trials are the law's starting points (the scenario's gains --
+the letter's printed gains for its law -- and its design rule's), so the tuned point is
+never worse than they are; a fixed field keeps the design rule's value, else the scenario's. Trials are
 asked ``BATCH`` at a time and evaluated by one call of ``evaluate`` (a list of gains in,
 their metrics out: the one place a batch engine replaces).
 
@@ -27,7 +27,8 @@ cap is the peak of the letter's law with its printed gains on the same scenario.
 that diverges or raises is an infeasible trial.
 
 THE TUNED POINT: the feasible trial within the cap with the smallest first objective (ties:
-the trial's number); none such: the scenario's gains, the origin saying so.
+the trial's number); none such: the scenario's gains are kept, the origin saying so
+("kept: none of n trials feasible within the cap").
 
 Layer: ``manipctl.paper``, above ``compare``; imports the core's ``simulation``,
 ``scenario``, ``controllers``, ``metrics``, ``extras`` (Optuna: the ``tune`` extra).
@@ -437,8 +438,8 @@ def search(scenario: Scenario, name: str, cap, *, budget: int = BUDGET, seed: in
     sampler = "NSGA-II front + TPE" if n_front else "TPE"
     best = select(trials)
     if best is None:
-        origin = (f"the scenario's gains (none of {len(trials)} trials feasible within the "
-                  f"cap; {sampler} seed {seed})")
+        origin = (f"kept: none of {len(trials)} trials feasible within the cap ({sampler} "
+                  f"seed {seed})")
         values = starts[0]
     else:
         origin = (f"tuned: {sampler} seed {seed}, {sum(t.feasible for t in trials)} of "
