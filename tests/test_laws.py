@@ -313,7 +313,8 @@ def test_ctc_closed_form_error():
 def test_gains_origin_is_one_field():
     """The origin of every built-in law's shipped gains: 'source' for the letter's laws,
     'tuned: ...' or 'kept: none of n trials feasible ...' for the searched ones, the design
-    rule for the guarded variant (its paper.toml gains are its rule's), and 'scenario' for gains set by the user."""
+    rule for the guarded variant (its paper.toml gains are its rule's), and 'scenario' for
+    gains set by the user."""
     sc = load("paper")
     seen = {}
     for c in controllers.BUILTIN:

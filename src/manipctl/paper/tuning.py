@@ -8,9 +8,9 @@ on the second half for the first objective under the cap, told the first half's 
 before it asks (nothing run twice): NSGA-II spreads over the front, TPE then closes in on
 the tuned point. The first trials are the law's starting points (the scenario's gains --
 the letter's printed gains for its law -- and its design rule's), so the tuned point is
-never worse than they are; a fixed field keeps the design rule's value, else the scenario's. Trials are
-asked ``BATCH`` at a time and evaluated by one call of ``evaluate`` (a list of gains in,
-their metrics out: the one place a batch engine replaces).
+never worse than they are; a fixed field keeps the design rule's value, else the
+scenario's. Trials are asked ``BATCH`` at a time and evaluated by one call of ``evaluate``
+(a list of gains in, their metrics out: the one place a batch engine replaces).
 
 OBJECTIVE (default ``FRONT``): max_i max_{t>=T_s} |x1_i| and max_i max_t |tau_i| (NSGA-II:
 each law's own trade-off front); or ``--objective``: named metrics (``METRICS``, worst joint),
