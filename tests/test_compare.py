@@ -388,7 +388,12 @@ def test_gamma_study_reuses_the_run_at_the_scenarios_gamma(monkeypatch):
     monkeypatch.setattr(cmp, "simulate", counted)
     sc = load("paper", ["sim.horizon=0.2"])
     study = cmp.run_study(sc, ["ftnhc-ppc"], (0.4, 0.8), check_convergence=True, robust=False)
-    assert calls == [("ftnhc-ppc", 0.8), ("ftnhc-ppc", 0.4), ("ntsm-feng2002", None)]
+    # then the gamma study over the longer horizon ('l2') and the run without faults
+    # ('faults': the fault sensitivity's denominator)
+    assert calls == [("ftnhc-ppc", 0.8), ("ftnhc-ppc", 0.4), ("ntsm-feng2002", None),
+                     ("ftnhc-ppc", 0.4), ("ftnhc-ppc", 0.8), ("ftnhc-ppc", 0.8)]
+    assert [e.scenario.sim.horizon for e in study.gamma_long] == [cmp.L2_HORIZON] * 2
+    assert set(study.faultless) == {"ftnhc-ppc"} and len(study.faultless["ftnhc-ppc"]) == 2
     (mine,), (g04, g08) = study.entries, study.gammas
     assert g08.label == "gamma=0.8" and g08.result is mine.result
     assert g04.result is not mine.result

@@ -141,7 +141,8 @@ def figure(doc: dict):
     ax.set_xlabel(r"peak $|\tau_i|$, worst joint (N m)")
     ax.set_ylabel(r"max $|x_{1,i}|$ after $T_s$, worst joint (rad)")
     ax.set_title("each law's front (feasible trials)", fontsize=9)
-    ax.legend(fontsize=7, loc="best")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="best")
     bx.set_yscale("log")
     bx.set_xlabel("evaluations")
     bx.set_ylabel(r"best max $|x_{1,i}|$ after $T_s$ within the cap (rad)")
