@@ -223,6 +223,12 @@ def test_faults_claim_is_the_fault_sensitivity():
     assert verdict("faults", ev(ref=ref, others=rival, faultless=near)).verdict == C.CAVEAT
     assert verdict("faults", ev(ref=left(1.2), faultless=clean)).verdict == C.FAILS
     assert verdict("faults", ev(ref=ref, others=rival)).verdict == C.NOT_CHECKED
+    # a law that left the funnel is not the yardstick: its error is its tracking failure,
+    # which the faults barely move (sensitivity 1.0 here)
+    lost = {"ctc": left(max_abs_error_fault_window=[0.2, 0.1])}
+    v = verdict("faults", ev(ref=ref, others={**rival, **lost},
+                             faultless={**clean, "ctc": [0.2, 0.1]}))
+    assert v.verdict == C.HOLDS and "Not compared: ctc" in v.detail
     assert verdict("faults", ev(ref=m(fault_onsets=[]))).verdict == C.NOT_CHECKED
 
 

@@ -272,9 +272,12 @@ def l2_raw(ev: Evidence) -> Verdict:
     values.update({k: _l2_text(m) for k, m in long_runs.items()})
     ends_above = [k for k, m in runs.items() if _ends_above(m)]
     long_above = [k for k, m in long_runs.items() if _ends_above(m)]
-    early = [f"{k} until {g(_own(m)['l2_ratio_above_gamma_until'], 3)} s"
-             for k, m in {**runs, **long_runs}.items()
-             if not _ends_above(m) and _own(m).get("l2_ratio_above_gamma_until") is not None]
+    def above_until(items):
+        return [f"{k} until {g(_own(m)['l2_ratio_above_gamma_until'], 3)} s"
+                for k, m in items.items()
+                if not _ends_above(m) and _own(m).get("l2_ratio_above_gamma_until") is not None]
+
+    early = above_until({**runs, **long_runs})
     if long_above:
         return Verdict(FAILS, values, f"the raw ratio is still above gamma at "
                        f"{ev.l2_horizon:g} s for: " + ", ".join(long_above) + ".")
@@ -284,9 +287,9 @@ def l2_raw(ev: Evidence) -> Verdict:
     if ends_above:
         return Verdict(CAVEAT, values, "the verdict depends on the horizon: the raw ratio is "
                        "above gamma at the scenario's horizon for " + ", ".join(ends_above)
-                       + f", but below it at {ev.l2_horizon:g} s in every run ("
-                       + "; ".join(early) + "): the bound holds in the limit of a long run, "
-                       "not over every horizon.")
+                       + f", but below it at {ev.l2_horizon:g} s in every run (above gamma "
+                       + "; ".join(above_until(long_runs)) + "): the bound holds in the limit "
+                       "of a long run, not over every horizon.")
     if early:
         return Verdict(CAVEAT, values, "the raw ratio ends below gamma in every run of the "
                        "letter's law, but is above gamma early: " + "; ".join(early) + ".")
@@ -366,25 +369,30 @@ def robust_to_faults(ev: Evidence) -> Verdict:
         return Verdict(FAILS, values, f"{ev.reference} leaves the funnel (faults at {when}): "
                        f"{status_text(ev.ref)}.")
     mine = sens.get(ev.reference, math.inf)
-    rivals = {k: v for k, v in sens.items() if k != ev.reference and math.isfinite(v)}
+    # against the laws that kept the funnel: a law whose error is its tracking failure is
+    # barely moved by the faults, which says nothing of its robustness
+    rivals = {k: v for k, v in sens.items() if k in ev.keepers() and math.isfinite(v)}
+    gone = [k for k in ev.others() if k not in rivals]
+    apart = f" Not compared: {', '.join(gone)} (left the funnel or no run without faults)." \
+        if gone else ""
     if not math.isfinite(mine) or not rivals:
         return Verdict(NOT_CHECKED, values, f"{ev.reference} keeps the funnel through the "
                        f"faults at {when}; no fault sensitivity to compare (the runs without "
-                       "faults are missing, or no comparison law reached the horizon)."
-                       + ev.dropped())
+                       "faults are missing, or no comparison law kept the funnel)." + apart)
     best = min(rivals, key=rivals.get)
     how = (f"fault sensitivity (the fault window's max|x1| with the faults over the same "
            f"without them) {g(mine)} against {g(rivals[best])} for the least sensitive "
            f"comparison law, {best}")
     if mine <= rivals[best]:
         return Verdict(HOLDS, values, f"{ev.reference} keeps the funnel through the faults "
-                       f"at {when} and is the least sensitive to them: {how}.")
+                       f"at {when} and is the least sensitive to them: {how}." + apart)
     if mine <= TOLERANCE * rivals[best]:
         return Verdict(CAVEAT, values, f"{ev.reference} keeps the funnel through the faults "
-                       f"at {when}, within {TOLERANCE:g}x of the least sensitive law: {how}.")
+                       f"at {when}, within {TOLERANCE:g}x of the least sensitive law: {how}."
+                       + apart)
     return Verdict(FAILS, values, f"{ev.reference} keeps the funnel through the faults at "
                    f"{when}, but the faults move its error more than {TOLERANCE:g}x as much "
-                   f"as they move a comparison law's: {how}.")
+                   f"as they move a comparison law's that kept the funnel: {how}." + apart)
 
 
 def tracking_accuracy(ev: Evidence) -> Verdict:

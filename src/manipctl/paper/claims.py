@@ -109,7 +109,7 @@ CLAIMS: tuple[Claim, ...] = (
           "faults over the same window of the same run without them (the window is also "
           "[T_s, T_s + 1]: the ordinary error there is not the faults' effect)",
           f"holds if ftnhc-ppc keeps the funnel and is the least sensitive of the laws that "
-          f"reached the horizon; caveat if within {TOLERANCE:g}x of the least sensitive; "
+          f"kept it; caveat if within {TOLERANCE:g}x of the least sensitive; "
           "fails otherwise; not checked without faults or fault-free runs", robust_to_faults),
     Claim("superior", "the proposed control framework possesses substantial superiority over "
           "the FTHC and ATNTSM in terms of tracking accuracy", "Section IV, last sentence",
