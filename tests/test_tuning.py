@@ -377,3 +377,25 @@ def test_compare_takes_the_tuning_results_into_the_report(tmp_path):
                                     "--out", str(tmp_path / "no")])
     assert res.exit_code == 2 and "not a tuning results file" in res.output
     assert not (tmp_path / "no").exists()
+
+
+def test_tune_without_optuna_is_one_line_naming_the_extra(monkeypatch, tmp_path):
+    import importlib
+
+    from manipctl import extras
+
+    real = importlib.import_module
+
+    def hide(name, *args):
+        if name.partition(".")[0] == "optuna":
+            raise ModuleNotFoundError("No module named 'optuna'", name="optuna")
+        return real(name, *args)
+
+    monkeypatch.setattr(extras.importlib, "import_module", hide)
+    out = tmp_path / "t.json"
+    res = CliRunner().invoke(main, ["tune", "paper", "-c", "ctc", "--set", "sim.horizon=0.05",
+                                    "--out", str(out)])
+    assert res.exit_code == 2
+    errors = [line for line in res.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "pip install 'manipctl[tune]'" in errors[0], res.stderr
+    assert not out.exists()

@@ -133,9 +133,6 @@ def figure(doc: dict):
         ax.annotate(" cap (largest joint's)", (caps[0], 1), xycoords=("data", "axes fraction"),
                     ha="left", va="top", fontsize=8)
     none = [n for n, law in doc["laws"].items() if law.get("trials") and not law.get("front")]
-    if none:
-        fig.text(0.01, 0.005, "no feasible trial (no front): " + ", ".join(none), fontsize=7,
-                 ha="left", va="bottom")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(r"peak $|\tau_i|$, worst joint (N m)")
@@ -149,7 +146,9 @@ def figure(doc: dict):
     bx.set_title("best so far", fontsize=9)
     fig.suptitle(f"Tuning on {doc['scenario']} ({doc['model']} plant): {doc['budget']} "
                  f"evaluations per law, seed {doc['seed']}; HV reference point "
-                 f"(e = rho_T, {doc['front_cap']:g} x cap)", fontsize=9)
+                 f"(e = rho_T, {doc['front_cap']:g} x cap)"
+                 + ("\nno feasible trial (no front): " + ", ".join(none) if none else ""),
+                 fontsize=9)
     return fig
 
 
