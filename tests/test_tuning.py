@@ -18,6 +18,7 @@ from manipctl.controllers.base import Gains
 from manipctl.controllers.space import Range, Ratio, Space
 from manipctl.errors import ConfigError
 from manipctl.paper import fronts, tuning
+from manipctl.scenario import load
 
 
 @dataclass(frozen=True)
@@ -399,3 +400,14 @@ def test_tune_without_optuna_is_one_line_naming_the_extra(monkeypatch, tmp_path)
     errors = [line for line in res.stderr.splitlines() if line.startswith("error:")]
     assert len(errors) == 1 and "pip install 'manipctl[tune]'" in errors[0], res.stderr
     assert not out.exists()
+
+
+def test_the_result_does_not_depend_on_jobs():
+    sc = load("paper", ["sim.horizon=0.3"])
+    one = tuning.tune(sc, ["ctc", "ppc-br2014"], budget=6, seed=4, jobs=1)
+    two = tuning.tune(sc, ["ctc", "ppc-br2014"], budget=6, seed=4, jobs=2)
+    for a, b in zip(one, two, strict=True):
+        assert a.controller == b.controller
+        assert [t.values for t in a.trials] == [t.values for t in b.trials]
+        assert [t.objectives for t in a.trials] == [t.objectives for t in b.trials]
+        assert a.values == b.values and a.origin == b.origin

@@ -226,7 +226,8 @@ def _comment(text: str) -> str:
               help="The seed of every law's sampler (with the law's name).")
 @click.option("--objective", default=None,
               help="What each trial minimizes: metric names, comma-separated (one: TPE; "
-                   "several: NSGA-II), or FILE.py:function of the metrics dict. Default: "
+                   "several: NSGA-II on half the budget, then TPE on the first under the cap), "
+                   "or FILE.py:function of the metrics dict. Default: "
                    "max_abs_error_after_Ts,max_abs_torque (each law's trade-off front).")
 @click.option("--write", "write_path", type=click.Path(dir_okay=False), default=None,
               help="Update the [controllers.<name>] sections of this scenario file in place "
@@ -234,7 +235,8 @@ def _comment(text: str) -> str:
 @click.option("--out", "out", type=click.Path(dir_okay=False), default=None,
               help="Write every trial, the fronts and the choice as JSON (atomically).")
 @click.option("--jobs", type=int, default=None,
-              help="Laws tuned side by side (default 1; the result does not depend on it).")
+              help="Laws tuned side by side (default: every core; the result does not "
+                   "depend on it).")
 def tune_command(scenario, names, laws, overrides, budget, seed, objective, write_path, out,
                  jobs):
     """Tune the laws' gains on SCENARIO by optimization (Optuna): every law, the letter's

@@ -31,7 +31,8 @@ the trial's number); none such: the scenario's gains are kept, the origin saying
 ("kept: none of n trials feasible within the cap").
 
 Layer: ``manipctl.paper``, above ``compare``; imports the core's ``simulation``,
-``scenario``, ``controllers``, ``metrics``, ``extras`` (Optuna: the ``tune`` extra).
+``scenario``, ``controllers``, ``metrics``, ``extras`` (Optuna: the ``tune`` extra) and
+``studies.executor`` (the cores).
 Used by the ``tune`` command, ``fronts`` and the report.
 """
 
@@ -476,8 +477,8 @@ def tune(scenario: Scenario, names=None, *, budget: int = BUDGET, seed: int = 0,
          progress: Callable[[str, int, int], None] | None = None,
          on_compile=None) -> list[Tuned]:
     """Every law of ``names`` (default: every registered one, the letter's included) tuned
-    with the same budget (module docstring); ``jobs`` laws side by side (each law's study
-    is sequential, so the result does not depend on ``jobs``)."""
+    with the same budget (module docstring); ``jobs`` laws side by side (default: every
+    core; each law's search is sequential, so the result does not depend on ``jobs``)."""
     check_budget(budget, seed)
     _optuna()                                  # a missing extra is one line, before any run
     objective = objective or Objective()
@@ -486,7 +487,11 @@ def tune(scenario: Scenario, names=None, *, budget: int = BUDGET, seed: int = 0,
     cap, ref_metrics = reference_cap(scenario, on_compile)
     objective.values(ref_metrics)              # a user's objective checked before tuning
     tasks = [n for n in names if controllers.get(n).space is not None]
-    jobs = max(1, min(jobs or 1, len(tasks) or 1))
+    if jobs is None:
+        from ..studies.executor import default_jobs
+
+        jobs = default_jobs()
+    jobs = max(1, min(jobs, len(tasks) or 1))
     done = {}
     if jobs == 1:
         for n in tasks:
