@@ -371,8 +371,8 @@ def _run_phase(study, scenario, name, space, base, cap, objective, phase, n, tri
     metrics of the new trials (for a later phase's replay)."""
     horizon = scenario.sim.horizon
 
-    def tell(t, values, metrics):
-        trial = judge(len(trials), values, metrics, cap, objective, horizon, phase)
+    def tell(t, number, values, metrics) -> Trial:
+        trial = judge(number, values, metrics, cap, objective, horizon, phase)
         t.set_user_attr("violations", [trial.violations[k] for k in CONSTRAINTS
                                        if k in trial.violations])
         study.tell(t, list(trial.objectives))
@@ -381,11 +381,8 @@ def _run_phase(study, scenario, name, space, base, cap, objective, phase, n, tri
     for params, values, metrics in replay:
         study.enqueue_trial(params)
         t = study.ask()
-        suggest(t, space, base)
-        judged = judge(0, values, metrics, cap, objective, horizon, phase)
-        t.set_user_attr("violations", [judged.violations[k] for k in CONSTRAINTS
-                                       if k in judged.violations])
-        study.tell(t, list(judged.objectives))
+        suggest(t, space, base)                  # the enqueued parameters, registered
+        tell(t, 0, values, metrics)
     new = []
     while len(new) < n:
         asked = [study.ask() for _ in range(min(BATCH, n - len(new)))]
@@ -393,7 +390,7 @@ def _run_phase(study, scenario, name, space, base, cap, objective, phase, n, tri
         measured = iter(evaluator(scenario, name, [p for p, why in points if not why]))
         for t, (values, why) in zip(asked, points, strict=True):
             metrics = {"status": "invalid", "message": why} if why else next(measured)
-            trials.append(tell(t, values, metrics))
+            trials.append(tell(t, len(trials), values, metrics))
             new.append((t.params, values, metrics))
         if progress:
             progress(len(trials), total)
