@@ -86,6 +86,9 @@ def test_every_builtin_law_searches_or_fixes_every_gain_and_starts_inside(paper)
     exponents = {"fast-tsm-yu2005": {"r", "rho"}, "nftsm-yang2011": {"g1", "g2", "r"},
                  "ntsm-feng2002": {"p", "q"}, "atntsm": {"p", "q"}, "ftnhc-ppc": {"alpha"}}
     for c in controllers.BUILTIN:
+        if c.name == "ftnhc-ppc-guarded":         # the letter's gains and eta_max's rule
+            assert c.space is None
+            continue
         assert c.space is not None, c.name
         fields = set(c.gains().values())
         assert set(c.space.ranges) | set(c.space.fixed) == fields, c.name

@@ -33,8 +33,6 @@ from ..kernels.blocks import errors
 from ..kernels.jit import kernel
 from .base import Controller
 from .ftnhc_ppc import (
-    LETTER_FIXED,
-    LETTER_RANGES,
     FtnhcGains,
     backstepping,
     funnel_rate,
@@ -42,7 +40,6 @@ from .ftnhc_ppc import (
     letter_metrics,
     virtual_control,
 )
-from .space import Range, Space
 
 
 @dataclass(frozen=True)
@@ -97,8 +94,8 @@ CONTROLLER = Controller(
     signals=("xi",),
     uses_funnel=True,
     design_rule=design_rule,
-    space=Space(ranges={**LETTER_RANGES, "eta_max": Range(10.0, 1e5, log=True)},
-                fixed=LETTER_FIXED),
+    # no search space: the letter's gains with eta_max from the sampling period (the design
+    # rule); tuning it would make it another law than the guard it is
     gains_origin="default: the letter's gains and eta_max = 1000 (ours)",
     metrics=letter_metrics,
     performance=letter_l2,
