@@ -324,7 +324,7 @@ def test_gains_origin_is_one_field():
     for name in ("hinf-chen1994", "ntsm-feng2002", "atntsm", "fast-tsm-yu2005",
                  "nftsm-yang2011", "ppc-br2014", "ctc"):
         assert (seen[name].startswith("tuned: NSGA-II front + TPE seed 0, ")
-                or seen[name].startswith("kept: none of 400 trials feasible")), (name, seen[name])
+                or seen[name].startswith("kept: none of 200 trials feasible")), (name, seen[name])
     changed = with_gains(sc, "ctc", kp=30.0)
     assert origin(controllers.resolve("ctc", changed), changed).startswith("scenario")
 

@@ -45,14 +45,9 @@ from .space import Range, Space
 
 @dataclass(frozen=True)
 class AtntsmGains(SurfaceGains):
-    """``SurfaceGains`` with epsilon, the arctan width (p, q, b, k: this law's own tuned
-    defaults, in the rows ``SurfaceGains`` gives them)."""
+    """``SurfaceGains`` with epsilon, the arctan width."""
 
-    p: int = 5
-    q: int = 3
-    b: float = 8.108
-    k: float = 6.3
-    epsilon: float = 9.114e-05
+    epsilon: float = 0.0005
 
     def __post_init__(self):
         super().__post_init__()
@@ -81,5 +76,5 @@ CONTROLLER = Controller(
     space=Space(ranges={**SURFACE_RANGES, "epsilon": Range(1e-5, 0.05, log=True)},
                 fixed=SURFACE_FIXED, ratios=SURFACE_RATIOS),
     design_rule=design_rule,
-    gains_origin="tuned: NSGA-II front + TPE seed 0, 116 of 400 feasible",
+    gains_origin="tuned: NSGA-II front + TPE seed 0, 4 of 200 feasible",
 )
