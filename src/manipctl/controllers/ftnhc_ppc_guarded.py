@@ -94,6 +94,8 @@ CONTROLLER = Controller(
     signals=("xi",),
     uses_funnel=True,
     design_rule=design_rule,
+    # no search space: the letter's gains with eta_max from the sampling period (the design
+    # rule); tuning it would make it another law than the guard it is
     gains_origin="default: the letter's gains and eta_max = 1000 (ours)",
     metrics=letter_metrics,
     performance=letter_l2,
