@@ -16,10 +16,11 @@ strides derived from B let it prove that lanes never touch each other's rows.
 
 What does not depend on the law is written with the lanes innermost: the time signals
 (``kernels.batch_signals.time_lanes``, bound per engine like this template) and, here, the
-RK4 update (``update_lanes``, compiled once for every engine: ``jit.batch_routine``). Neither restates a formula: each lane loop
-calls the scalar kernels of the single-run loop (``step.rk4_update``, ``step.diverged``;
-the signal terms and funnels of ``signals`` and ``funnel``), with ``vmath``'s sin, cos and
-exp in place of libm's so that LLVM can vectorize the loop.
+RK4 update (``update_lanes``, compiled once for every engine: ``jit.batch_routine``).
+Neither restates a formula: each lane loop calls the scalar kernels of the single-run loop
+(``step.rk4_update``, ``step.diverged``; the signal terms and funnels of ``signals`` and
+``funnel``), with ``vmath``'s sin, cos and exp in place of libm's so that LLVM can
+vectorize the loop.
 
 ``advance`` is a template like ``kernels.loop.advance``, in two parts: the lane loops
 (``bind_lanes``: they call ``loop``'s stage, record and sample functions bound to the law

@@ -30,8 +30,9 @@ call keeps a loop over lanes scalar. ``clamp`` is min(max(x, low), high) with th
 
 ``NUMPY`` and ``MATH`` stand in for the modules ``numpy`` and ``math`` (every attribute the
 module's own, but exp, log, sin, cos, arctan/atan and sqrt these kernels), ``SUBSTITUTES``
-maps the functions themselves and ``BUILTINS`` min and max by name: ``manipctl.engine.vectorize`` rebuilds a law and the kernels it calls
-with them, so a law written with ``np.exp`` gains without being edited.
+maps the functions themselves and ``BUILTINS`` min and max by name:
+``manipctl.engine.vectorize`` rebuilds a law and the kernels it calls with them, so a law
+written with ``np.exp`` gains without being edited.
 """
 
 import math as _math
