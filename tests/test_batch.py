@@ -181,3 +181,26 @@ def test_the_memory_check_names_what_fits(monkeypatch):
     batch.check_fits(100, 2**20, 2)                   # 200 MiB of 10 GiB: fine
     with pytest.raises(ConfigError, match=r"--batch 8000: .* at most 4096 fit"):
         batch.check_fits(8000, 2**20, 2)
+
+
+def test_runs_of_the_1000_run_monte_carlo_agree_on_every_metric():
+    """Runs 48-55 of `study montecarlo paper --runs 1000 --seed 0`, the whole 10 s: every
+    metric of each lane within 1e-9 relative of ``simulate`` (a fault-injection pass found
+    run 49's rms_error_after_Ts[1] off by 3.9e-8 with the engine before it vectorized;
+    measured now: at most 1.4e-11 over runs 32-63)."""
+    spec = builders.montecarlo("paper", [], runs=1000, seed=0)
+    scenarios = [spec.build(k)[0] for k in range(48, 56)]
+    lanes = batch.simulate_many(scenarios, lanes=8, record_every=20)
+    for sc, lane in zip(scenarios, lanes, strict=True):
+        ref = manipctl.simulate(sc, record_every=20)
+        assert lane.status == ref.status
+        compared = 0
+        for key, value in ref.metrics.items():
+            if key.endswith("wall_time_s") or not isinstance(value, int | float | list):
+                continue
+            a, b = np.asarray(lane.metrics[key], float), np.asarray(value, float)
+            finite = np.isfinite(b)
+            assert np.array_equal(finite, np.isfinite(a)), key
+            assert close(a[finite], b[finite], 1e-9), (key, a, b)
+            compared += 1
+        assert compared >= 10
