@@ -60,33 +60,35 @@ batch_option = click.option(
 
 
 def with_batch(spec, batch, jobs, resumed: bool = False):
-    """``spec`` set to run in lock-step batches of ``batch`` runs (1: one by one; None: the
-    batch engine where it wins, ``batch_choice``, said in one line on stderr; a resumed
-    study keeps its own), after checking that the batches of every worker fit in memory
-    (one line naming --batch and what fits, before anything is written)."""
+    """(``spec`` set to run in lock-step batches of ``batch`` runs (1: one by one; None: the
+    batch engine where it wins, ``batch_choice``; a resumed study keeps its own), the line
+    that says what was chosen and why, or None), after checking that the batches of every
+    worker fit in memory (one line naming --batch and what fits, before anything is
+    written). The command prints the line once the study has run, so that bad input stays
+    one line."""
     import dataclasses
 
     from ..simulation import batch as _batch
     from ..studies import executor
 
     workers = jobs or executor.default_jobs()
+    line = None
     if resumed and batch is None:
-        return spec
+        return spec, line
     if batch is not None:
         lanes = _batch.check_lanes(batch)
         if lanes == 1:
-            return dataclasses.replace(spec, batch=None)
+            return dataclasses.replace(spec, batch=None), line
     scenario, _, _ = spec.build(0)
     if batch is None:
         lanes, line = _batch.batch_choice(scenario, spec.controllers,
                                           spec.n_runs // max(len(spec.controllers), 1),
                                           workers)
-        click.echo(f"manipctl: {line}", err=True)
         if lanes is None:
-            return dataclasses.replace(spec, batch=None)
+            return dataclasses.replace(spec, batch=None), line
     per_lane = _batch.lane_bytes(scenario, spec.controllers[0], spec.record_every)
     _batch.check_fits(lanes, per_lane, workers)
-    return dataclasses.replace(spec, batch=lanes)
+    return dataclasses.replace(spec, batch=lanes), line
 
 
 class Terminated(KeyboardInterrupt):
@@ -321,9 +323,11 @@ def montecarlo_command(scenario, runs, seed, controllers, overrides, out, batch,
         load_laws(laws)
         spec = builders.montecarlo(scenario, overrides, runs=runs, seed=seed,
                                    controllers=controllers, record_every=record_every)
-    spec = with_batch(spec, batch, jobs, resumed)
+    spec, chosen = with_batch(spec, batch, jobs, resumed)
     directory, summary = _execute(spec, out, resume, overwrite, jobs, scheduler, chunk,
                                   no_figures, command)
+    if chosen:
+        click.echo(f"manipctl: {chosen}", err=True)
     _report(spec, directory, summary, f"Monte Carlo, {runs} draws, seed {seed}", print_as)
 
 
@@ -354,9 +358,11 @@ def sweep_command(scenario, grid, runs, seed, controllers, overrides, out, batch
         load_laws(laws)
         spec = builders.sweep(scenario, overrides, grid_items=grid, runs=runs, seed=seed,
                               controllers=controllers, record_every=record_every)
-    spec = with_batch(spec, batch, jobs, resumed)
+    spec, chosen = with_batch(spec, batch, jobs, resumed)
     directory, summary = _execute(spec, out, resume, overwrite, jobs, scheduler, chunk,
                                   no_figures, command)
+    if chosen:
+        click.echo(f"manipctl: {chosen}", err=True)
     _report(spec, directory, summary, "sweep", print_as)
 
 
