@@ -52,8 +52,9 @@ def test_a_command_mujoco_cannot_use_stops_the_run_at_its_step(law, time, step):
 
 
 def test_a_nan_action_at_the_first_step_of_a_mujoco_episode_terminates_it():
-    """The gym environment on MuJoCo: terminated, status diverged at t = 0, reward -1,
-    the arm where it was (not reset by MuJoCo near q = 0)."""
+    """The gym environment on MuJoCo: terminated at t = 0 with reward -1 and the arm where it
+    was (not reset by MuJoCo near q = 0); the environment refuses the action itself
+    (status invalid_action, docs/failure.md) before MuJoCo could see it."""
     pytest.importorskip("gymnasium")
     from manipctl.envs import TrackingEnv
 
@@ -61,5 +62,6 @@ def test_a_nan_action_at_the_first_step_of_a_mujoco_episode_terminates_it():
     env = TrackingEnv(s)
     obs, _ = env.reset()
     obs, reward, terminated, truncated, info = env.step(np.full(7, np.nan))
-    assert (reward, terminated, truncated, info["status"]) == (-1.0, True, False, "diverged")
+    assert (reward, terminated, truncated, info["status"]) == (-1.0, True, False,
+                                                               "invalid_action")
     assert info["t"] == 0.0 and np.allclose(obs[:7], s.initial.q)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import pytest
 from click.testing import CliRunner
 
-from manipctl import controllers
+from manipctl import controllers, extras
 from manipctl.cli import main
 from manipctl.config import require
 from manipctl.controllers.base import Gains
@@ -386,7 +386,6 @@ def test_compare_takes_the_tuning_results_into_the_report(tmp_path):
 def test_tune_without_optuna_is_one_line_naming_the_extra(monkeypatch, tmp_path):
     import importlib
 
-    from manipctl import extras
 
     real = importlib.import_module
 
@@ -401,7 +400,7 @@ def test_tune_without_optuna_is_one_line_naming_the_extra(monkeypatch, tmp_path)
                                     "--out", str(out)])
     assert res.exit_code == 2
     errors = [line for line in res.stderr.splitlines() if line.startswith("error:")]
-    assert len(errors) == 1 and "pip install 'manipctl[tune]'" in errors[0], res.stderr
+    assert len(errors) == 1 and extras.install_hint("tune") in errors[0], res.stderr
     assert not out.exists()
 
 
