@@ -78,14 +78,14 @@ def with_batch(spec, batch, jobs, resumed: bool = False):
     if batch is not None:
         lanes = _batch.check_lanes(batch)
         if lanes == 1:
-            return dataclasses.replace(spec, batch=None), line
+            return dataclasses.replace(spec, batch=0), line
     scenario, _, _ = spec.build(0)
     if batch is None:
         lanes, line = _batch.batch_choice(scenario, spec.controllers,
                                           spec.n_runs // max(len(spec.controllers), 1),
                                           workers)
         if lanes is None:
-            return dataclasses.replace(spec, batch=None), line
+            return dataclasses.replace(spec, batch=0), line
     per_lane = _batch.lane_bytes(scenario, spec.controllers[0], spec.record_every)
     _batch.check_fits(lanes, per_lane, workers)
     return dataclasses.replace(spec, batch=lanes), line
