@@ -166,14 +166,24 @@ def test_montecarlo_batch_replays_bit_for_bit(tmp_path):
     ("1000000000", r"--batch 1000000000: .* GiB of memory available; at most \d+ fit"),
 ])
 def test_bad_batch_sizes_are_one_line_errors_and_write_nothing(tmp_path, value, match):
+    """A batch that does not fit counts the lanes that exist: here a study of 10^6 runs
+    (a 4-run study with the same --batch is a batch of 4, below)."""
     out = tmp_path / "mc"
-    res = CliRunner().invoke(main, ["study", "montecarlo", "paper", "-n", "4",
+    res = CliRunner().invoke(main, ["study", "montecarlo", "paper", "-n", "1000000",
                                     "--batch", value, "--jobs", "1", "--out", str(out)])
     assert res.exit_code == 2
     lines = res.output.strip().splitlines()
     assert len(lines) == 1, res.output
     assert re.search(match, lines[0]), lines[0]
     assert not out.exists()
+
+
+def test_a_batch_larger_than_the_study_is_a_batch_of_its_runs():
+    from manipctl.cli.study import with_batch
+
+    spec = builders.montecarlo("paper", SHORT, runs=4, seed=0)
+    chosen, line = with_batch(spec, 1_000_000_000, 1)
+    assert chosen.batch == 4 and line is None
 
 
 def test_the_memory_check_names_what_fits(monkeypatch):

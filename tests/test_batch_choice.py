@@ -21,25 +21,35 @@ def uncompiled(monkeypatch):
 
 
 def test_a_large_study_uses_the_batch_engine(uncompiled):
-    # 10,000 runs x 100,000 steps x 0.5 us / 2 workers = 250 s saved > 90 s compiling
+    # 10,000 runs x 100,000 steps: 370 s one by one on 2 workers, 313 batches of 32 lanes
+    # 110.5 s: 259 s saved > 90 s compiling
     lanes, line = batch.batch_choice(PAPER, ["ftnhc-ppc"], 10_000, 2)
     assert lanes == batch.DEFAULT_LANES
-    assert "lock-step batches of 32" in line and "about 250 s saved" in line
+    assert "lock-step batches of 32" in line and "about 259 s saved" in line
     assert "after compiling it (about 90 s)" in line
 
 
 def test_a_small_study_does_not_repay_the_compilation(uncompiled):
-    # 1000 runs: 25 s saved < 90 s compiling
+    # 1000 runs: 37 s one by one, 32 batches 11.3 s: 26 s saved < 90 s compiling
     lanes, line = batch.batch_choice(PAPER, ["ftnhc-ppc"], 1000, 2)
     assert lanes is None
-    assert line.startswith("one run at a time: lock-step batches would save about 25 s")
+    assert line.startswith("one run at a time: lock-step batches would save about 26 s")
     assert "--batch 32 to use them anyway" in line
 
 
-def test_a_compiled_batch_engine_wins_from_a_few_runs(monkeypatch):
+def test_a_compiled_batch_engine_wins_from_a_few_batches(monkeypatch):
     monkeypatch.setattr(engines.Engine, "needs_compiling", lambda self: False)
+    # 100 runs: 3.7 s one by one on 2 workers, 4 batches (2 a worker) 1.4 s
     lanes, line = batch.batch_choice(PAPER, ["ftnhc-ppc"], 100, 2)
     assert lanes == batch.DEFAULT_LANES and "after compiling" not in line
+
+
+def test_a_few_runs_do_not_fill_a_batch(monkeypatch):
+    """10 runs: one batch of 32 lanes (0.70 s) is slower than 10 runs on 2 workers (0.37 s),
+    even with the engine compiled."""
+    monkeypatch.setattr(engines.Engine, "needs_compiling", lambda self: False)
+    lanes, line = batch.batch_choice(PAPER, ["ftnhc-ppc"], 10, 2)
+    assert lanes is None and "would save about 0 s" in line
 
 
 def test_a_python_law_runs_one_run_at_a_time(monkeypatch):

@@ -39,6 +39,7 @@ def test_a_missing_module_names_the_extra_that_brings_it(monkeypatch):
 
 def test_a_missing_submodule_names_its_package(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)
+    monkeypatch.setitem(sys.modules, "distributed.client", None)   # imported by a test before
     with pytest.raises(extras.MissingExtra, match=r"^distributed is not installed.*"
                                                   r"\[cluster\]'$"):
         extras.require("cluster", "distributed.client")

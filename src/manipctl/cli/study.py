@@ -86,8 +86,10 @@ def with_batch(spec, batch, jobs, resumed: bool = False):
                                           workers)
         if lanes is None:
             return dataclasses.replace(spec, batch=0), line
+    # only lanes that exist: a 200-run study with --batch 100000 is a batch of 200
+    lanes = min(lanes, max(spec.n_runs, 1))
     per_lane = _batch.lane_bytes(scenario, spec.controllers[0], spec.record_every)
-    _batch.check_fits(lanes, per_lane, workers)
+    _batch.check_fits(_batch.width_for(lanes), per_lane, workers, given=batch)
     return dataclasses.replace(spec, batch=lanes), line
 
 

@@ -294,19 +294,20 @@ def compile_all(scenarios, laws, on_compile=None, workers: int | None = None, *,
                          workers)
 
 
-#: what the batch engine saves per run and step where it runs, on one core: the paper
-#: scenario's single-run kernel takes about 0.74 us a step, a lane of a batch of 32 about
-#: 0.22 us (benchmarks/bench_montecarlo.py, the 2-core development machine with AVX-512;
-#: about half of that saving on a CPU with 4-lane vectors)
-SAVING_S_PER_STEP = 0.5e-6
+#: what a step costs on one core, one run at a time and per lane of a batch (the paper
+#: scenario's single-run kernel about 0.74 us a step, a lane of a batch of 32 about 0.22 us:
+#: benchmarks/bench_montecarlo.py, the 2-core development machine with AVX-512; a CPU with
+#: 4-lane vectors gains about half as much)
+SINGLE_S_PER_STEP, LANE_S_PER_STEP = 0.74e-6, 0.22e-6
 
 
 def batch_choice(scenario, laws, runs: int, workers: int) -> tuple[int | None, str]:
     """(lanes, or None for one run at a time; the line that says which and why) for a study
     of ``runs`` runs of ``scenario`` per law of ``laws`` on ``workers`` processes: the batch
     engine where every law is compiled, the plant is not MuJoCo and the signals batch, and
-    its expected saving (``SAVING_S_PER_STEP``) exceeds the compilation of the batch engines
-    it still needs (``engine.compile_estimate``)."""
+    its expected saving exceeds the compilation of the batch engines it still needs
+    (``engine.compile_estimate``). The saving counts whole batches: a batch of a few runs
+    pays for all its lanes (``SINGLE_S_PER_STEP``, ``LANE_S_PER_STEP``)."""
     if scenario.plant.engine == "mujoco":
         return None, "one run at a time: MuJoCo is the plant (the batch engine integrates " \
                      "the compiled arm)"
@@ -325,11 +326,16 @@ def batch_choice(scenario, laws, runs: int, workers: int) -> tuple[int | None, s
         if eng.needs_compiling():
             compile_s += engine.compile_estimate(eng.family)[0]
         steps = max(steps, inputs.grid.size - 1)
-    saving = runs * len(laws) * steps * SAVING_S_PER_STEP / max(workers, 1)
+    workers = max(workers, 1)
+    total = runs * len(laws)
+    one_by_one = total * steps * SINGLE_S_PER_STEP / workers
+    batches = -(-total // DEFAULT_LANES)
+    batched = -(-batches // workers) * DEFAULT_LANES * steps * LANE_S_PER_STEP
+    saving = one_by_one - batched
     if saving <= compile_s:
-        return None, (f"one run at a time: lock-step batches would save about {saving:.0f} s "
-                      f"here, less than compiling their engine (about {compile_s:.0f} s; "
-                      f"--batch {DEFAULT_LANES} to use them anyway)")
+        return None, (f"one run at a time: lock-step batches would save about "
+                      f"{max(saving, 0.0):.0f} s here, not more than compiling their engine "
+                      f"(about {compile_s:.0f} s; --batch {DEFAULT_LANES} to use them anyway)")
     cost = f", after compiling it (about {compile_s:.0f} s)" if compile_s else ""
     return DEFAULT_LANES, (f"lock-step batches of {DEFAULT_LANES} runs (the vectorized batch "
                            f"engine: about {saving:.0f} s saved{cost}; --batch 1 for one run "
@@ -351,16 +357,19 @@ def lane_bytes(scenario, controller=None, record_every: int | None = None) -> in
     return int(8 * (2 * -(-steps // every) * width + steps * per_step + fixed) + 4096)
 
 
-def check_fits(lanes: int, per_lane: int, workers: int, option: str = "--batch") -> None:
+def check_fits(lanes: int, per_lane: int, workers: int, option: str = "--batch",
+               given: int | None = None) -> None:
     """A one-line error when ``workers`` batches of ``lanes`` lanes would not fit in the
-    memory available, naming the largest batch that would."""
+    memory available, naming the largest batch that would (and ``given``, the value the
+    option was given, where the lanes that exist are fewer)."""
     available = available_memory()
     need = lanes * per_lane * workers
     if available and need > 0.8 * available:
         fits = int(0.8 * available // (per_lane * workers))
         gib = 2.0 ** 30
         hint = f"at most {fits} fit" if fits >= 1 else "not even 1 fits (use fewer --jobs)"
-        raise ConfigError(f"{option} {lanes}: {workers} worker(s) x {lanes} lanes x "
+        raise ConfigError(f"{option} {lanes if given is None else given}: {workers} "
+                          f"worker(s) x {lanes} lanes x "
                           f"{per_lane / 2**20:.1f} MiB = {need / gib:.1f} GiB, more than the "
                           f"{available / gib:.1f} GiB of memory available; {hint}")
 
