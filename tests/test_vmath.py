@@ -167,3 +167,47 @@ def test_numpy_and_math_stand_ins_are_typed_by_numba():
         assert rebuilt(x) == direct(x)
         assert rebuilt(x) == pytest.approx(f(x), rel=1e-15)
     assert vmath.NUMPY.copysign is np.copysign and vmath.NUMPY.exp is vmath.exp
+
+
+def _same(a, b) -> bool:
+    """The same type and value (NaN equal to NaN, and the sign of zero)."""
+    return (type(a) is type(b) and (a == b or (a != a and b != b))
+            and (not isinstance(a, float) or math.copysign(1.0, a) == math.copysign(1.0, b)))
+
+
+@njit
+def _vmath_sqrt(x):
+    return vmath.sqrt(x)
+
+
+@njit
+def _numba_sqrt(x):
+    return np.sqrt(x)
+
+
+@njit
+def _vmath_minmax(x, y):
+    return vmath.minimum(x, y), vmath.maximum(x, y)
+
+
+@njit
+def _numba_minmax(x, y):
+    return min(x, y), max(x, y)
+
+
+@pytest.mark.parametrize("value", [2.0, np.float32(2.0), np.int64(7), np.int32(7), np.uint64(7),
+                                   np.int8(7), np.uint16(7), True, 2.0 + 1.0j, -1.0, 0.0,
+                                   -0.0, np.inf, np.nan])
+def test_sqrt_is_numbas_own_in_value_and_type(value):
+    """vmath.sqrt against numba's np.sqrt (the batch engine substitutes it into laws: a
+    different value or type would be a different law); the instruction is used for floats
+    and 32/64-bit integers, numba's own for the others (float32 for int8, complex)."""
+    assert _same(_vmath_sqrt(value), _numba_sqrt(value)), value
+
+
+@pytest.mark.parametrize("x, y", [(1.0, 2.0), (2.0, 1.0), (np.nan, 1.0), (1.0, np.nan),
+                                  (-0.0, 0.0), (0.0, -0.0), (3, 2.5), (2, 3), (True, 0.5),
+                                  (np.float32(1.5), 2.0), (np.int32(4), np.int64(5))])
+def test_minimum_and_maximum_are_numbas_own(x, y):
+    for a, b in zip(_vmath_minmax(x, y), _numba_minmax(x, y), strict=True):
+        assert _same(a, b), (x, y, a, b)

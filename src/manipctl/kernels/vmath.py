@@ -126,7 +126,10 @@ def maximum(typingctx, a, b):
 def sqrt(typingctx, x):
     """The square root: LLVM's ``llvm.sqrt`` of a number (correctly rounded like libm's, so
     bit for bit the same; NaN below 0), numpy's for anything else."""
-    if not _numbers(x):
+    # numpy's own result type where it is that of the instruction: a float keeps its width,
+    # an integer of 32 or 64 bits gives float64 (smaller ones, bools and complex numbers
+    # are numba's own: float32, complex)
+    if not (isinstance(x, types.Float) or isinstance(x, types.Integer) and x.bitwidth >= 32):
         return _numba_own(typingctx, np.sqrt, (x,))
     out = x if isinstance(x, types.Float) else types.float64
 
