@@ -24,8 +24,8 @@ REGISTER = "zmm" if FEATURES.get("avx512f") else "ymm"
 DOUBLE_OPS = r"v(?:fn?m(?:add|sub)\d{3}|mul|add|sub|div|max|min)"
 
 
-#: what a packed stage loop shows (measured with 8 lanes on AVX-512: about 190 packed FMAs,
-#: 86 % of the double arithmetic packed, the rest the loop's set-up; scalar: none, 0 %)
+#: what a packed stage loop shows (measured with 8 lanes on AVX-512: 165 packed FMAs, 86 %
+#: of the function's double arithmetic packed; the scalar build: 0, 0 %)
 MIN_FMA, MIN_SHARE = 50, 0.75
 
 

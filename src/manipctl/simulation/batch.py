@@ -112,7 +112,7 @@ class Lane:
 
 class Batch:
     """The runs ``inputs`` (one shape, at most ``eng.lanes`` of them) as one batch of the
-    engine ``eng``: lane b runs ``inputs[runs[b]]``; the lanes beyond the runs (up to the
+    engine ``eng``: lane b runs ``inputs[b]``; the lanes beyond the runs (up to the
     engine's width) repeat real runs and are discarded."""
 
     def __init__(self, eng: engine.Engine, inputs: Sequence[KernelInputs],
