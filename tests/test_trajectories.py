@@ -58,7 +58,7 @@ def c2_jumps(knots, coeff) -> list[float]:
 
 def table(t=T, *blocks, **fields):
     data = np.hstack(blocks or (Q,))
-    return comp.Table(t=tuple(t), samples=tuple(map(tuple, data)), **fields)
+    return comp.Table(samples=trajectories.Samples(t, data), **fields)
 
 
 QUINTIC = comp.Quintic(points=((0.0, 1.0), (0.5, -1.0), (0.5, -1.0), (-0.2, 0.3)),

@@ -121,6 +121,8 @@ def coerce(value: Any, tp: Any, where: str) -> Any:
         return value
     if dataclasses.is_dataclass(tp):
         return parse(tp, value, where)
+    if isinstance(tp, type) and isinstance(value, tp):
+        return value            # prepared already, checked by its own class (a table's samples)
     raise TypeError(f"unsupported annotation {tp!r} at {where}")
 
 

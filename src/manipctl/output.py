@@ -212,7 +212,8 @@ def write_run(directory: Path, scenario, results, *, csv: bool = False, figures:
         if csv:
             for r in results:
                 write_csv(stage / f"timeseries-{r.controller}.csv", r.columns())
-        io.write_text(stage / "scenario.toml", scenario.to_toml())
+        # a trajectory table beside it, named with its digest (not inline)
+        io.write_text(stage / "scenario.toml", scenario.to_toml(lambda s: s.save(stage)))
         if figures:
             letter_figures(results, stage / "figures", labels=labels, formats=formats,
                            dpi=dpi)

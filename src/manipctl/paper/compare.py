@@ -405,7 +405,8 @@ def write_study(directory, study: Study, figures: bool = True, formats=("png",),
 
     directory = Path(directory)
     io.write_json(directory / "metrics.json", study.document())
-    io.write_text(directory / "scenario.toml", study.scenario.to_toml())
+    io.write_text(directory / "scenario.toml",
+                  study.scenario.to_toml(lambda s: s.save(directory)))
     paths: dict = {"letter": [], "gamma": {}, "comparison": {}}
     if figures:
         files = comparison_figures(study.entries, layer_of(study.entries),

@@ -13,9 +13,10 @@ term rows (``Piecewise``; the fits are in ``scenario.trajectories``):
 
 - ``table``: samples of q (and optionally q', q'') at times t, from a CSV or npz ``file``
   (a relative path is relative to the scenario file) or given inline as ``t`` and
-  ``samples``, joined by a C2 spline. The samples are written inline into a run's
-  scenario.toml (``source`` then records the file they came from), so that it replays
-  anywhere, and identically even if the file changes;
+  ``samples``, joined by a C2 spline. They are read and checked once (``Samples``) and
+  carried as arrays; a run's scenario.toml names a copy written beside it
+  (``table-<digest>.npz``, with its ``sha256``; ``source`` records the file they came
+  from), so that it replays anywhere, identically, and refuses a copy that changed;
 - ``quintic``: minimum-jerk segments at rest through via ``points`` with ``durations``.
 
 Layer: ``manipctl.scenario``; imports ``scenario.trajectories``, ``config``, ``errors`` and
@@ -33,7 +34,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..config import Invalid, as_table, parse, require
+from ..config import as_table, coerce, parse, require, unknown_key
 from ..errors import ConfigError
 from ..kernels import signals as k
 from . import trajectories
@@ -214,26 +215,20 @@ class Piecewise(Component):
 
 @dataclass(frozen=True, kw_only=True)
 class Table(Piecewise):
-    """Samples at times ``t`` joined by a C2 spline (``trajectories.spline``). ``samples``
-    has one row per time and, like the columns of a CSV after t, c columns q_1..q_c, then
-    optionally c columns q'_1..q'_c and c columns q''_1..q''_c, for the c joints it acts on.
-    ``parse_components`` reads them from ``file`` (CSV or npz, ``trajectories.read``);
-    ``source`` is the file they came from (recorded, not read back)."""
+    """Samples at times t joined by a C2 spline (``trajectories.spline``). ``samples``
+    (``trajectories.Samples``, read and checked once) has one row per time and, like the
+    columns of a CSV after t, c columns q_1..q_c, then optionally c columns q'_1..q'_c and
+    c columns q''_1..q''_c, for the c joints it acts on. ``parse_components`` makes them
+    from ``file`` (CSV or npz, ``trajectories.read``) or from inline ``t`` and ``samples``
+    lists; ``source`` is the file they came from (recorded, not read back)."""
 
     type_name: ClassVar[str] = "table"
-    t: tuple[float, ...]
-    samples: tuple[tuple[float, ...], ...]
+    samples: trajectories.Samples
     source: str | None = None
 
-    def __post_init__(self):
-        super().__post_init__()
-        require(len({len(row) for row in self.samples}) <= 1, "samples",
-                f"every row needs the same number of values{self._from()}")
-        try:
-            trajectories.check(np.asarray(self.t, dtype=float),
-                               {"samples": np.asarray(self.samples, dtype=float)})
-        except trajectories.TableError as err:
-            raise Invalid("samples", f"{err}{self._from()}") from None
+    @property
+    def t(self) -> np.ndarray:
+        return self.samples.t
 
     def _from(self) -> str:
         return f" (file '{self.source}')" if self.source else ""
@@ -241,7 +236,7 @@ class Table(Piecewise):
     def blocks(self, n: int, where: str) -> list[np.ndarray]:
         """[q] or [q, q'] or [q, q', q''] (samples x joints) for the joints it acts on."""
         count = len(self.targets(n, where))
-        data = np.asarray(self.samples, dtype=float)
+        data = self.samples.values
         width = data.shape[1]
         if width not in (count, 2 * count, 3 * count):
             raise ConfigError(
@@ -252,7 +247,7 @@ class Table(Piecewise):
 
     def pieces(self, n, where):
         self.blocks(n, where)                                # checks the column count
-        return _spline(self.t, self.samples, len(self.targets(n, where)))
+        return _spline(self.samples, len(self.targets(n, where)))
 
     def horizon_error(self, horizon):
         until = min(self.stop, horizon)
@@ -266,13 +261,13 @@ class Table(Piecewise):
         return None
 
 
-@functools.lru_cache(maxsize=16)
-def _spline(t, samples, count):
-    """The spline of a table's samples for ``count`` joints (cached: a scenario's signal
-    tables are built several times)."""
-    data = np.asarray(samples, dtype=float)
+@functools.lru_cache(maxsize=8)
+def _spline(samples: trajectories.Samples, count: int):
+    """The spline of a table's samples for ``count`` joints, made once per process (keyed
+    by the samples' digest: every run of a study shares it)."""
+    data = samples.values
     blocks = [data[:, i * count:(i + 1) * count] for i in range(data.shape[1] // count)]
-    return trajectories.spline(np.asarray(t, dtype=float), *blocks)
+    return trajectories.spline(samples.t, *blocks)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -321,18 +316,60 @@ TYPES: dict[str, type[Component]] = {
 }
 
 
-def _read_table_file(rest: dict, here: str, base: Path | None) -> dict:
-    """A table component's ``file`` replaced by its samples (and ``source``, the file)."""
-    path = Path(str(rest.pop("file")))
+#: the keys of a table component in a scenario file
+TABLE_KEYS = ("joints", "start", "stop", "file", "sha256", "t", "samples", "source")
+
+
+def _table_samples(rest: dict, here: str, base: Path | None) -> dict:
+    """A table component's ``file``, or its inline ``t`` and ``samples`` lists, replaced by
+    its ``Samples`` (read and checked once; one that is given already is kept). ``sha256``,
+    written with a table's file (``textual``): the samples must be those it names."""
+    for key in rest:
+        if key not in TABLE_KEYS:
+            raise unknown_key(key, TABLE_KEYS, here)
+    digest = rest.pop("sha256", None)
+    if "file" in rest:
+        for key in ("t", "samples"):
+            if key in rest:
+                raise ConfigError(f"{here}.{key}: give either file or the samples, not both")
+        path, samples = _read_table_file(rest.pop("file"), here, base)
+        rest.setdefault("source", str(path))
+        where = f"{here}.file '{path}'"
+    elif isinstance(rest.get("samples"), trajectories.Samples):
+        samples, where = rest["samples"], f"{here}.samples"
+    else:
+        for key in ("t", "samples"):
+            if key not in rest:
+                raise ConfigError(f"{here}.{key}: missing (required: a table gives a file, "
+                                  "or t and samples)")
+        t = coerce(rest.pop("t"), tuple[float, ...], f"{here}.t")
+        rows = coerce(rest["samples"], tuple[tuple[float, ...], ...], f"{here}.samples")
+        source = f" (file '{rest['source']}')" if rest.get("source") else ""
+        if len({len(row) for row in rows}) > 1:
+            raise ConfigError(f"{here}.samples: every row needs the same number of "
+                              f"values{source}")
+        try:
+            samples = trajectories.Samples(np.asarray(t), np.asarray(rows))
+        except trajectories.TableError as err:
+            raise ConfigError(f"{here}.samples: {err}{source}") from None
+        where = f"{here}.samples"
+    if digest is not None and digest != samples.digest:
+        raise ConfigError(f"{where}: not the samples this scenario was written with (sha256 "
+                          f"{str(digest)[:16]}..., these {samples.digest[:16]}...): restore "
+                          "them")
+    return {**rest, "samples": samples}
+
+
+def _read_table_file(file, here: str, base: Path | None
+                     ) -> tuple[Path, trajectories.Samples]:
+    """(the resolved path, its samples) of a table component's ``file``."""
+    path = Path(str(file))
     if not path.is_absolute():
         path = (base or Path.cwd()) / path
     try:
         path = path.resolve()
     except (OSError, RuntimeError):         # a loop of symbolic links
         raise ConfigError(f"{here}.file: '{path}' is a loop of symbolic links") from None
-    for key in ("t", "samples", "source"):
-        if key in rest:
-            raise ConfigError(f"{here}.{key}: give either file or the samples, not both")
     if path.is_dir():
         raise ConfigError(f"{here}.file: '{path}' is a folder, not a table of samples")
     if not path.exists():
@@ -341,11 +378,27 @@ def _read_table_file(rest: dict, here: str, base: Path | None) -> dict:
         raise ConfigError(f"{here}.file: '{path}' is not a regular file (a FIFO, a "
                           "device?), not a table of samples")
     try:
-        t, samples = trajectories.read(path)
-        trajectories.check(t, {"samples": samples})
+        return path, trajectories.Samples(*trajectories.read(path))
     except trajectories.TableError as err:
         raise ConfigError(f"{here}.file '{path}': {err}") from None
-    return {**rest, "t": t.tolist(), "samples": samples.tolist(), "source": str(path)}
+
+
+def textual(value, table_file=None):
+    """``value`` (a scenario table, or any part of one) ready for TOML or JSON: each
+    trajectory table's ``Samples`` written by ``table_file(samples)`` (which returns the
+    file's name, relative to the written scenario) and named by it and its ``sha256``, or,
+    without ``table_file``, inline ``t`` and ``samples`` lists (a small table)."""
+    if isinstance(value, dict):
+        samples = value.get("samples")
+        if isinstance(samples, trajectories.Samples):
+            rest = {k: textual(v) for k, v in value.items() if k != "samples"}
+            if table_file is None:
+                return {**rest, "t": samples.t.tolist(), "samples": samples.values.tolist()}
+            return {**rest, "file": table_file(samples), "sha256": samples.digest}
+        return {k: textual(v, table_file) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [textual(v, table_file) for v in value]
+    return value
 
 
 def parse_components(value, where: str, base: Path | None = None) -> tuple[Component, ...]:
@@ -369,8 +422,8 @@ def parse_components(value, where: str, base: Path | None = None) -> tuple[Compo
         rest = {key: val for key, val in table.items() if key != "type"}
         if rest.get("stop") == math.inf:          # stop = inf: never, as when omitted
             del rest["stop"]
-        if kind == Table.type_name and "file" in rest:
-            rest = _read_table_file(rest, here, base)
+        if kind == Table.type_name:
+            rest = _table_samples(rest, here, base)
         out.append(parse(TYPES[kind], rest, here))
     return tuple(out)
 
@@ -412,4 +465,4 @@ def evaluate(components: tuple[Component, ...], n: int, t: float) -> np.ndarray:
 
 
 __all__ = ["Component", "TYPES", "parse_components", "table", "evaluate", "per_joint",
-           "horizon_errors"]
+           "horizon_errors", "textual"]

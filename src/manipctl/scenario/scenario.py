@@ -185,10 +185,13 @@ class Scenario:
             out["montecarlo"] = {"vary": {d.key: d.to_table() for d in self.montecarlo}}
         return out
 
-    def to_toml(self) -> str:
+    def to_toml(self, table_file=None) -> str:
+        """The resolved scenario as TOML: each trajectory table written by
+        ``table_file(samples)`` (e.g. ``samples.save(folder)``) and named by that file and its
+        digest, or inline without it (``components.textual``)."""
         import tomli_w
 
-        return tomli_w.dumps(as_table(self.to_table()))
+        return tomli_w.dumps(as_table(comp.textual(self.to_table(), table_file)))
 
 
 

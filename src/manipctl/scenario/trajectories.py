@@ -18,16 +18,26 @@ minimum-jerk motion between two rest states, Flash and Hogan 1985).
 
 ``read(path)`` reads a table file: CSV (columns t, q_1..q_c, optionally q'_1..q'_c and
 q''_1..q''_c; an optional header line; '#' comments) or npz (arrays t, q and optionally
-dq, ddq, each samples x joints).
+dq, ddq, each samples x joints; or t and ``samples``, the columns of a CSV after t, as
+``save`` writes them).
 
-Layer: ``manipctl.scenario``, its bottom; imports only numpy. Used by ``scenario.components``.
+``Samples`` is a table read and checked once: read-only arrays and their digest, compared,
+hashed, copied and pickled by what they hold, never element by element, so that a scenario
+(or a study's thousand runs) carries a table of millions of samples at no cost per run.
+
+Layer: ``manipctl.scenario``, its bottom; imports numpy, scipy (a banded solve) and ``io``. Used by
+``scenario.components`` and the studies (``spec``).
 """
 
 from __future__ import annotations
 
+import hashlib
+from io import StringIO
 from pathlib import Path
 
 import numpy as np
+
+from .. import io
 
 #: fewest samples of a table: a not-a-knot cubic needs four
 MIN_SAMPLES = 4
@@ -61,9 +71,66 @@ def check(t: np.ndarray, columns: dict[str, np.ndarray]) -> None:
                              f"(got shape {values.shape})")
 
 
+class Samples:
+    """The samples of a table, checked (``check``) once: ``t`` (N,) and ``values`` (N, k),
+    the columns of a CSV after t, read-only float64; ``digest``, the SHA-256 of both (the
+    table's identity: equal digests, equal samples)."""
+
+    __slots__ = ("t", "values", "digest")
+
+    def __init__(self, t, values):
+        t = np.ascontiguousarray(t, dtype=np.float64)
+        values = np.ascontiguousarray(values, dtype=np.float64)
+        if values.ndim == 1:
+            values = values[:, None]
+        check(t, {"samples": values})
+        for array in (t, values):
+            array.flags.writeable = False
+        digest = hashlib.sha256(f"{values.shape}".encode())
+        digest.update(t.astype("<f8").tobytes())
+        digest.update(values.astype("<f8").tobytes())
+        self.t, self.values, self.digest = t, values, digest.hexdigest()
+
+    def __eq__(self, other):
+        return isinstance(other, Samples) and other.digest == self.digest
+
+    def __hash__(self):
+        return hash(self.digest)
+
+    def __repr__(self):
+        return f"Samples({self.t.size} x {self.values.shape[1]}, sha256 {self.digest[:12]})"
+
+    def __copy__(self):
+        return self                                 # immutable: a copy is itself
+
+    def __deepcopy__(self, memo):
+        return self
+
+    def name(self) -> str:
+        """The file name ``save`` gives it: ``table-<first 16 hex digits>.npz``."""
+        return f"table-{self.digest[:16]}.npz"
+
+    def save(self, folder: Path) -> str:
+        """Write it into ``folder`` (atomically; once: the name is its digest) and return
+        the file's name, which ``read`` reads back bit for bit."""
+        path = Path(folder) / self.name()
+        if not path.is_file():
+            io.write_npz(path, {"t": self.t, "samples": self.values})
+        return path.name
+
+    def to_bytes(self) -> bytes:
+        """Rows (N, 1 + k), t first, little-endian float64 (``from_bytes``'s input)."""
+        return np.column_stack([self.t, self.values]).astype("<f8").tobytes()
+
+    @classmethod
+    def from_bytes(cls, data: bytes, columns: int) -> Samples:
+        rows = np.frombuffer(data, dtype="<f8").reshape(-1, columns + 1)
+        return cls(rows[:, 0], rows[:, 1:])
+
+
 def _not_a_knot_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Slopes at the knots of the not-a-knot cubic spline through (x, y) (y: samples x
-    columns): the tridiagonal system of scipy's CubicSpline, solved by elimination."""
+    columns): the tridiagonal system of scipy's CubicSpline."""
     dx = np.diff(x)
     slope = np.diff(y, axis=0) / dx[:, None]
     n = x.size
@@ -80,18 +147,15 @@ def _not_a_knot_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     d1 = x[-1] - x[-3]
     lower[-1], diag[-1] = d1, dx[-2]
     rhs[-1] = (dx[-1] ** 2 * slope[-2] + (2.0 * d1 + dx[-1]) * dx[-2] * slope[-1]) / d1
-    # forward elimination, then back substitution (every pivot stays positive)
-    c, d = np.zeros(n), np.zeros_like(y)
-    c[0], d[0] = upper[0] / diag[0], rhs[0] / diag[0]
-    for i in range(1, n):
-        pivot = diag[i] - lower[i] * c[i - 1]
-        c[i] = upper[i] / pivot
-        d[i] = (rhs[i] - lower[i] * d[i - 1]) / pivot
-    s = np.zeros_like(y)
-    s[-1] = d[-1]
-    for i in range(n - 2, -1, -1):
-        s[i] = d[i] - c[i] * s[i + 1]
-    return s
+    # the tridiagonal system in LAPACK's banded solver (a loop over the knots in Python
+    # took seconds for a table of 10^5 samples)
+    from scipy.linalg import solve_banded
+
+    bands = np.zeros((3, n))
+    bands[0, 1:] = upper[:-1]
+    bands[1] = diag
+    bands[2, :-1] = lower[1:]
+    return solve_banded((1, 1), bands, rhs, check_finite=False)
 
 
 def _quintic(h, p0, v0, a0, p1, v1, a1) -> np.ndarray:
@@ -172,9 +236,16 @@ def _read_npz(path: Path) -> tuple[np.ndarray, np.ndarray]:
             arrays = {key: np.asarray(archive[key], float) for key in archive.files}
     except (OSError, ValueError) as err:
         raise TableError(f"not a readable npz archive ({err})") from None
+    if set(arrays) == {"t", "samples"}:              # as Samples.save writes them
+        samples = arrays["samples"]
+        if arrays["t"].ndim != 1 or samples.ndim != 2:
+            raise TableError(f"t must be (N,) and samples (N, columns) (got t "
+                             f"{arrays['t'].shape}, samples {samples.shape})")
+        return arrays["t"], samples
     for key in arrays:
         if key not in ("t", "q", "dq", "ddq"):
-            raise TableError(f"unknown array '{key}' (expected t, q and optionally dq, ddq)")
+            raise TableError(f"unknown array '{key}' (expected t, q and optionally dq, ddq; "
+                             "or t and samples)")
     for key in ("t", "q"):
         if key not in arrays:
             raise TableError(f"needs an array '{key}' (t, q and optionally dq, ddq)")
@@ -202,27 +273,54 @@ def _read_csv(path: Path) -> np.ndarray:
         text = path.read_text(encoding="utf-8-sig")     # a spreadsheet's BOM is no header
     except (OSError, UnicodeDecodeError) as err:
         raise TableError(f"cannot be read ({getattr(err, 'strerror', None) or err})") from None
-    rows = []
-    header_allowed = True
-    for number, line in enumerate(text.splitlines(), 1):
+    header, names = _header_line(text)
+    try:                 # numpy's parser (rounds as float() does); its errors said below
+        data = np.loadtxt(StringIO(text, newline=None), delimiter=",", comments="#",
+                          skiprows=header, ndmin=2, dtype=np.float64)
+    except ValueError:
+        data = None
+    if data is None or not data.size or (names and data.shape[1] != names):
+        return _parse_rows(text, header)                # names the line and the cell
+    return data
+
+
+def _header_line(text: str) -> tuple[int, int]:
+    """(lines to skip before the samples, columns the header names): through the header
+    when the first line that is not blank or a comment is one (every cell a name, none a
+    number), else (0, 0)."""
+    for number, line in enumerate(StringIO(text, newline=None), 1):
+        line = line.split("#", 1)[0].strip()
+        if line:
+            cells = line.split(",")
+            return (number, len(cells)) if not any(_number(c) for c in cells) else (0, 0)
+    return 0, 0
+
+
+def _parse_rows(text: str, header: int) -> np.ndarray:
+    """The samples parsed line by line: a cell that is not a number, or a row whose
+    column count differs from the first row's (or the header's), one TableError naming the
+    line."""
+    rows: list[list[float]] = []
+    names = None
+    for number, line in enumerate(StringIO(text, newline=None), 1):
         line = line.split("#", 1)[0].strip()
         if not line:
             continue
         cells = line.split(",")
+        if number == header:
+            names = len(cells)
+            continue
         try:
             values = [float(c) for c in cells]
         except ValueError:
-            # the first line may name the columns: every cell a name, none a number (a row
-            # of numbers with a typo is a row, and its typo an error)
-            if header_allowed and not any(_number(c) for c in cells):
-                header_allowed = False
-                continue
             bad = next(c.strip() for c in cells if not _number(c))
             raise TableError(f"line {number}: {bad!r} is not a number (in {line!r})") from None
-        header_allowed = False
         if rows and len(values) != len(rows[0]):
             raise TableError(f"line {number}: {len(values)} columns, the first row has "
                              f"{len(rows[0])}")
+        if names is not None and len(values) != names:
+            raise TableError(f"line {number}: {len(values)} columns, the header (line "
+                             f"{header}) names {names}")
         rows.append(values)
     if not rows:
         raise TableError("holds no samples")

@@ -13,6 +13,7 @@ Layer: ``manipctl.studies``, above ``seeds``; imports the simulation layer (``si
 
 from __future__ import annotations
 
+import base64
 import copy
 import json
 import math
@@ -24,7 +25,7 @@ import numpy as np
 from .. import controllers as _controllers
 from ..errors import ConfigError, ManipctlError
 from ..io import clean_json
-from ..scenario import keypath, montecarlo
+from ..scenario import keypath, montecarlo, trajectories
 from ..scenario.scenario import from_table
 from . import seeds
 
@@ -140,11 +141,13 @@ class StudySpec:
         return from_table(table), params, seed
 
     def to_json(self) -> str:
-        return json.dumps(asdict(self), sort_keys=True)
+        """The spec as JSON, whole: a trajectory table's samples go with it (``_encode``),
+        so that a worker, a resume and a replay need no file."""
+        return json.dumps(asdict(self), sort_keys=True, default=_encode)
 
     @classmethod
     def from_json(cls, text: str) -> StudySpec:
-        d = json.loads(text)
+        d = json.loads(text, object_hook=_decode)
         d["controllers"] = tuple(d["controllers"])
         d["points"] = tuple(tuple(p) for p in d["points"])
         d["grid"] = tuple((k, tuple(v)) for k, v in d["grid"])
@@ -198,6 +201,30 @@ class StudySpec:
 MAX_RUNS = 1_000_000
 #: the most steps all runs of a study may take together: weeks of computing on one core
 MAX_STUDY_STEPS = 10**12
+
+
+#: the keys of a trajectory table's samples in a spec's JSON
+SAMPLES_KEYS = {"samples_base64", "columns", "sha256"}
+
+
+def _encode(obj):
+    """A table's ``Samples`` in a spec's JSON: its rows as base64 (one string, parsed at
+    C speed, where lists of numbers took seconds per run) and its digest."""
+    if isinstance(obj, trajectories.Samples):
+        return {"samples_base64": base64.b64encode(obj.to_bytes()).decode("ascii"),
+                "columns": obj.values.shape[1], "sha256": obj.digest}
+    raise TypeError(f"{type(obj).__name__} is not JSON serializable")
+
+
+def _decode(d: dict):
+    if set(d) != SAMPLES_KEYS:
+        return d
+    samples = trajectories.Samples.from_bytes(base64.b64decode(d["samples_base64"]),
+                                              d["columns"])
+    if samples.digest != d["sha256"]:
+        raise ManipctlError("the study's trajectory table is damaged (its samples do not "
+                            "match their sha256)")
+    return samples
 
 
 def check_size(points: int, draws: int, controllers: int) -> None:

@@ -36,12 +36,15 @@ def default_directory(spec: StudySpec, root: str | Path = "studies") -> Path:
                                     root)
 
 
-def study_toml(spec: StudySpec) -> str:
+def study_toml(spec: StudySpec, folder: Path) -> str:
+    """The text of ``folder``'s study.toml; a trajectory table is written beside it
+    (``Samples.save``) and named by that file."""
     import tomli_w
 
     from ..config import as_table
+    from ..scenario.components import textual
 
-    doc = as_table(dict(spec.scenario))
+    doc = as_table(textual(dict(spec.scenario), lambda s: s.save(folder)))
     doc["study"] = {"kind": spec.kind, "seed": spec.seed, "draws": spec.draws,
                     "controllers": list(spec.controllers), "record_every": spec.record_every,
                     "points": [list(p) for p in spec.points],
@@ -122,7 +125,7 @@ def open_study(spec: StudySpec, out: str | Path | None, resume: bool,
                                envelope_times=spec.envelope_times().tolist(),
                                n_runs=spec.n_runs,
                                **({} if command is None else {"command": command}))
-            io.write_text(stage / "study.toml", study_toml(spec))
+            io.write_text(stage / "study.toml", study_toml(spec, stage))
     finally:
         if replaced is not None:
             replaced.release()
@@ -139,7 +142,7 @@ def _reopen(spec: StudySpec, directory: Path) -> Store:
     try:
         toml = directory / "study.toml"
         if not toml.is_file():
-            io.write_text(toml, study_toml(spec))
+            io.write_text(toml, study_toml(spec, directory))
     except BaseException:
         store.close()
         raise
