@@ -39,7 +39,7 @@ def test_pose_figure_and_animation(tmp_path):
     from PIL import Image
 
     with Image.open(run / "arm.gif") as gif:
-        assert gif.n_frames == 4                  # t = 0, 0.125, 0.25, 0.375 (< 0.4995)
+        assert gif.n_frames == 5       # t = 0, 0.125, 0.25, 0.375, 0.5 (the horizon's row)
         # 8 frames per second: 125 ms, which GIF stores in whole hundredths of a second
         assert abs(gif.info["duration"] - 125) < 10
         assert gif.info["loop"] == 0              # loops for ever

@@ -61,8 +61,9 @@ def test_l2_terms_are_computed_once_per_run(paper):
     ser = metrics.series(r)
     assert list(ser) == list(metrics.SERIES)
     assert all(ser[k] is r.l2.series[k] for k in ser) and not ser["l2_ratio"].flags.writeable
-    cols = r.columns()
-    assert all(cols[k] is ser[k] for k in ser)
+    cols = r.columns()          # the same values, then the horizon's (of weight 0)
+    assert all(cols[k][:-1].tobytes() == ser[k].tobytes() for k in ser)
+    assert cols["l2_ratio"][-1] == ser["l2_ratio"][-1]
     wt = metrics.weights(r.t, r.final_time)
     z = metrics.performance_vector(r)
     assert np.array_equal(z, np.hstack([r.e, r.de]))

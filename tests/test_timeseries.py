@@ -37,7 +37,7 @@ def test_a_run_reads_back_bit_for_bit(tmp_path, short):
     same(run.columns, result.columns())
     assert run.metrics["max_abs_torque"] == result.metrics["max_abs_torque"]
     assert run.metrics["final_time"] == result.final_time
-    np.testing.assert_array_equal(run.joints("x1"), result.e)
+    np.testing.assert_array_equal(run.joints("x1")[:-1], result.e)   # then the row at T
     frame = run.frame()
     assert frame.index.name == "t" and list(frame.columns) == list(result.columns())[1:]
     assert run.scenario.sim.horizon == 1.0
@@ -115,7 +115,9 @@ def test_run_record_every(tmp_path):
                                     "--record-every", "10", "--out", str(tmp_path / "r")])
     assert res.exit_code == 0, res.output
     run = load_run(tmp_path / "r")
-    assert run.stored["t"].size == 500 and run.scenario.sim.record_every == 10
+    # 500 records, every 10 steps of 1e-4 s, then the state at the horizon
+    assert run.stored["t"].size == 501 and run.scenario.sim.record_every == 10
+    assert run.stored["t"][-1] == 0.5
     np.testing.assert_allclose(np.diff(run.stored["t"]), 1e-3, rtol=1e-9)
     bad = CliRunner().invoke(main, ["run", "--record-every", "0", "--out",
                                     str(tmp_path / "x")])

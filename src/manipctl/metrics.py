@@ -78,8 +78,11 @@ def total_variation(x: np.ndarray) -> np.ndarray:
 
 
 def cumulative_energy(w_t: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """int_0^t |x|^2 at every record instant (rectangle rule, weights w_t)."""
-    return np.cumsum(w_t * np.sum(x * x, axis=1))
+    """int_0^t |x|^2 at every record instant (rectangle rule, weights w_t); a row of zero
+    weight adds nothing, whatever it holds (the horizon's row, whose w is not computed)."""
+    terms = w_t * np.sum(x * x, axis=1)
+    terms[w_t == 0] = 0.0
+    return np.cumsum(terms)
 
 
 def l2_ratio(energy_z: np.ndarray, energy_w: np.ndarray) -> np.ndarray:

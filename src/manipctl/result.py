@@ -97,17 +97,57 @@ class SimulationResult:
 
         return pd.DataFrame(self.columns()).set_index("t")
 
+    @cached_property
+    def horizon_row(self) -> dict[str, np.ndarray] | None:
+        """The state at the horizon T, one more row of the time series (each record is
+        taken at the start of a step, so the last is before T): q and q' and the law's
+        state from the loop's final state, q_d, q_d' and rho at T; tau, w and the law's
+        signals NaN (no command is computed at T: the run ends there). Each entry is
+        (1, joints); None where the run stopped before the horizon or a record is at T."""
+        if not (self.horizon_reached and self.t.size and self.t[-1] < self.final_time):
+            return None
+        from .kernels import signals
+
+        n, t_end = self.dof, self.final_time
+        qd, dqd, ddqd = np.zeros(n), np.zeros(n), np.zeros(n)
+        signals.value_and_derivatives(self.scenario.signal_tables(n)["reference"], t_end,
+                                      t_end, qd, dqd, ddqd)
+        y = self.final_state
+        row = {"t": np.array([t_end]), "q": y[:n], "q_ref": qd, "dq": y[n:2 * n],
+               "dq_ref": dqd, "tau": np.full(n, np.nan), "rho": self.scenario.rho(t_end),
+               "w": np.full(n, np.nan)}
+        row.update({name: np.full(n, np.nan) for name in self.law_signals})
+        state = y[2 * n:]
+        row.update({name: state[i * n:(i + 1) * n] for i, name in enumerate(self.law.state)})
+        return {k: np.asarray(v, dtype=float).reshape(1, -1) for k, v in row.items()}
+
     def columns(self) -> dict[str, np.ndarray]:
-        """The recorded arrays, one column per joint, and the L2 series (``self.l2``)."""
-        cols: dict[str, np.ndarray] = {"t": self.t}
-        arrays = [("q", self.q), ("q_ref", self.q_ref), ("x1", self.e), ("dq", self.dq),
-                  ("dq_ref", self.dq_ref), ("x2", self.de), ("tau", self.tau),
-                  ("rho", self.rho), ("w", self.w), *self.law_signals.items(),
-                  *self.state_blocks.items()]
-        for name, arr in arrays:
+        """The recorded arrays, one column per joint, and the L2 series (``self.l2``); the
+        state at the horizon as their last row (``horizon_row``) where the run reached
+        it."""
+        end = self.horizon_row
+        arrays = [("q", self.q), ("q_ref", self.q_ref), ("dq", self.dq),
+                  ("dq_ref", self.dq_ref), ("tau", self.tau), ("rho", self.rho),
+                  ("w", self.w), *self.law_signals.items(), *self.state_blocks.items()]
+        if end is not None:
+            arrays = [(name, np.vstack([arr, end[name]])) for name, arr in arrays]
+        got = dict(arrays)
+        t = self.t if end is None else np.append(self.t, end["t"])
+        errors = {"x1": got["q"] - got["q_ref"], "x2": got["dq"] - got["dq_ref"]}
+        cols: dict[str, np.ndarray] = {"t": t}
+        order = ["q", "q_ref", "x1", "dq", "dq_ref", "x2", *[n for n, _ in arrays[4:]]]
+        for name in order:
+            arr = errors[name] if name in errors else got[name]
             for j in range(arr.shape[1]):
                 cols[f"{name}_{j + 1}"] = arr[:, j]
-        cols.update(self.l2.series)
+        if end is None:
+            cols.update(self.l2.series)
+        else:                          # as ``output.Run`` computes them from the files
+            from . import metrics
+
+            w1, w2 = self.scenario.metrics.performance_weights
+            z = np.hstack([w1 * errors["x1"], w2 * errors["x2"]])
+            cols.update(metrics.l2_series(t, self.final_time, z, got["w"]).series)
         return cols
 
     def plot(self, directory=None, **kwargs):
