@@ -50,6 +50,7 @@ from ..kernels import step as kstep
 from ..kernels.signals import CHANNEL, KIND
 from ..scenario import Scenario
 from ..scenario.budget import available_memory
+from . import bounds as lawcheck
 from .inputs import KernelInputs, inputs_for
 from .loop import law_arguments, loop_parts, new_workspace, result_of, run
 from .runs import simulate
@@ -253,6 +254,12 @@ def simulate_many(scenarios, controller=None, *, record_every: int | None = None
         groups.setdefault(shape_key(inputs, every), (every, []))[1].append((i, inputs))
     for every, members in groups.values():
         first = members[0][1]
+        if lawcheck.unchecked(first.controller):
+            # a user's compiled law: its first run here bounds-checked, as ``simulate``'s
+            # (a bad index one line naming the law; the batch's own bits unchanged)
+            i = members[0][0]
+            run(scenarios[i], inputs_for(scenarios[i], laws[i], record_every=every),
+                on_compile=on_compile)
         eng = engine.batch_engine(first.controller, first.actual.kind, first.actual.dof,
                                   first.sample_period > 0.0, width_for(lanes))
         for start in range(0, len(members), lanes):
