@@ -6,10 +6,12 @@ and ``controllers`` below. Used by ``cli/__init__.py`` only.
 
 from __future__ import annotations
 
+import sys
+
 import click
 
 from .. import controllers
-from ..errors import ConfigError
+from ..errors import ConfigError, ManipctlError
 from ..output import default_directory, prepare_output, write_run
 from ..scenario import load, shipped
 from ..simulation import convergence_check, inputs_for, simulate
@@ -211,16 +213,100 @@ CONTROLLER_COLUMNS = [
 ]
 
 
+#: the longest run of ``controllers --check`` (s): a law that misbehaves later is not seen
+CHECK_HORIZON = 1.0
+
+
 @click.command("controllers")
 @law_option
+@click.option("--check", is_flag=True,
+              help="Check each law of --law FILE: it loads, reads only what it declares "
+                   "(needs), its search space, and a bounds-checked run of at most "
+                   f"{CHECK_HORIZON:g} s on --scenario with a finite command; one line a "
+                   "check, exit status 2 if one fails.")
+@click.option("--scenario", "check_scenario", default="paper", show_default=True,
+              metavar="NAME|FILE.toml", help="The scenario of --check's run.")
 @print_format_option
-def controllers_command(laws, print_as):
+def controllers_command(laws, check, check_scenario, print_as):
     """List the controllers (with --law FILE: the laws the file defines), their sources
     and gains."""
     print_as = print_format(print_as)
+    if check:
+        if not laws:
+            raise ConfigError("--check: give the law file to check (--law FILE.py)")
+        if not all(check_laws(spec, check_scenario) for spec in laws):
+            sys.exit(2)
+        return
     shown = load_laws(laws) if laws else list(controllers.registry().values())
     show([_controller_record(c) for c in shown], CONTROLLER_COLUMNS, print_as=print_as,
          long=True)
+
+
+def check_laws(spec: str, scenario_name: str) -> bool:
+    """Check the laws of ``--law spec``, one line a check on stdout ("FILE: load: ok",
+    "LAW: run: FAILED: ..."); whether every check passed."""
+    try:
+        laws = controllers.load_laws(spec)
+    except ManipctlError as err:
+        return _report(spec, "load", str(err))
+    _report(spec, "load", None, f"defines {', '.join(c.name for c in laws)}")
+    return all([all(_check_law(law, scenario_name)) for law in laws])
+
+
+def _check_law(law, scenario_name: str) -> list[bool]:
+    from ..controllers import plugins
+
+    missing = plugins.undeclared_needs(law)
+    needs = _report(law.name, "needs", missing and (
+        f"reads {', '.join(f for _, f in missing)} without declaring it"),
+        f"declares {list(law.needs) or 'nothing'}, reads nothing else")
+    if law.space is None:
+        space = _report(law.name, "search space", None, "none declared (manipctl tune "
+                        "needs one; see docs/own-controller.md)")
+    else:
+        try:
+            law.space.check(law.name, law.gains)
+            space = _report(law.name, "search space", None,
+                            f"{len(law.space.ranges)} gains searched, "
+                            f"{len(law.space.fixed)} fixed")
+        except ManipctlError as err:
+            space = _report(law.name, "search space", str(err))
+    return [needs, space, *_check_run(law, scenario_name)]
+
+
+def _check_run(law, scenario_name: str) -> list[bool]:
+    """The law's run on the scenario, at most ``CHECK_HORIZON`` s: its first run in this
+    process, so bounds-checked where it is compiled (``simulation.bounds``); then whether
+    its command stayed finite."""
+    import numpy as np
+
+    try:
+        scenario = load(scenario_name)
+        horizon = min(scenario.sim.horizon, CHECK_HORIZON)
+        scenario = scenario.with_overrides([f"sim.horizon={horizon!r}"])
+        result = simulate(scenario, law.name)
+    except ManipctlError as err:
+        return [_report(law.name, "run", str(err))]
+    how = "bounds-checked" if law.compiled else "Python: numpy checks each index"
+    ran = _report(law.name, "run", None, f"{horizon:g} s of '{scenario.name}' ({how}): "
+                  f"status {result.status}")
+    bad = ~np.isfinite(result.tau).all(axis=1)
+    if bad.any():
+        why = f"the command is NaN or inf from t = {result.t[np.argmax(bad)]:.6g} s"
+    elif result.status == "diverged":
+        why = f"the run diverged at t = {result.final_time:.6g} s"
+    else:
+        why = None
+    return [ran, _report(law.name, "finite", why, "the command is finite throughout")]
+
+
+def _report(name: str, check: str, failure: str | None, ok: str = "") -> bool:
+    """Print one check's line; whether it passed (``failure`` None)."""
+    if failure:
+        click.echo(f"{name}: {check}: FAILED: {failure}")
+        return False
+    click.echo(f"{name}: {check}: ok" + (f" ({ok})" if ok else ""))
+    return True
 
 
 COMMANDS = (run_command, scenarios_command, controllers_command)
