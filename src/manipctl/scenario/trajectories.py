@@ -25,8 +25,8 @@ dq, ddq, each samples x joints; or t and ``samples``, the columns of a CSV after
 hashed, copied and pickled by what they hold, never element by element, so that a scenario
 (or a study's thousand runs) carries a table of millions of samples at no cost per run.
 
-Layer: ``manipctl.scenario``, its bottom; imports numpy, scipy (a banded solve) and ``io``. Used by
-``scenario.components`` and the studies (``spec``).
+Layer: ``manipctl.scenario``, its bottom; imports numpy, numba (one tridiagonal solve) and
+``io``. Used by ``scenario.components`` and the studies (``spec``).
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ import hashlib
 from io import StringIO
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from .. import io
@@ -147,15 +148,27 @@ def _not_a_knot_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     d1 = x[-1] - x[-3]
     lower[-1], diag[-1] = d1, dx[-2]
     rhs[-1] = (dx[-1] ** 2 * slope[-2] + (2.0 * d1 + dx[-1]) * dx[-2] * slope[-1]) / d1
-    # the tridiagonal system in LAPACK's banded solver (a loop over the knots in Python
-    # took seconds for a table of 10^5 samples)
-    from scipy.linalg import solve_banded
+    return _tridiagonal(lower, diag, upper, rhs)
 
-    bands = np.zeros((3, n))
-    bands[0, 1:] = upper[:-1]
-    bands[1] = diag
-    bands[2, :-1] = lower[1:]
-    return solve_banded((1, 1), bands, rhs, check_finite=False)
+
+@numba.njit(cache=True)
+def _tridiagonal(lower, diag, upper, rhs):
+    """x with lower[i] x[i-1] + diag[i] x[i] + upper[i] x[i+1] = rhs[i] (rhs: rows x
+    columns): forward elimination, then back substitution (every pivot stays positive);
+    compiled, as a loop over 10^5 knots took seconds in Python."""
+    n = diag.size
+    c, d = np.zeros(n), np.zeros_like(rhs)
+    c[0] = upper[0] / diag[0]
+    d[0] = rhs[0] / diag[0]
+    for i in range(1, n):
+        pivot = diag[i] - lower[i] * c[i - 1]
+        c[i] = upper[i] / pivot
+        d[i] = (rhs[i] - lower[i] * d[i - 1]) / pivot
+    s = np.zeros_like(rhs)
+    s[-1] = d[-1]
+    for i in range(n - 2, -1, -1):
+        s[i] = d[i] - c[i] * s[i + 1]
+    return s
 
 
 def _quintic(h, p0, v0, a0, p1, v1, a1) -> np.ndarray:
