@@ -67,7 +67,7 @@ def test_a_good_law_passes_every_check(tmp_path):
     assert code == 0, lines
     assert lines == [
         f"{path}: load: ok (defines pd_ok)",
-        "pd_ok: needs: ok (declares ['gravity'], reads nothing else)",
+        "pd_ok: needs: ok (declares gravity, reads nothing else)",
         "pd_ok: search space: ok (2 gains searched, 0 fixed)",
         "pd_ok: run: ok (1 s of 'paper' (Python: numpy checks each index): status "
         "left_funnel)",

@@ -229,7 +229,7 @@ CHECK_HORIZON = 1.0
 @print_format_option
 def controllers_command(laws, check, check_scenario, print_as):
     """List the controllers (with --law FILE: the laws the file defines), their sources
-    and gains."""
+    and gains; with --check, check the laws of --law FILE instead."""
     print_as = print_format(print_as)
     if check:
         if not laws:
@@ -259,7 +259,7 @@ def _check_law(law, scenario_name: str) -> list[bool]:
     missing = plugins.undeclared_needs(law)
     needs = _report(law.name, "needs", missing and (
         f"reads {', '.join(f for _, f in missing)} without declaring it"),
-        f"declares {list(law.needs) or 'nothing'}, reads nothing else")
+        f"declares {', '.join(law.needs) or 'nothing'}, reads nothing else")
     if law.space is None:
         space = _report(law.name, "search space", None, "none declared (manipctl tune "
                         "needs one; see docs/own-controller.md)")
