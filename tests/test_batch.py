@@ -214,3 +214,44 @@ def test_runs_of_the_1000_run_monte_carlo_agree_on_every_metric():
             assert close(a[finite], b[finite], 1e-9), (key, a, b)
             compared += 1
         assert compared >= 10
+
+
+def test_the_comparisons_monte_carlo_column_runs_as_the_batch_choice_says(monkeypatch):
+    """The comparison's Monte Carlo column is a study of the batch choice's engine: its
+    spec has the chosen batch (capped at the draws), the draws' counts do not depend on
+    it, and the line is in the document (the report and the command say it)."""
+    from manipctl.paper import robustness
+    from manipctl.scenario import load
+
+    specs, results = [], []
+    original = robustness._run
+    monkeypatch.setattr(robustness, "_run",
+                        lambda spec, *rest: specs.append(spec) or original(spec, *rest))
+    scenario = load("paper", SHORT)
+    for choice in ((32, "lock-step batches of 32 runs (here)"),
+                   (None, "one run at a time (here)")):
+        monkeypatch.setattr(robustness, "batch_choice", lambda *a, c=choice: c)
+        results.append(robustness.run(scenario, ["ftnhc-ppc"], reference="-", draws=4,
+                                      jobs=1))
+    assert [s.batch for s in specs if s.kind == "montecarlo"] == [4, 0]
+    assert results[0].montecarlo == results[1].montecarlo
+    assert results[0].montecarlo["ftnhc-ppc"]["simulated"] == 4
+    assert [r.document()["montecarlo"]["engine"] for r in results] == [
+        "lock-step batches of 32 runs (here)", "one run at a time (here)"]
+
+
+def test_a_sampling_study_takes_the_batch_engine_and_says_what_it_chose(tmp_path):
+    base = ["study", "sampling", "paper", "--rates", "1000,2000", "-c", "ftnhc-ppc",
+            "--runs", "2", "--jobs", "1", "--no-figures", "--set", "sim.horizon=1.2"]
+    res = CliRunner().invoke(main, [*base, "--out", str(tmp_path / "auto")])
+    assert res.exit_code == 0, res.output
+    assert "manipctl: one run at a time: lock-step batches would save about 0 s" in res.output
+    assert study.load_spec(tmp_path / "auto").batch == 0
+    res = CliRunner().invoke(main, [*base, "--batch", "4", "--out", str(tmp_path / "b4")])
+    assert res.exit_code == 0, res.output
+    assert study.load_spec(tmp_path / "b4").batch == 4
+    df, other = (manipctl.load_study(tmp_path / d) for d in ("b4", "auto"))
+    columns = [c for c in df.columns if c.startswith("max_abs_error")]
+    assert np.allclose(df[columns].to_numpy(float), other[columns].to_numpy(float),
+                       rtol=1e-9, atol=0, equal_nan=True)
+    assert replay.replay(tmp_path / "b4", 3)["identical"]

@@ -62,3 +62,25 @@ def test_a_python_law_runs_one_run_at_a_time(monkeypatch):
     monkeypatch.setattr(engines.Engine, "needs_compiling", lambda self: False)
     lanes, line = batch.batch_choice(PAPER, [controller], 10_000, 2)
     assert lanes is None and f"'{controller.name}' is a Python law" in line
+
+
+def test_the_points_of_a_sweep_batch_together(monkeypatch):
+    """Ten grid points of ten runs each: alone, ten runs do not fill a batch (above), but
+    the hundred runs of one engine batch together across the points (4 batches, 2 a
+    worker: 1.4 s against 3.7 s one by one)."""
+    monkeypatch.setattr(engines.Engine, "needs_compiling", lambda self: False)
+    points = [PAPER.with_overrides([f"ppf.rho_T={0.001 * (i + 1)!r}"]) for i in range(10)]
+    lanes, line = batch.batch_choice(points, ["ftnhc-ppc"], 10, 2)
+    assert lanes == batch.DEFAULT_LANES and "about 2 s saved" in line
+
+
+def test_continuous_and_sampled_points_cost_two_engines(uncompiled):
+    """A sampling study's continuous and 1 kHz points run on two batch engines, and the
+    choice pays for compiling both (2 x 90 s); one engine is paid once whatever the number
+    of its points."""
+    sampled = PAPER.with_overrides(["control.rate_hz=1000"])
+    lanes, line = batch.batch_choice([PAPER, sampled], ["ftnhc-ppc"], 10_000, 2)
+    assert lanes == batch.DEFAULT_LANES and "after compiling it (about 180 s)" in line
+    lanes, line = batch.batch_choice([sampled, sampled.with_overrides(
+        ["control.rate_hz=500"])], ["ftnhc-ppc"], 10_000, 2)
+    assert "after compiling it (about 90 s)" in line

@@ -57,6 +57,9 @@ def test_compare_writes_every_controller(compared):
     assert set(rob["sampled"]) == set(controllers.names())
     assert rob["montecarlo"]["draws"] == 2
     assert all(v["simulated"] == 2 for v in rob["montecarlo"]["laws"].values())
+    # 2 draws do not fill a batch: said in the document and on the command line
+    assert rob["montecarlo"]["engine"].startswith("one run at a time: lock-step batches")
+    assert f"MC column (printed): {rob['montecarlo']['engine']}" in res.output
     assert len(rob["apriori"]) == 9
     assert rob["long_run"]["dt"] == pytest.approx(1e-4)
     assert rob["long_run_half_step"]["dt"] == pytest.approx(5e-5)

@@ -475,3 +475,29 @@ def test_an_interrupted_parallel_compilation_leaves_no_worker(tmp_path):
         signal.signal(signal.SIGINT, previous)
     assert time.perf_counter() - start < 15, "the workers were not waited for"
     assert multiprocessing.active_children() == []
+
+
+def test_two_widths_of_one_batch_family_are_both_compiled(tmp_path):
+    """Two batch engines of one law and arm (one family, ``batch-...``) at two widths are two
+    functions: ``compile_parts`` compiles each (it once kept one per family, so the second
+    width compiled at its first call, inside the study)."""
+    import importlib.util
+    from types import SimpleNamespace
+
+    parts = []
+    for width in (8, 32):
+        path = tmp_path / f"width_{width}.py"
+        path.write_text("from pathlib import Path\n\nclass _Part:\n"
+                        "    def compile(self, signature):\n"
+                        f"        Path({str(tmp_path / f'compiled-{width}')!r}).touch()\n\n"
+                        "run = _Part()\n")
+        spec = importlib.util.spec_from_file_location(f"width_{width}", path)
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        parts.append((SimpleNamespace(family="batch-law-twolink-2-continuous",
+                                      title=f"{width} lanes", module=module, name="run",
+                                      signature=None, needs_compiling=lambda: True,
+                                      compile_estimate=lambda: (1.0, True),
+                                      record_compile_time=lambda seconds: None), ()))
+    engine.compile_parts(parts, workers=2)
+    assert (tmp_path / "compiled-8").exists() and (tmp_path / "compiled-32").exists()

@@ -37,7 +37,7 @@ from .options import (
     set_option,
 )
 from .progress import compile_status, progress
-from .tables import console, fmt
+from .tables import console, fmt, say
 
 #: what the commands say about their progress goes to stderr (tune's stdout is TOML)
 err_console = Console(stderr=True, highlight=False)
@@ -218,6 +218,8 @@ def compare_command(scenario, names, laws, out, overrides, gammas, no_gamma, mod
         report.write(stage, studies, paths, prefixes, tuned, figures=not no_figures)
     for s in studies:
         console.print(pareto_table(s))
+        if s.robustness and s.robustness.montecarlo_engine:
+            say(f"MC column ({s.model}): {s.robustness.montecarlo_engine}")
     console.print(f"wrote {directory} (report.md, report.html) in "
                   f"{time.perf_counter() - start:.1f} s")
 

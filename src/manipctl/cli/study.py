@@ -81,8 +81,10 @@ def with_batch(spec, batch, jobs, resumed: bool = False):
             return dataclasses.replace(spec, batch=0), line
     scenario, _, _ = spec.build(0)
     if batch is None:
-        lanes, line = _batch.batch_choice(scenario, spec.controllers,
-                                          spec.n_runs // max(len(spec.controllers), 1),
+        # every grid point's engine (a sampling study's continuous and sampled points run
+        # on two), its runs batched together across the points
+        points = [spec.build(p * spec.per_point)[0] for p in range(len(spec.points))]
+        lanes, line = _batch.batch_choice(points, spec.controllers, max(spec.draws, 1),
                                           workers)
         if lanes is None:
             return dataclasses.replace(spec, batch=0), line
@@ -279,8 +281,9 @@ def study_group():
 @click.option("--seed", type=int, default=0, show_default=True)
 @set_option
 @study_out_option
+@batch_option
 @execution_options
-def sampling_command(scenario, rates, controllers, runs, seed, overrides, out, jobs,
+def sampling_command(scenario, rates, controllers, runs, seed, overrides, out, batch, jobs,
                      scheduler, resume, overwrite, chunk, record_every, no_figures, laws,
                      print_as):
     """Sampled-data control: is the funnel kept at each controller rate, and when is it
@@ -290,13 +293,17 @@ def sampling_command(scenario, rates, controllers, runs, seed, overrides, out, j
     print_as = print_format(print_as)
     command, spec = _resumed(out, resume, "sampling", scenario=scenario, overrides=overrides,
                              rates=rates, controllers=controllers, runs=runs, seed=seed,
-                             record_every=record_every, laws=laws)
+                             record_every=record_every, batch=batch, laws=laws)
+    resumed = spec is not None
     if spec is None:
         load_laws(laws)
         spec = builders.sampling(scenario, overrides, rates=rates, controllers=controllers,
                                  runs=runs, seed=seed, record_every=record_every)
+    spec, chosen = with_batch(spec, batch, jobs, resumed)
     directory, summary = _execute(spec, out, resume, overwrite, jobs, scheduler, chunk,
                                   no_figures, command)
+    if chosen:
+        click.echo(f"manipctl: {chosen}", err=True)
     _report(spec, directory, summary, "sampled-data control", print_as)
 
 

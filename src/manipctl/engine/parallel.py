@@ -62,12 +62,14 @@ def _laws_imported(part) -> tuple:
 def compile_parts(parts, on_compile=None, workers: int | None = None) -> None:
     """Compile the ``parts`` that need it, ``(Part, signature)`` pairs (``signature``:
     the argument types of the function's first call, None for a part that has its own),
-    on up to ``workers`` processes (default: the cores); at most one part of each family."""
+    on up to ``workers`` processes (default: the cores); each function once (two batch
+    engines of one family and two widths are two functions)."""
     with FIRST_CALLS:
         todo = {}
         for part, signature in parts:
-            if part.family not in todo and part.needs_compiling():
-                todo[part.family] = (part, part.signature or signature)
+            key = (part.module.__name__, part.name)
+            if key not in todo and part.needs_compiling():
+                todo[key] = (part, part.signature or signature)
         if not todo:
             return
         jobs = sorted(todo.values(), key=lambda ps: -ps[0].compile_estimate()[0])
@@ -77,15 +79,15 @@ def compile_parts(parts, on_compile=None, workers: int | None = None) -> None:
             workers, initializer=die_with_parent, initargs=(os.getpid(),))
         try:
             with (on_compile or announce)(job):
-                pending = {p.family: pool.apply_async(
+                pending = [(p, pool.apply_async(
                     _compile, (p.module.__name__, p.module.__file__, p.name, sig,
-                               _laws_imported(p), getattr(p, "vectorized", False)))
-                    for p, sig in jobs}
-                for family, result in pending.items():
+                               _laws_imported(p), getattr(p, "vectorized", False))))
+                    for p, sig in jobs]
+                for p, result in pending:
                     while not result.ready():     # in short waits: Ctrl-C is seen at once
                         result.wait(0.2)
                     with contextlib.suppress(Exception):  # left to the first call, one line
-                        job.times[family] = result.get()
+                        job.times[p.family] = result.get()
             pool.close()
         finally:
             pool.terminate()        # an interrupted compilation leaves no worker behind

@@ -177,7 +177,13 @@ def _pareto_text(study) -> str:
             f"uses one performance vector for every law, z = [w1 x1; w2 x2] with ([metrics] "
             f"performance_weights) = {list(sc.metrics.performance_weights)}, against the "
             f"lumped disturbance w of eq. (2); the letter's own z = [w1 x1; w2 xi] is in the "
-            f"gamma study and the 'l2' claim.")
+            f"gamma study and the 'l2' claim.{_engine_text(study)}")
+
+
+def _engine_text(study) -> str:
+    """How the Monte Carlo column's draws ran (the batch choice's line), where they ran."""
+    line = study.robustness.montecarlo_engine if study.robustness else None
+    return f" The Monte Carlo draws ran {line}." if line else ""
 
 
 def model_section(study, paths: dict, prefix: str) -> tuple[list, list]:

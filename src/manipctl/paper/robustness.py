@@ -25,8 +25,8 @@ resolved scenario. Records are decimated (``RECORD_EVERY``, ``MONTECARLO_RECORD_
 columns need the status, the funnel and the error after T_s, not the torque's fine grain.
 
 Layer: ``manipctl.paper`` (beside ``bandwidth``, ``plots`` and ``verdicts``); imports
-``manipctl.studies``, nothing of the paper. Used by ``compare.run_study``, the report and its
-tables.
+``manipctl.studies`` and ``simulation.batch`` (the batch choice), nothing of the paper. Used
+by ``compare.run_study``, the report and its tables.
 """
 
 from __future__ import annotations
@@ -37,7 +37,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from ..simulation.batch import batch_choice
 from ..studies import builders, study
+from ..studies.executor import default_jobs
 from ..studies.spec import StudySpec
 from ..studies.store import Store
 
@@ -63,10 +65,12 @@ class Robustness:
     long_run_fine: dict | None = None                 # the same at dt/2
     draws: int = 0
     seconds: dict = field(default_factory=dict)
+    montecarlo_engine: str | None = None              # how the draws ran, and why
 
     def document(self) -> dict:
         return {"sampling_rate_hz": SAMPLING_RATE, "sampled": self.sampled,
-                "montecarlo": {"draws": self.draws, "laws": self.montecarlo},
+                "montecarlo": {"draws": self.draws, "laws": self.montecarlo,
+                               "engine": self.montecarlo_engine},
                 "ladder": {f"{rate:g}": m for rate, m in self.ladder.items()},
                 "apriori": self.apriori, "long_horizon_s": LONG_HORIZON,
                 "long_run": self.long_run, "long_run_half_step": self.long_run_fine,
@@ -140,11 +144,15 @@ def run(scenario, names, reference: str = "ftnhc-ppc", draws: int = DRAWS,
         long_run, long_fine = by_point[len(points) - 2], by_point[len(points) - 1]
         seconds["reference"] = time.perf_counter() - start
 
-    montecarlo = {}
+    montecarlo, engine_line = {}, None
     if draws and scenario.montecarlo:
         start = time.perf_counter()
+        # the lock-step batch engine where it wins (decided from the shape: the draws, the
+        # laws, the cores and what is compiled already), else one run at a time
+        lanes, engine_line = batch_choice(scenario, names, draws, jobs or default_jobs())
         rows = _run(StudySpec(kind="montecarlo", scenario=table, controllers=names,
-                              draws=draws, record_every=MONTECARLO_RECORD_EVERY, laws=laws),
+                              draws=draws, record_every=MONTECARLO_RECORD_EVERY, laws=laws,
+                              batch=min(lanes, draws) if lanes else 0),
                     tick(f"Monte Carlo, {draws} draws"), jobs, on_compile)
         for name in names:
             mine = [r for r in rows if r["controller"] == name]
@@ -159,7 +167,8 @@ def run(scenario, names, reference: str = "ftnhc-ppc", draws: int = DRAWS,
         seconds["montecarlo"] = time.perf_counter() - start
     return Robustness(sampled=sampled, montecarlo=montecarlo, ladder=ladder, apriori=apriori,
                       long_run=long_run, long_run_fine=long_fine,
-                      draws=draws if montecarlo else 0, seconds=seconds)
+                      draws=draws if montecarlo else 0, seconds=seconds,
+                      montecarlo_engine=engine_line)
 
 
 def _metrics(row: dict) -> dict:

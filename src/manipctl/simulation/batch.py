@@ -301,36 +301,48 @@ def compile_all(scenarios, laws, on_compile=None, workers: int | None = None, *,
 SINGLE_S_PER_STEP, LANE_S_PER_STEP = 0.74e-6, 0.22e-6
 
 
-def batch_choice(scenario, laws, runs: int, workers: int) -> tuple[int | None, str]:
+def batch_choice(scenarios, laws, runs: int, workers: int) -> tuple[int | None, str]:
     """(lanes, or None for one run at a time; the line that says which and why) for a study
-    of ``runs`` runs of ``scenario`` per law of ``laws`` on ``workers`` processes: the batch
-    engine where every law is compiled, the plant is not MuJoCo and the signals batch, and
-    its expected saving exceeds the compilation of the batch engines it still needs
-    (``engine.compile_estimate``). The saving counts whole batches: a batch of a few runs
-    pays for all its lanes (``SINGLE_S_PER_STEP``, ``LANE_S_PER_STEP``)."""
-    if scenario.plant.engine == "mujoco":
+    of ``runs`` runs per law of ``laws`` at each of ``scenarios`` (one scenario, or one per
+    grid point of a sweep or a sampling study) on ``workers`` processes: the batch engine
+    where every law is compiled, the plant is not MuJoCo and the signals batch, and its
+    expected saving exceeds the compilation of the batch engines it still needs
+    (``engine.compile_estimate``, once per engine). The runs of one engine (a law, the arm,
+    continuous or sampled-data control) batch together across grid points; the saving counts
+    whole batches: a batch of a few runs pays for all its lanes (``SINGLE_S_PER_STEP``,
+    ``LANE_S_PER_STEP``)."""
+    scenarios = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
+    if any(s.plant.engine == "mujoco" for s in scenarios):
         return None, "one run at a time: MuJoCo is the plant (the batch engine integrates " \
                      "the compiled arm)"
-    compile_s, steps = 0.0, 0
-    for law in laws:
-        inputs = inputs_for(scenario, law, record=False)
-        c = inputs.controller
-        if not c.compiled:
-            return None, (f"one run at a time: '{c.name}' is a Python law (the batch engine "
-                          f"runs compiled laws)")
-        if not batchable(inputs):
-            return None, ("one run at a time: the reference is a sampled trajectory (a "
-                          "table per run, which the batch engine does not take)")
-        eng = engine.batch_engine(c, inputs.actual.kind, inputs.actual.dof,
-                                  inputs.sample_period > 0.0, DEFAULT_LANES)
-        if eng.needs_compiling():
-            compile_s += engine.compile_estimate(eng.family)[0]
-        steps = max(steps, inputs.grid.size - 1)
+    groups: dict = {}                      # engine family -> [its engine, runs, longest run]
+    one_step_s = 0.0
+    for scenario in scenarios:
+        for law in laws:
+            inputs = inputs_for(scenario, law, record=False)
+            c = inputs.controller
+            if not c.compiled:
+                return None, (f"one run at a time: '{c.name}' is a Python law (the batch "
+                              f"engine runs compiled laws)")
+            if not batchable(inputs):
+                return None, ("one run at a time: the reference is a sampled trajectory (a "
+                              "table per run, which the batch engine does not take)")
+            eng = engine.batch_engine(c, inputs.actual.kind, inputs.actual.dof,
+                                      inputs.sample_period > 0.0, DEFAULT_LANES)
+            steps = inputs.grid.size - 1
+            group = groups.setdefault(eng.family, [eng, 0, 0])
+            group[1] += runs
+            group[2] = max(group[2], steps)
+            one_step_s += runs * steps * SINGLE_S_PER_STEP
+    compile_s = sum(engine.compile_estimate(family)[0]
+                    for family, (eng, _, _) in groups.items() if eng.needs_compiling())
     workers = max(workers, 1)
-    total = runs * len(laws)
-    one_by_one = total * steps * SINGLE_S_PER_STEP / workers
-    batches = -(-total // DEFAULT_LANES)
-    batched = -(-batches // workers) * DEFAULT_LANES * steps * LANE_S_PER_STEP
+    one_by_one = one_step_s / workers
+    # each worker takes whole batches; a batch lasts as long as its longest lane
+    batch_s = sorted((DEFAULT_LANES * steps * LANE_S_PER_STEP
+                      for _, count, steps in groups.values()
+                      for _ in range(-(-count // DEFAULT_LANES))), reverse=True)
+    batched = sum(batch_s[::workers])      # workers take the longest batches first
     saving = one_by_one - batched
     if saving <= compile_s:
         return None, (f"one run at a time: lock-step batches would save about "
