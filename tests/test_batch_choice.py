@@ -84,3 +84,14 @@ def test_continuous_and_sampled_points_cost_two_engines(uncompiled):
     lanes, line = batch.batch_choice([sampled, sampled.with_overrides(
         ["control.rate_hz=500"])], ["ftnhc-ppc"], 10_000, 2)
     assert "after compiling it (about 90 s)" in line
+
+
+def test_a_piecewise_signal_names_itself(monkeypatch):
+    """A via-point disturbance (not the reference) runs one at a time, and the line says
+    which signal is the table (it once always said "the reference")."""
+    monkeypatch.setattr(engines.Engine, "needs_compiling", lambda self: False)
+    vias = PAPER.with_overrides(['disturbance=[{type = "quintic", points = [[0.0, 0.0], '
+                                 '[1.0, -1.0]], durations = [2.0]}]'])
+    lanes, line = batch.batch_choice(vias, ["ftnhc-ppc"], 10_000, 2)
+    assert lanes is None
+    assert line.startswith("one run at a time: the disturbance is piecewise polynomial")

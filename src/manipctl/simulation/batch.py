@@ -86,13 +86,23 @@ def shape_key(inputs: KernelInputs, every: int) -> tuple:
             every, structure, tuple(inputs.funnel[:, 0].tolist()))
 
 
+def unbatchable_signal(inputs: KernelInputs) -> str | None:
+    """The first signal the batch engine's time-signal loops do not evaluate ("the
+    reference", "the disturbance", ...: a piecewise polynomial, a sampled trajectory's
+    spline, is a table of its own per run), or None."""
+    for t in TABLES:
+        if np.isin(inputs.signals[t][:, KIND], (signals.PPOLY, signals.END)).any():
+            return {"reference": "the reference", "disturbance": "the disturbance",
+                    "effectiveness": "the loss of effectiveness",
+                    "additive": "the additive fault"}[t]
+    return None
+
+
 def batchable(inputs: KernelInputs) -> bool:
     """Whether the batch engine runs these inputs: a compiled law, and signals of the kinds
     its time-signal loops evaluate (a piecewise polynomial, a sampled trajectory's spline,
     is a table of its own per run: such runs go through ``simulate``)."""
-    return inputs.controller.compiled and all(
-        not np.isin(inputs.signals[t][:, KIND], (signals.PPOLY, signals.END)).any()
-        for t in TABLES)
+    return inputs.controller.compiled and unbatchable_signal(inputs) is None
 
 
 def _stack(columns: list[np.ndarray], dtype=np.float64) -> np.ndarray:
@@ -324,9 +334,11 @@ def batch_choice(scenarios, laws, runs: int, workers: int) -> tuple[int | None, 
             if not c.compiled:
                 return None, (f"one run at a time: '{c.name}' is a Python law (the batch "
                               f"engine runs compiled laws)")
-            if not batchable(inputs):
-                return None, ("one run at a time: the reference is a sampled trajectory (a "
-                              "table per run, which the batch engine does not take)")
+            signal = unbatchable_signal(inputs)
+            if signal:
+                return None, (f"one run at a time: {signal} is piecewise polynomial (a "
+                              f"sampled trajectory or via points: a table per run, which "
+                              f"the batch engine does not take)")
             eng = engine.batch_engine(c, inputs.actual.kind, inputs.actual.dof,
                                       inputs.sample_period > 0.0, DEFAULT_LANES)
             steps = inputs.grid.size - 1
