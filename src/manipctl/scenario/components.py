@@ -430,7 +430,23 @@ def parse_components(value, where: str, base: Path | None = None) -> tuple[Compo
 
 def table(components: tuple[Component, ...], n: int, where: str) -> np.ndarray:
     """The kernel signal table of a sum of components: their term rows, then (when a
-    component is piecewise) an END row and the segment blocks its PPOLY rows point to."""
+    component is piecewise) an END row and the segment blocks its PPOLY rows point to. One
+    with a trajectory table is made once per process (read-only: every run of a study has
+    the same, and it may hold millions of rows)."""
+    components = tuple(components)
+    if any(isinstance(c, Table) for c in components):
+        return _table_once(components, n, where)
+    return _table(components, n, where)
+
+
+@functools.lru_cache(maxsize=2)
+def _table_once(components: tuple[Component, ...], n: int, where: str) -> np.ndarray:
+    out = _table(components, n, where)
+    out.flags.writeable = False
+    return out
+
+
+def _table(components: tuple[Component, ...], n: int, where: str) -> np.ndarray:
     parts, blocks = [], []
     for i, c in enumerate(components):
         here = f"{where}.{i}"

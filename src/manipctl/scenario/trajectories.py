@@ -283,25 +283,25 @@ def _number(cell: str) -> bool:
 
 def _read_csv(path: Path) -> np.ndarray:
     try:
-        text = path.read_text(encoding="utf-8-sig")     # a spreadsheet's BOM is no header
+        with path.open(encoding="utf-8-sig") as f:    # a spreadsheet's BOM is no header
+            header, names = _header_line(f)
+        # numpy's parser reads the file in chunks (rounding as float() does)
+        data = np.loadtxt(path, delimiter=",", comments="#", skiprows=header, ndmin=2,
+                          dtype=np.float64, encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as err:
         raise TableError(f"cannot be read ({getattr(err, 'strerror', None) or err})") from None
-    header, names = _header_line(text)
-    try:                 # numpy's parser (rounds as float() does); its errors said below
-        data = np.loadtxt(StringIO(text, newline=None), delimiter=",", comments="#",
-                          skiprows=header, ndmin=2, dtype=np.float64)
     except ValueError:
         data = None
     if data is None or not data.size or (names and data.shape[1] != names):
-        return _parse_rows(text, header)                # names the line and the cell
+        return _parse_rows(path.read_text(encoding="utf-8-sig"), header)  # names the line
     return data
 
 
-def _header_line(text: str) -> tuple[int, int]:
+def _header_line(lines) -> tuple[int, int]:
     """(lines to skip before the samples, columns the header names): through the header
     when the first line that is not blank or a comment is one (every cell a name, none a
     number), else (0, 0)."""
-    for number, line in enumerate(StringIO(text, newline=None), 1):
+    for number, line in enumerate(lines, 1):
         line = line.split("#", 1)[0].strip()
         if line:
             cells = line.split(",")
