@@ -12,7 +12,7 @@ import textwrap
 import pytest
 
 import manipctl
-from manipctl import controllers
+from manipctl import controllers, simulation
 from manipctl.errors import ConfigError
 from manipctl.simulation import bounds, simulate_many
 from manipctl.studies import builders
@@ -76,3 +76,23 @@ def test_a_batched_study_names_the_law_in_its_rows(tmp_path):
         assert row["status"] == "invalid", row
         assert row["error"].startswith(f"{path}:{BAD_LINE}: the law 'study_oob' indexes out "
                                        "of bounds"), row["error"]
+
+
+def test_a_serial_batched_study_checks_its_first_real_run(tmp_path, monkeypatch):
+    """The study's compile step runs the batch engine two steps (to compile it), which
+    passes the law's check: that run checks nothing of a real run, so the law is left
+    unchecked, and the first real run in the process (a serial study, ``--jobs 1``, runs
+    in the process that compiled) is still the checked one. (The compile run stood in by
+    one that does what a passing run does: mark the law checked.)"""
+    _, law = load(tmp_path, "serial_oob")
+    spec = dataclasses.replace(builders.montecarlo("paper", SHORT, runs=1,
+                                                   controllers=["serial_oob"]), batch=8)
+    compiled = []
+
+    def compile_run(scenarios, name, **kwargs):
+        compiled.append(name)
+        bounds.passed(controllers.get(name))
+
+    monkeypatch.setattr(simulation, "simulate_many", compile_run)
+    spec.compile_engines()
+    assert compiled == ["serial_oob"] and bounds.unchecked(law)

@@ -40,6 +40,11 @@ def passed(ctrl) -> None:
     _PASSED[id(ctrl.law)] = ctrl.law
 
 
+def forget(ctrl) -> None:
+    """Check ``ctrl``'s next run again (a run made only to compile proves nothing)."""
+    _PASSED.pop(id(ctrl.law), None)
+
+
 def _source(ctrl) -> str:
     args = ", ".join(law_abi.ARGS)
     return "\n".join([

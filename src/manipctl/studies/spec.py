@@ -69,13 +69,16 @@ class StudySpec:
         rate = table.get("control", {}).get("rate_hz")
         sim["horizon"] = max(2 * sim.get("dt", 1e-4), 2.0 / rate if rate else 0.0)
         scenario = from_table(table)
-        # the arm's loop, every law's entry and (--batch) each compiled law's batch engine,
-        # its width, side by side on the cores, announced once; nothing is run (a user law's
-        # first run, bounds-checked, is a real one: ``simulation.bounds``)
-        batch = [(scenario, name) for name in self.controllers
-                 if self.batch and _controllers.get(name).compiled]
-        compile_all(scenario, list(self.controllers), on_compile, batch=batch,
-                    lanes=self.batch or 8)
+        # the arm's loop and every law's entry, side by side on the cores, announced once
+        compile_all(scenario, list(self.controllers), on_compile)
+        for name in self.controllers:
+            law = _controllers.get(name)
+            if self.batch and law.compiled:
+                from ..simulation import bounds, simulate_many
+
+                simulate_many([scenario], name, lanes=self.batch,  # the law's batch
+                              on_compile=on_compile)                # engine, its width
+                bounds.forget(law)     # two steps check no run: the first real one is
 
     # ------------------------------------------------------------------ enumeration
     @property
