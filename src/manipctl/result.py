@@ -110,7 +110,7 @@ class SimulationResult:
 
         n, t_end = self.dof, self.final_time
         qd, dqd, ddqd = np.zeros(n), np.zeros(n), np.zeros(n)
-        signals.value_and_derivatives(self.scenario.signal_tables(n)["reference"], t_end,
+        signals.value_and_derivatives(self.scenario.signal_table("reference", n), t_end,
                                       t_end, qd, dqd, ddqd)
         y = self.final_state
         row = {"t": np.array([t_end]), "q": y[:n], "q_ref": qd, "dq": y[n:2 * n],

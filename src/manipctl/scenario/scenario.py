@@ -132,6 +132,13 @@ class Scenario:
         made = self._once(("signals", n), lambda: self._signal_tables(n))
         return {key: table.copy() for key, table in made.items()}
 
+    def signal_table(self, key: str, n: int) -> np.ndarray:
+        """One of ``signal_tables``, read-only and not copied (to read it: a trajectory
+        table's may hold millions of rows)."""
+        view = self._once(("signals", n), lambda: self._signal_tables(n))[key].view()
+        view.flags.writeable = False
+        return view
+
     def with_controllers(self, tables: dict) -> Scenario:
         """This scenario with other ``[controllers]`` tables (validated gains by name): the
         plant and the signals are the same, so what was derived from them (the plant models,
@@ -261,7 +268,7 @@ def validate(s: Scenario) -> None:
                               f"(got {len(value)})")
     if not s.reference:
         raise ConfigError("reference: a scenario needs a reference trajectory")
-    tables = s.signal_tables(n)                     # checks joints and per-joint lengths
+    reference = s.signal_table("reference", n)      # checks joints and per-joint lengths
     for key, group in (("reference", s.reference), ("disturbance", s.disturbance),
                        ("faults.effectiveness", s.faults.effectiveness),
                        ("faults.additive", s.faults.additive)):
@@ -281,7 +288,7 @@ def validate(s: Scenario) -> None:
     from ..kernels import signals as ks
 
     qd0 = np.zeros(n)
-    ks.value(tables["reference"], 0.0, 0.0, qd0)
+    ks.value(reference, 0.0, 0.0, qd0)
     err = np.abs(np.asarray(s.initial.q) - qd0)
     rho0 = funnel[:, kf.RHO0]
     for i in range(n):
