@@ -31,7 +31,7 @@ def test_run_writes_every_output(tmp_path):
         assert key in m
     assert m["status"] == "ok" and len(m["max_abs_torque"]) == 2
     data = np.load(out / "timeseries.npz")
-    assert data["q_1"].size == 12000
+    assert data["q_1"].size == 12001                # every step's start, then T
     assert (out / "timeseries-ftnhc-ppc.csv").read_text().startswith("t,q_1,q_2")
     figures = sorted(p.name for p in (out / "figures").iterdir())
     assert len(figures) == 12 and figures[0].startswith("fig01")   # and eta, xi

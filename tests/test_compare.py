@@ -149,8 +149,8 @@ def test_compare_both_models(tmp_path):
         run = load_run(out / model, "ctc")
         assert run.metrics == doc["controllers"]["ctc"] and run.scenario.plant.model == model
         alone = simulate(load("paper", [*SHORT[1::2], f'plant.model="{model}"']), "ctc")
-        assert run.stored["t"].size == alone.t.size
-        assert (run.joints("q", 2) == alone.q).all()
+        assert run.stored["t"].size == alone.t.size + 1         # then the horizon's row
+        assert (run.joints("q", 2)[:-1] == alone.q).all()
     assert "Where the plant models differ" in (out / "report.md").read_text()
 
 

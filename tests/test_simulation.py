@@ -71,7 +71,7 @@ def test_to_pandas_and_plot(paper):
     r = manipctl.simulate(paper.with_overrides(["sim.horizon=0.3"]))
     df = r.to_pandas()
     assert {"q_1", "q_ref_2", "x1_1", "tau_1", "eta_2", "z_norm", "l2_ratio"} <= set(df.columns)
-    assert df.index.name == "t" and len(df) == r.t.size
+    assert df.index.name == "t" and len(df) == r.t.size + 1     # then the horizon's row
     figs = r.plot()
     assert len(figs) == 12                 # Figs. 1-10, the law's eta and xi
     import matplotlib.pyplot as plt

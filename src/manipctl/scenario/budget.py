@@ -120,7 +120,7 @@ def check_budget(scenario, controller=None, *, refine: int = 1,
     per_record = 8 * (2 * values + columns)
     need = grid + records * per_record
     budget = Budget(steps=steps, records=records, values=values, columns=columns,
-                    memory=need, output=records * columns * 8)
+                    memory=need, output=(records + 1) * columns * 8)  # + the horizon's row
     free = available_memory() if memory else None
     if free is None or need <= MEMORY_SHARE * free:
         return budget
