@@ -192,10 +192,11 @@ def test_arm_animate_in_a_log_says_what_it_draws(tmp_path, log):
     res = invoke("arm", run_dir, "--animate", "--fps", 10)
     assert res.exit_code == 0, res.output
     printed = [ln for ln in res.stderr.splitlines() if ln.startswith("manipctl: arm.gif")]
-    assert printed[0] == "manipctl: arm.gif: drawing t = 0 to 0.199 s at 10 frames per second"
-    assert re.fullmatch(r"manipctl: arm\.gif: 1/2 frames \(50%\), 0:00:0\d elapsed "
-                        r"\[drawing t = 0 to 0\.199 s at 10 frames per second\]", printed[1])
-    assert re.fullmatch(r"manipctl: arm\.gif: 2/2 frames in \d+\.\d s", printed[2])
+    # to the time series' last row, the horizon's
+    assert printed[0] == "manipctl: arm.gif: drawing t = 0 to 0.2 s at 10 frames per second"
+    assert re.fullmatch(r"manipctl: arm\.gif: 1/3 frames \(33%\), 0:00:0\d elapsed "
+                        r"\[drawing t = 0 to 0\.2 s at 10 frames per second\]", printed[1])
+    assert re.fullmatch(r"manipctl: arm\.gif: 3/3 frames in \d+\.\d s", printed[-1])
     assert f"wrote {run_dir / 'arm.gif'}" in res.stderr and res.stdout == ""
 
 
