@@ -39,6 +39,7 @@ nav:
       - The law as a policy: policy.md
       - MuJoCo as the plant: mujoco.md
       - A gymnasium environment: gym.md
+      - A law as a C library: export.md
   - Notebooks:
       - The letter's run: notebooks/letter_run.ipynb
       - Writing a law and comparing it: notebooks/own_law.ipynb

@@ -82,9 +82,9 @@ def main(ctx, debug):
 
 
 def _register():
-    from . import arm, compare, crosscheck, run, study
+    from . import arm, compare, crosscheck, export, run, study
 
-    for module in (run, compare, crosscheck, arm, study):
+    for module in (run, compare, crosscheck, arm, study, export):
         for command in module.COMMANDS:
             main.add_command(command)
 

@@ -230,6 +230,12 @@ class Policy:
         """(q_d(t), q_d'(t), q_d''(t)), the values right of a switch at t."""
         return reference_at(self._reference, t, self._n)
 
+    def step_arguments(self) -> tuple:
+        """What the compiled sample is called with after (t, q, dq), in the order of
+        ``engine.generate.POLICY_ARGS[3:]``: the live buffers, not copies (``manipctl.export``
+        lays them out in a C library's memory)."""
+        return self._args
+
     def __repr__(self) -> str:
         rate = f"{self.rate_hz:g} Hz" if self.rate_hz else "no state"
         return f"<Policy {self.controller.name} on {self.scenario.name}, {rate}>"
