@@ -372,3 +372,15 @@ def test_export_law_refuses_a_python_law_by_name(tmp_path):
                                           "function; export needs a compiled law"):
         export_law(load("paper"), "pd-gravity-python", out=tmp_path / "x")
     nothing_written(tmp_path, tmp_path / "x")
+
+
+@pytest.mark.parametrize("args, match", [
+    ((LAWS / "nope.py",), "nope.py: no such file"),
+    ((f"{LAWS / 'pd_gravity.py'}:nope",), "pd_gravity.py:nope: no such law in the file"),
+    (("ftnhc-ppc", "--rate-hz", "-5"), "--rate-hz: must be a positive number"),
+], ids=["no-file", "no-law-in-file", "rate"])
+def test_a_bad_law_argument_or_rate_is_one_line(tmp_path, args, match):
+    out = tmp_path / "x"
+    line = one_line(invoke("export", *args, "--out", out), match)
+    assert "--law" not in line
+    nothing_written(tmp_path, out)

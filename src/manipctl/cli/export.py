@@ -21,7 +21,10 @@ def _law(spec: str):
     """The law of LAW: FILE.py[:NAME] (the file's one law, or the one named), or the
     name of a registered law (a built-in)."""
     if spec.endswith(".py") or ".py:" in spec:
-        laws = load_laws([spec])
+        try:
+            laws = load_laws([spec])
+        except ConfigError as err:          # named as LAW here, not as --law
+            raise ConfigError(str(err).removeprefix("--law ")) from None
         if len(laws) > 1:
             raise ConfigError(f"{spec}: the file defines {len(laws)} laws "
                               f"({', '.join(c.name for c in laws)}): pick one with FILE.py:NAME")
@@ -53,6 +56,8 @@ def export_command(law, scenario, out, rate_hz, overrides, overwrite):
     sc = load(scenario, (*overrides, f'control.controller="{picked.name}"'))
     directory = prepare_output(out, out, overwrite=overwrite,
                                inputs=input_paths(scenario, sc, [picked]))
+    if rate_hz is not None and not rate_hz > 0:
+        raise ConfigError(f"--rate-hz: must be a positive number (got {rate_hz:g})")
     done = export_law(sc, picked.name, directory, rate_hz=rate_hz, origin=origin,
                       on_compile=compile_status, overwrite=overwrite)
     say(f"wrote {done.library.name} and {done.header.name} ({done.prefix}_create, _step, "

@@ -17,10 +17,8 @@ from dataclasses import dataclass
 
 #: the error codes of ``<prefix>_step`` (the header's enum), by suffix
 STATUS = (("OK", 0, "the command is in tau_out"),
-          ("NOT_FINITE", 1, "t, or an entry of q or dq, is NaN or infinite "
-                            "(_error_index: -1 for t, i for q[i], DOF + i for dq[i])"),
-          ("LEFT_FUNNEL", 2, "|q_i - q_d,i(t)| >= rho_i(t) for a law that is undefined "
-                             "outside its funnel (_error_index: the joint i, from 0)"),
+          ("NOT_FINITE", 1, "t, or an entry of q or dq, is NaN or infinite"),
+          ("LEFT_FUNNEL", 2, "|q_i - q_d,i(t)| >= rho_i(t): the law is undefined there"),
           ("LAW_ERROR", 3, "the law's compiled code reported an error"),
           ("NULL_ARGUMENT", 4, "a pointer argument is NULL"))
 
@@ -79,23 +77,24 @@ def header(lib: Library) -> str:
     p, m = lib.prefix, lib.macro
     blocks = ", ".join(f"{name}[{size}]" for name, size in lib.state) or "none"
     rate = f"{lib.rate_hz:g} Hz" if lib.rate_hz else "no state: any rate"
-    status = "\n".join(f"    {m}_{name} = {code},{' ' * (14 - len(name))}/* {text} */"
+    status = "\n".join(f"    /* {text} */\n    {m}_{name} = {code},"
                        for name, code, text in STATUS)
     return f"""\
-/* {p}.h: the control law '{lib.law}' of the scenario '{lib.scenario}' as a C library,
- * written by manipctl {lib.version} (`manipctl export`); generated, do not edit.
+/* {p}.h: the control law '{lib.law}' of the scenario '{lib.scenario}' as a
+ * C library, written by manipctl {lib.version} (`manipctl export`); generated, do not edit.
  *
- * One {p}_step is one sample of manipctl.policy(scenario) at {rate}: the reference
- * q_d(t), the funnel rho(t), the nominal model and the gains of the scenario are baked in;
- * the law's state advances by forward Euler over the period 1 / {m}_RATE_HZ, whatever
- * the t passed in. It returns {m}_OK and writes the DOF-joint command to tau_out, or
- * returns an error code and writes nothing: a failed step changes nothing (the state is
- * the last good step's; a later step goes on from there).
+ * One _step is one sample of manipctl.policy(scenario) at {rate}: the
+ * reference q_d(t), the funnel rho(t), the nominal model and the gains of the scenario
+ * are baked in; the law's state advances by forward Euler over the period 1 / RATE_HZ,
+ * whatever the t passed in (the time since the law's start). _step returns OK and writes
+ * the command (DOF values) to tau_out, or returns an error code (NaN or infinite input,
+ * outside the funnel: enum {p}_status) and writes nothing; a failed step
+ * changes nothing (the state stays the last good step's). It never crashes on bad numbers.
  *
- * Limits: the object code is this machine's ({lib.cpu}, {lib.triple}): it runs only where
- * the CPU has the same features; it needs libm and libc only. A handle is used by one
- * thread at a time; separate handles share nothing. _step allocates nothing, takes no lock
- * and makes no system call (real-time safe); _create and _destroy allocate and free.
+ * Limits: the object code is this machine's ({lib.cpu}, {lib.triple}): it runs only
+ * where the CPU has the same features. It needs libm and libc only. A handle is used by
+ * one thread at a time; separate handles share nothing. _step allocates nothing, takes no
+ * lock and makes no system call; _create and _destroy allocate and free.
  */
 #ifndef {m}_H
 #define {m}_H
@@ -123,15 +122,18 @@ typedef struct {p} {p};
 /* Back to the start: the state at its initial value, no command held. */
 void {p}_reset({p} *law);
 
-/* One sample at time t (s) of the measured q, dq ({m}_DOF values each): the command in
- * tau_out ({m}_DOF values) and {m}_OK, else an error code (enum {p}_status). */
-int {p}_step({p} *law, double t, const double *q, const double *dq, double *tau_out);
+/* One sample at time t (s) of the measured q, dq (DOF values each): the command in
+ * tau_out (DOF values) and OK, else an error code (the enum above) and tau_out
+ * untouched. */
+int {p}_step({p} *law, double t, const double *q, const double *dq,
+        double *tau_out);
 
-/* The law's state after the last step ({m}_STATE_SIZE values into out): returns
- * {m}_STATE_SIZE, or -1 for a NULL argument. */
+/* The law's state after the last step (STATE_SIZE values into out): returns
+ * STATE_SIZE, or -1 for a NULL argument. */
 int {p}_state(const {p} *law, double *out);
 
-/* Which entry the last failed step was about (see enum {p}_status); -1 otherwise. */
+/* What the last failed step was about: NOT_FINITE: -1 for t, i for q[i], DOF + i for
+ * dq[i]; LEFT_FUNNEL: the joint i (from 0); -1 otherwise. */
 int {p}_error_index(const {p} *law);
 
 void {p}_destroy({p} *law);
