@@ -384,3 +384,48 @@ def test_a_bad_law_argument_or_rate_is_one_line(tmp_path, args, match):
     line = one_line(invoke("export", *args, "--out", out), match)
     assert "--law" not in line
     nothing_written(tmp_path, out)
+
+
+RAISING = """
+from dataclasses import dataclass
+
+from manipctl.lawkit import Controller, Gains, kernel
+
+
+@dataclass(frozen=True)
+class NoGains(Gains):
+    pass
+
+
+@kernel
+def late(g, inp, s, out, work):
+    if inp.t > 0.0025:
+        raise ValueError("too late")
+    for i in range(inp.q.size):
+        out.tau[i] = -inp.q[i]
+
+
+LATE = Controller(name="late", law=late, gains=NoGains, title="raises after 2.5 ms")
+"""
+
+
+@needs_cc
+def test_an_error_in_the_laws_compiled_code_is_an_error_code(rows_1khz, tmp_path):
+    """A law that raises (after 2.5 ms): LAW_ERROR from the step, no crash, tau untouched,
+    where the policy raises."""
+    law = tmp_path / "late.py"
+    law.write_text(RAISING)
+    out = tmp_path / "lib"
+    res = invoke("export", law, "--set", "control.rate_hz=1000", "--out", out)
+    assert res.exit_code == 0, res.output
+    done = type("Done", (), {"directory": out, "header": out / "manipctl_late.h",
+                             "prefix": "manipctl_late", "manifest": out / "export.json"})
+    got = drive(done, rows_1khz[:5], tmp_path)
+    assert list(got[:5, 0]) == [0, 0, 0, 3, 3] and np.all(got[3:5, 2:4] == -1.0)
+    np.testing.assert_array_equal(got[1, 2:4], -rows_1khz[1, 1:3])
+    policy = manipctl.policy(load("paper", ["control.rate_hz=1000",
+                                            'control.controller="late"']))
+    for row in rows_1khz[:3]:
+        policy(row[0], row[1:3], row[3:])
+    with pytest.raises(Exception, match="too late"):
+        policy(rows_1khz[3, 0], rows_1khz[3, 1:3], rows_1khz[3, 3:])

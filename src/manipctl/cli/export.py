@@ -58,7 +58,7 @@ def export_command(law, scenario, out, rate_hz, overrides, overwrite):
                                inputs=input_paths(scenario, sc, [picked]))
     if rate_hz is not None and not rate_hz > 0:
         raise ConfigError(f"--rate-hz: must be a positive number (got {rate_hz:g})")
-    done = export_law(sc, picked.name, directory, rate_hz=rate_hz, origin=origin,
+    done = export_law(sc, picked.name, out=directory, rate_hz=rate_hz, origin=origin,
                       on_compile=compile_status, overwrite=overwrite)
     say(f"wrote {done.library.name} and {done.header.name} ({done.prefix}_create, _step, "
         f"...) in {done.directory}")

@@ -78,7 +78,7 @@ def refuse_python_law(law, origin: str = "") -> None:
                           "manipctl.lawkit)")
 
 
-def export_law(scenario, controller=None, out=None, *, rate_hz: float | None = None,
+def export_law(scenario, controller=None, *, out, rate_hz: float | None = None,
                origin: str = "", on_compile=None, overwrite: bool = False) -> Exported:
     """Write the C library of the scenario's law (or ``controller``) into the folder
     ``out`` (absent or empty; replaced whole with ``overwrite``): ``<prefix>.h``,
