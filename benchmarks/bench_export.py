@@ -18,14 +18,17 @@ import argparse
 import os
 import platform
 import subprocess
+import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 import manipctl
 from manipctl.export import export_law
+
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_policy import timed  # noqa: E402 - the sibling benchmark's timer
 
 TIMER = r"""
 #define _POSIX_C_SOURCE 199309L
@@ -64,9 +67,7 @@ def c_timer(done, where: Path) -> Path:
               .replace("prefix", done.prefix))
     (where / "timer.c").write_text(source)
     exe = where / "timer"
-    subprocess.run(["cc", "-std=c99", "-O2", f"-I{done.directory}", str(where / "timer.c"),
-                    f"-L{done.directory}", f"-l{done.prefix}", f"-Wl,-rpath,{done.directory}",
-                    "-lm", "-o", str(exe)], check=True)
+    subprocess.run(done.host_command(where / "timer.c", exe), check=True)
     return exe
 
 
@@ -77,15 +78,8 @@ def c_calls(exe: Path, q, dq, calls: int) -> np.ndarray:
 
 
 def python_calls(policy, q, dq, calls: int) -> np.ndarray:
-    out = np.empty(calls)
-    clock = time.perf_counter_ns
     policy.reset()
-    for i in range(calls):
-        t = 1e-4 * (i % 500)
-        start = clock()
-        policy(t, q, dq)
-        out[i] = clock() - start
-    return out / 1e3
+    return timed(policy, q, dq, calls)          # bench_policy's, at the same times
 
 
 def main() -> None:

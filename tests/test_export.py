@@ -17,7 +17,7 @@ import manipctl
 from manipctl import engine
 from manipctl.cli import main
 from manipctl.errors import ManipctlError
-from manipctl.export import check_first_command, export_law, native
+from manipctl.export import Exported, check_first_command, export_law, native
 from manipctl.scenario import load
 from manipctl.simulation.policy import LeftFunnel
 
@@ -81,11 +81,14 @@ def driver(done, where: Path) -> Path:
               .replace("prefix", done.prefix))
     (where / "drive.c").write_text(source)
     exe = where / "drive"
-    subprocess.run(["cc", "-std=c99", "-O2", f"-I{done.directory}", str(where / "drive.c"),
-                    f"-L{done.directory}", f"-l{done.prefix}",
-                    f"-Wl,-rpath,{done.directory}", "-lm", "-o", str(exe)],
-                   check=True, capture_output=True)
+    subprocess.run(done.host_command(where / "drive.c", exe), check=True, capture_output=True)
     return exe
+
+
+def exported(out: Path, prefix: str) -> Exported:
+    """What the command line wrote in ``out``."""
+    return Exported(out, out / f"{prefix}.h", out / f"lib{prefix}.so", out / "export.json",
+                    prefix)
 
 
 def drive(done, rows: np.ndarray, where: Path) -> np.ndarray:
@@ -219,9 +222,7 @@ def test_a_users_compiled_law_from_its_file(rows_1khz, tmp_path):
     assert "wrote libmanipctl_pd_gravity.so and manipctl_pd_gravity.h" in res.output
     assert sorted(p.name for p in out.iterdir()) == [
         "export.json", "libmanipctl_pd_gravity.so", "manipctl_pd_gravity.h"]
-    done = type("Done", (), {"directory": out, "header": out / "manipctl_pd_gravity.h",
-                             "prefix": "manipctl_pd_gravity",
-                             "manifest": out / "export.json"})
+    done = exported(out, "manipctl_pd_gravity")
     got = drive(done, rows_1khz[:500], tmp_path)
     policy = manipctl.policy(load("paper", ["control.rate_hz=1000",
                                             'control.controller="pd-gravity"']))
@@ -418,8 +419,7 @@ def test_an_error_in_the_laws_compiled_code_is_an_error_code(rows_1khz, tmp_path
     out = tmp_path / "lib"
     res = invoke("export", law, "--set", "control.rate_hz=1000", "--out", out)
     assert res.exit_code == 0, res.output
-    done = type("Done", (), {"directory": out, "header": out / "manipctl_late.h",
-                             "prefix": "manipctl_late", "manifest": out / "export.json"})
+    done = exported(out, "manipctl_late")
     got = drive(done, rows_1khz[:5], tmp_path)
     assert list(got[:5, 0]) == [0, 0, 0, 3, 3] and np.all(got[3:5, 2:4] == -1.0)
     np.testing.assert_array_equal(got[1, 2:4], -rows_1khz[1, 1:3])

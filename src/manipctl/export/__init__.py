@@ -59,6 +59,13 @@ class Exported:
     manifest: Path
     prefix: str
 
+    def host_command(self, source, exe, cc: list[str] | None = None) -> list[str]:
+        """The command that compiles the C host ``source`` into ``exe`` against the
+        library (its folder on the include path and, at run time, the loader's)."""
+        d = self.directory
+        return [*(cc or compiler()), "-std=c99", "-O2", f"-I{d}", str(source), f"-L{d}",
+                f"-l{self.prefix}", f"-Wl,-rpath,{d}", "-lm", "-o", str(exe)]
+
 
 def compiler() -> list[str]:
     """The C compiler: $CC, else ``cc``; a one-line error when there is none."""
