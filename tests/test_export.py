@@ -291,6 +291,15 @@ def native_library(done):
                            rate_at=0, tau_at=0)
 
 
+def test_arrays_that_share_memory_are_refused_and_the_layout_is_packed():
+    a, b, flags = np.zeros((2, 3)), np.zeros(4), np.zeros(2, dtype=np.int64)
+    layout = native.Layout.of([a, flags, b])
+    assert layout.slots == (("F", 0, (2, 3)), ("I", 0, (2,)), ("F", 6, (4,)))
+    assert (layout.f_size, layout.i_size) == (10, 2)
+    with pytest.raises(ManipctlError, match="two of the policy's arrays share memory"):
+        native.Layout.of([a, b, a[1]])
+
+
 def test_numbers_are_written_exactly():
     from manipctl.export.csource import literal
 

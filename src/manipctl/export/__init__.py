@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import engine
+from ..engine.generate import POLICY_ARGS
 from ..errors import ConfigError, ManipctlError
 from ..io import staged_directory
 from ..kernels import policy as kpolicy
@@ -44,8 +45,9 @@ from ..kernels import step as kstep
 from ..simulation import Policy, prepare
 from . import csource, native
 
-#: the policy's arrays (``Policy.step_arguments`` without the period): which is which
-Y, HELD, FLAGS, DS = 0, 1, 3, 13
+#: the policy's arrays (``Policy.step_arguments`` without the period), by name
+ARRAYS = POLICY_ARGS[3:-1]
+Y, HELD, FLAGS, DS = (ARRAYS.index(name) for name in ("y", "held", "flags", "ds"))
 
 
 @dataclass(frozen=True)
@@ -105,7 +107,7 @@ def export_law(scenario, controller=None, *, out, rate_hz: float | None = None,
     eng = engine.for_controller(law, inputs.actual, "policy_step")
     prefix = csource.prefix_of(law.name)
     step = native.native_step(eng.module.policy_step, engine.law_part(law).function, arrays,
-                              n, period, kpolicy.F_KIND, f"{prefix}_sample",
+                              n, period, (FLAGS, kpolicy.F_KIND), f"{prefix}_sample",
                               f"the law '{law.name}'")
     layout = native.Layout.of(arrays)
     f0, i0 = layout.blocks(arrays)

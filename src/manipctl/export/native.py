@@ -65,6 +65,11 @@ class Layout:
                                     "a C-contiguous float64 or int64 array")
             slots.append((block, sizes[block], tuple(int(d) for d in a.shape)))
             sizes[block] += a.size
+        # each array gets memory of its own: two that share memory would no longer
+        for j, a in enumerate(arrays):
+            if any(np.shares_memory(a, b) for b in arrays[j + 1:]):
+                raise ManipctlError("export: two of the policy's arrays share memory; they "
+                                    "cannot be laid out apart")
         return cls(tuple(slots), sizes["F"], sizes["I"])
 
     def offset(self, j: int) -> int:
@@ -118,27 +123,28 @@ def _offset_intrinsic():
     return offset
 
 
-def wrapper_source(layout: Layout, n: int, period: float, kind_slot: int) -> str:
+def wrapper_source(layout: Layout, n: int, period: float, kind_at: tuple[int, int]) -> str:
     """The source of ``export_step(t, q, dq, F, I)``: the policy's arrays over the blocks,
-    the law's address in ``flags[kind_slot]`` (flags: argument 3 of the arrays)."""
+    the law's address in entry ``kind_at[1]`` of array ``kind_at[0]`` (the flags)."""
     names = [f"a{j}" for j in range(len(layout.slots))]
     lines = ["def export_step(t, q, dq, F, I):",
              f"    qa = carray(q, {n})", f"    dqa = carray(dq, {n})"]
     for name, (block, off, shape) in zip(names, layout.slots, strict=True):
         lines.append(f"    {name} = carray(offset({block}, {off}), {shape!r})")
-    lines += [f"    a3[{kind_slot}] = law_address()",
+    lines += [f"    a{kind_at[0]}[{kind_at[1]}] = law_address()",
               f"    return policy_step(t, qa, dqa, {', '.join(names)}, {float(period)!r})"]
     return "\n".join(lines)
 
 
-def wrapper(policy_step, entry, layout: Layout, n: int, period: float, kind_slot: int):
+def wrapper(policy_step, entry, layout: Layout, n: int, period: float,
+            kind_at: tuple[int, int]):
     """The compiled ``export_step`` and its numba signature."""
     import numba
     from numba import carray, types
 
     namespace = {"carray": carray, "offset": _offset_intrinsic(), "policy_step": policy_step,
                  "law_address": law_address_intrinsic(entry)}
-    exec(wrapper_source(layout, n, period, kind_slot), namespace)  # noqa: S102 - our source
+    exec(wrapper_source(layout, n, period, kind_at), namespace)  # noqa: S102 - our source
     f, i = types.CPointer(types.float64), types.CPointer(types.int64)
     signature = types.int64(types.float64, f, f, f, i)
     # numba's reference counting on, as carray needs (its arrays own no memory: nothing
@@ -234,12 +240,13 @@ class NativeStep:
     triple: str
 
 
-def native_step(policy_step, entry, arrays, n: int, period: float, kind_slot: int,
-                symbol: str, what: str) -> NativeStep:
+def native_step(policy_step, entry, arrays, n: int, period: float,
+                kind_at: tuple[int, int], symbol: str, what: str) -> NativeStep:
     """The policy's sample (``policy_step`` calling ``entry``, on ``arrays`` laid out by
-    ``Layout.of(arrays)``) as object code with the C entry ``symbol``."""
+    ``Layout.of(arrays)``; the entry's address goes to ``arrays[kind_at[0]][kind_at[1]]``)
+    as object code with the C entry ``symbol``."""
     layout = Layout.of(arrays)
-    compiled, signature = wrapper(policy_step, entry, layout, n, period, kind_slot)
+    compiled, signature = wrapper(policy_step, entry, layout, n, period, kind_at)
     library = c_entry(compiled, signature, symbol)
     machine, cpu = target_machine()
     module = internalized(library.get_llvm_str(), symbol, machine)
