@@ -19,7 +19,17 @@ from manipctl.simulation import batch
 from manipctl.simulation.inputs import inputs_for
 from manipctl.studies import builders
 
-FEATURES = llvm.get_host_cpu_features()
+
+def target_features() -> dict:
+    """The CPU features numba compiles for: the host's, or NUMBA_CPU_FEATURES where it is set
+    (for example an AVX2 build on an AVX-512 machine, as docs/gpu.md measures)."""
+    text = numba.core.config.CPU_FEATURES
+    if text is None:
+        return dict(llvm.get_host_cpu_features())
+    return {f[1:]: f[0] == "+" for f in text.split(",") if f}
+
+
+FEATURES = target_features()
 REGISTER = "zmm" if FEATURES.get("avx512f") else "ymm"
 DOUBLE_OPS = r"v(?:fn?m(?:add|sub)\d{3}|mul|add|sub|div|max|min)"
 
