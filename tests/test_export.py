@@ -438,3 +438,31 @@ def test_an_error_in_the_laws_compiled_code_is_an_error_code(rows_1khz, tmp_path
         policy(row[0], row[1:3], row[3:])
     with pytest.raises(Exception, match="too late"):
         policy(rows_1khz[3, 0], rows_1khz[3, 1:3], rows_1khz[3, 3:])
+
+
+@needs_cc
+@pytest.mark.skipif(shutil.which("objdump") is None, reason="no objdump to read the code")
+def test_numbas_cpu_setting_gives_a_library_for_any_x86_64(tmp_path):
+    """NUMBA_CPU_NAME=generic (numba's own setting, in a process of its own): the object
+    is emitted for the CPU numba compiled for, the generic one, without one AVX
+    instruction."""
+    import os
+    import platform
+    import sys
+
+    if platform.machine() != "x86_64":
+        pytest.skip("the generic CPU's instructions are checked on x86-64")
+    env = {**os.environ, "NUMBA_CPU_NAME": "generic", "NUMBA_CACHE_DIR": str(tmp_path / "nb"),
+           "MANIPCTL_CACHE_DIR": str(tmp_path / "mc")}
+    out = tmp_path / "lib"
+    subprocess.run([sys.executable, "-m", "manipctl", "export", "ftnhc-ppc", "--set",
+                    "control.rate_hz=1000", "--out", str(out)], env=env, check=True,
+                   capture_output=True)
+    assert json.loads((out / "export.json").read_text())["cpu"] == "generic"
+
+    def avx(library):
+        code = subprocess.run(["objdump", "-d", str(library)], capture_output=True,
+                              text=True, check=True).stdout
+        return sum(("ymm" in line or "zmm" in line) for line in code.splitlines())
+
+    assert avx(out / "libmanipctl_ftnhc_ppc.so") == 0

@@ -182,14 +182,17 @@ def c_entry(compiled, signature, symbol: str):
 
 
 def target_machine():
-    """(the target machine of the object, its CPU's name): this machine's CPU and features
-    (numba compiled the code for them), position-independent code for a shared library."""
+    """(the target machine of the object, its CPU's name): the CPU and features numba
+    compiled the code for (this machine's, or $NUMBA_CPU_NAME and $NUMBA_CPU_FEATURES where
+    they are set, e.g. ``generic``), position-independent code for a shared library."""
     import llvmlite.binding as llvm
+    from numba.core import config
 
     llvm.initialize_native_target()
     llvm.initialize_native_asmprinter()
-    cpu = llvm.get_host_cpu_name()
-    features = llvm.get_host_cpu_features().flatten()
+    cpu = config.CPU_NAME or llvm.get_host_cpu_name()
+    features = (config.CPU_FEATURES if config.CPU_FEATURES is not None
+                else llvm.get_host_cpu_features().flatten())
     return llvm.Target.from_default_triple().create_target_machine(
         cpu=cpu, features=features, opt=3, reloc="pic", codemodel="default"), cpu
 
