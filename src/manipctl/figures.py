@@ -368,24 +368,37 @@ def ratio_axis(ax, curves, level: float) -> None:
     ax.set_ylim(max(low, peak * 1e-6) / 1.3, 1.3 * peak)
 
 
+#: the most panels of one law series (a block longer than this is shown as one norm)
+MAX_PANELS = 12
+
+
 def law_series(results, kind: str, name: str, labels=None, colours=None, highlight=()):
     """A law's own state block (``kind`` "state") or recorded signal ("signal") ``name``,
-    one panel per joint, for the runs whose law declares it (the others are left out)."""
+    one panel per joint (per value for a block of its own length), for the runs whose law
+    declares it (the others are left out)."""
     keep = [i for i, r in enumerate(results)
             if name in (r.law.state if kind == "state" else r.law.signals)]
     chosen = [results[i] for i in keep]
     runs = _Runs(chosen, [labels[i] for i in keep] if labels else None,
                  [colours[i] for i in keep] if colours else None, highlight)
-    n = chosen[0].dof
     what = ("adaptive gain" if kind == "state" and chosen[0].law.adaptive_gain == name
             else "state block" if kind == "state" else "signal")
-    fig, axes, spare = _axes(n, f"The law's {what} ${_symbol(name)}$")
+
     def block(r):
         return (r.state_blocks if kind == "state" else r.law_signals)[name]
 
+    # a block of its own length (theta_hat: the arm's parameters) has a panel per value,
+    # or, when too many to read, one panel of its distance from its start
+    width = block(chosen[0]).shape[1]
+    many = width > MAX_PANELS
+    fig, axes, spare = _axes(1 if many else width, f"The law's {what} ${_symbol(name)}$")
     for j, ax in enumerate(axes):
-        runs.draw(ax, lambda r, j=j: block(r)[:, j])
-        ax.set_ylabel(f"${{{_symbol(name)}}}_{{{j + 1}}}$")
+        if many:
+            runs.draw(ax, lambda r: np.linalg.norm(block(r) - block(r)[:1], axis=1))
+            ax.set_ylabel(f"$|{_symbol(name)}(t) - {_symbol(name)}(0)|$ ({width} values)")
+        else:
+            runs.draw(ax, lambda r, j=j: block(r)[:, j])
+            ax.set_ylabel(f"${{{_symbol(name)}}}_{{{j + 1}}}$")
         ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
     _legend(fig, axes, spare, runs=runs)
     return fig

@@ -29,11 +29,14 @@ The protocol ``law(g, inp, s, out, work)``:
 
 g      the gains, float64 (n_fields x n): ``g[G.field, i]`` is the field's value on joint i
 inp    a ``LawInput`` (``manipctl.kernels.bundles``): t, q, dq, qd, dqd, ddqd, rho, drho,
-       H0, b0 (= C0 q' + G0), and C0, G0 when the controller ``needs`` them
-s      the law's own state (``Controller.state`` blocks of n values; read only)
+       H0, b0 (= C0 q' + G0), C0, G0 when the controller ``needs`` them, and model (the
+       nominal plant, for the functions below)
+s      the law's own state (``Controller.state`` blocks, of n values or of their own
+       size; read only)
 out    a ``LawOutput``: write tau (n), ds (the time derivative of s) and signals (k x n,
        the ``Controller.signals`` it records)
-work   a ``Scratch``: v (``Controller.scratch`` x n) and m (n x n), free for the law
+work   a ``Scratch``: v (``Controller.scratch`` x n), m (n x n), and y (n x p, for a law
+       that ``needs`` "regressor"), free for the law
 
 The law must allocate nothing (numba compiles it into the RK4 stage, without reference
 counting: write into ``out`` and ``work`` element by element), and must write all of
@@ -48,13 +51,19 @@ Building blocks: ``power(x, p)`` (x^p, x >= 0), ``sig(x, p)`` (|x|^p sgn x), ``s
 ``computed_torque(inp, r, tau)`` (tau = H0 r + C0 q' + G0); the funnel itself is
 ``inp.rho`` and ``inp.drho``.
 
+The nominal model at any state (``plants.access``; every plant kind, into the caller's
+arrays): ``mass_matrix_at(inp.model, q, out)`` (H0), ``coriolis_at(inp.model, q, dq, out)``
+(C0), ``gravity_at(inp.model, q, out)`` (G0), ``velocity_terms_at(inp.model, q, dq, v, out,
+work.m)`` (C0(q, q') v + G0(q)), ``regressor(inp.model, q, dq, v, a, work.y)`` (Y, n x p,
+with Y theta0 = H0 a + C0(q, q') v + G0) and ``theta0(inp.model, out)`` (theta0, p).
+
 ``kernel`` is the decorator of the package's own laws and building blocks
 (``manipctl.kernels.jit.kernel``): inlined into the loop's RK4 stage, numpy's error model (a
 division by zero gives inf or NaN, which the loop reports as divergence, instead of raising
 inside compiled code); a law outside the package is not cached on its own (its engine is).
 
-Imports: ``config``, ``controllers.base``, ``controllers.space`` and ``kernels`` only (this
-module is a facade: it defines nothing). Used by law files (``examples/laws``, a user's
+Imports: ``config``, ``controllers.base``, ``controllers.space``, ``plants.access`` and
+``kernels`` only (this module is a facade: it defines nothing). Used by law files (``examples/laws``, a user's
 ``--law FILE.py``).
 """
 
@@ -64,7 +73,15 @@ from .controllers.space import Range, Ratio, Space
 from .kernels.blocks import computed_torque, errors, power, sat, sig, switch
 from .kernels.bundles import LawInput, LawOutput, Scratch
 from .kernels.jit import kernel
+from .plants.access import coriolis_matrix as coriolis_at
+from .plants.access import gravity as gravity_at
+from .plants.access import mass_matrix as mass_matrix_at
+from .plants.access import parameters as theta0
+from .plants.access import regressor
+from .plants.access import velocity_terms as velocity_terms_at
 
 __all__ = ["Configured", "Controller", "Gains", "Invalid", "LawInput", "LawOutput",
-           "PerJoint", "Range", "Ratio", "Scratch", "Space", "computed_torque", "errors",
-           "kernel", "nonnegative", "positive", "power", "require", "sat", "sig", "switch"]
+           "PerJoint", "Range", "Ratio", "Scratch", "Space", "computed_torque", "coriolis_at",
+           "errors", "gravity_at", "kernel", "mass_matrix_at", "nonnegative", "positive",
+           "power", "regressor", "require", "sat", "sig", "switch", "theta0",
+           "velocity_terms_at"]

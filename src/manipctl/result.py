@@ -67,9 +67,11 @@ class SimulationResult:
 
     @property
     def state_blocks(self) -> dict[str, np.ndarray]:
-        """The law's state by block name, each (records x joints)."""
+        """The law's state by block name, each (records x the block's length: the joints,
+        or its own size, e.g. the arm's parameter count)."""
         n = self.dof
-        return {name: self.state[:, i * n:(i + 1) * n] for i, name in enumerate(self.law.state)}
+        p = self.law.parameters_of_width(n, self.state.shape[1])
+        return {name: self.state[:, where] for name, where in self.law.blocks(n, p).items()}
 
     @property
     def adaptive_gain(self) -> np.ndarray | None:

@@ -50,6 +50,10 @@ from ..kernels.bundles import NEEDS
 from .space import Space
 
 PerJoint = float | tuple[float, ...]
+#: the size of a state block as long as the arm's parameter vector (the regressor's p)
+PARAMETERS = "parameters"
+#: the initial value of such a block that is the nominal arm's parameters
+THETA0 = "theta0"
 
 
 def positive(value) -> bool:
@@ -103,9 +107,15 @@ class Controller:
     law            the compiled law (``@manipctl.lawkit.kernel``), or a plain Python
                    function with the same signature (run by the Python loop)
     gains          its frozen ``Gains`` dataclass; the defaults are the shipped gains
-    state          per-joint blocks of the law's own state, integrated with the plant
-                   (each block n values), e.g. ("eta",)
-    initial_state  the state's value at t = 0, one number per block (default 0)
+    state          blocks of the law's own state, integrated with the plant: a name (a
+                   per-joint block, n values), or (name, size) with size an int >= 1 or
+                   "parameters" (p, the length of the nominal arm's theta: the
+                   regressor's), e.g. ("eta",) or ("s", ("theta_hat", "parameters"));
+                   stored as the names (``state``) and the sizes (``block_sizes``: None
+                   per joint, an int, or "parameters")
+    initial_state  the state's value at t = 0, one entry per block (default 0): a number
+                   on every value of the block, or "theta0" (a "parameters" block only):
+                   the nominal arm's parameter vector, from the scenario
     adaptive_gain  the state block that metrics and figures show as "adaptive gain"
     signals        per-joint signals the law records at each step, e.g. ("xi",)
     needs          nominal terms the loop computes for the law beyond H0 and C0 q' + G0:
@@ -135,8 +145,8 @@ class Controller:
     title: str
     source: str = ""
     equations: str = ""
-    state: tuple[str, ...] = ()
-    initial_state: tuple[float, ...] = ()
+    state: tuple = ()
+    initial_state: tuple = ()
     adaptive_gain: str | None = None
     signals: tuple[str, ...] = ()
     needs: tuple[str, ...] = ()
@@ -149,6 +159,7 @@ class Controller:
     gains_origin: str = "default"
     metrics: Callable | None = None
     performance: Callable | None = None
+    block_sizes: tuple = dataclasses.field(default=(), init=False)
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name or not all(
@@ -165,10 +176,17 @@ class Controller:
             if need not in NEEDS:
                 raise ConfigError(f"controller '{self.name}': needs {need!r}: expected "
                                   f"{', '.join(NEEDS)}")
+        self._split_state()
         if self.initial_state and len(self.initial_state) != len(self.state):
             raise ConfigError(f"controller '{self.name}': initial_state has "
                               f"{len(self.initial_state)} values, one per state block "
                               f"({len(self.state)}) expected")
+        for value, size, name in zip(self.initial_state, self.block_sizes, self.state,
+                                     strict=False):
+            if isinstance(value, str) and not (value == THETA0 and size == PARAMETERS):
+                raise ConfigError(f"controller '{self.name}': initial_state of block "
+                                  f"'{name}': {value!r}: a number, or '{THETA0}' for a "
+                                  f"block of size '{PARAMETERS}'")
         if self.adaptive_gain is not None and self.adaptive_gain not in self.state:
             raise ConfigError(f"controller '{self.name}': adaptive_gain "
                               f"{self.adaptive_gain!r} is not one of its state blocks")
@@ -178,6 +196,33 @@ class Controller:
                                   "manipctl.lawkit.Space (got "
                                   f"{type(self.space).__name__})")
             self.space.check(self.name, self.gains)
+
+    def _split_state(self) -> None:
+        """``state`` as the names, ``block_sizes`` as the sizes; a block of no value is an
+        error naming the law and the rule."""
+        names, sizes = [], []
+        for block in self.state:
+            if isinstance(block, str):
+                name, size = block, None
+            elif isinstance(block, (tuple, list)) and len(block) == 2:
+                name, size = block
+            else:
+                name, size = None, None
+            if not isinstance(name, str) or not name:
+                raise ConfigError(f"controller '{self.name}': state block {block!r}: a name, "
+                                  "or (name, size)")
+            if size is not None and size != PARAMETERS and not (
+                    isinstance(size, int) and not isinstance(size, bool) and size >= 1):
+                raise ConfigError(f"controller '{self.name}': state block '{name}': size "
+                                  f"{size!r}: a block holds at least one value (an int >= "
+                                  f"1, or '{PARAMETERS}')")
+            names.append(name)
+            sizes.append(size)
+        if len(set(names)) != len(names):
+            raise ConfigError(f"controller '{self.name}': state blocks {names}: a name "
+                              "appears twice")
+        object.__setattr__(self, "state", tuple(names))
+        object.__setattr__(self, "block_sizes", tuple(sizes))
 
     # ------------------------------------------------------------------ derived
     @property
@@ -192,13 +237,53 @@ class Controller:
             bits |= NEEDS[need]
         return bits
 
-    def state_size(self, n: int) -> int:
-        return len(self.state) * n
+    @property
+    def uses_parameters(self) -> bool:
+        """Whether a state block has the length of the arm's parameter vector."""
+        return PARAMETERS in self.block_sizes
 
-    def state_at_start(self, n: int) -> np.ndarray:
-        """s(0): each block's ``initial_state`` value on every joint (0 by default)."""
+    def sizes(self, n: int, p: int | None = None) -> tuple[int, ...]:
+        """The length of each state block with n joints and p arm parameters (p is needed
+        only by a "parameters" block)."""
+        if self.uses_parameters and p is None:
+            raise ConfigError(f"controller '{self.name}': a state block has the length of "
+                              "the arm's parameters; the arm's parameter count is needed")
+        return tuple(n if size is None else p if size == PARAMETERS else size
+                     for size in self.block_sizes)
+
+    def blocks(self, n: int, p: int | None = None) -> dict[str, slice]:
+        """Each block's slice of the state vector s (blocks side by side, in order)."""
+        out, at = {}, 0
+        for name, size in zip(self.state, self.sizes(n, p), strict=True):
+            out[name] = slice(at, at + size)
+            at += size
+        return out
+
+    def parameters_of_width(self, n: int, m: int) -> int | None:
+        """p from the width m of a state vector (None when no block needs it)."""
+        if not self.uses_parameters:
+            return None
+        fixed = sum(n if s is None else s for s in self.block_sizes if s != PARAMETERS)
+        return (m - fixed) // self.block_sizes.count(PARAMETERS)
+
+    def state_size(self, n: int, p: int | None = None) -> int:
+        return sum(self.sizes(n, p))
+
+    def state_at_start(self, n: int, p: int | None = None,
+                       theta0: np.ndarray | None = None) -> np.ndarray:
+        """s(0): each block's ``initial_state`` value on its every value (0 by default), or
+        theta0 (the nominal arm's parameters) for a block that starts there."""
         values = self.initial_state or (0.0,) * len(self.state)
-        return np.repeat(np.asarray(values, dtype=float), n)
+        parts = []
+        for value, size in zip(values, self.sizes(n, p), strict=True):
+            if isinstance(value, str):               # THETA0, checked at construction
+                if theta0 is None or len(theta0) != size:
+                    raise ConfigError(f"controller '{self.name}': a state block starts at "
+                                      "theta0; the arm's parameter vector is needed")
+                parts.append(np.asarray(theta0, dtype=float))
+            else:
+                parts.append(np.full(size, float(value)))
+        return np.concatenate(parts) if parts else np.zeros(0)
 
     @property
     def stand_in_note(self) -> str:

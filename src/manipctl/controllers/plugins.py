@@ -200,13 +200,18 @@ def check_needs(controller, origin: str = "") -> None:
         needs = tuple(dict.fromkeys((*controller.needs, *(NEEDED_BY[f] for _, f in missing))))
         fn = getattr(controller.law, "py_func", controller.law)
         shown = ORIGINS.get(fn.__module__) or inspect.getsourcefile(fn) or origin
-        raise ConfigError(f"{shown}:{line}: the law '{controller.name}' reads inp.{field} "
-                          f"without declaring it (the loop computes it only for a law that "
-                          f"needs it): add needs={needs!r} to its Controller")
+        raise ConfigError(f"{shown}:{line}: the law '{controller.name}' "
+                          f"{SHOWN.get(field, f'reads inp.{field}')} without declaring it "
+                          f"(the loop computes it only for a law that needs it): add "
+                          f"needs={needs!r} to its Controller")
 
 
-#: the law inputs the loop computes only on request (``Controller.needs``)
-NEEDED_BY = {"C0": "coriolis", "G0": "gravity"}
+#: the law inputs the loop computes (or sizes) only on request (``Controller.needs``):
+#: C0, G0, and the regressor buffer ``work.y`` (n x 0 for a law without the need, so that a
+#: regressor written there would run past it), which a call of ``regressor`` also needs
+NEEDED_BY = {"C0": "coriolis", "G0": "gravity", "y": "regressor", "regressor()": "regressor"}
+#: how the message names a read that is not ``inp.<field>``
+SHOWN = {"y": "uses work.y (the regressor buffer)", "regressor()": "calls regressor"}
 #: their places in ``LawInput`` (``inp[10]`` reads C0)
 _FIELD_AT = {10: "C0", 11: "G0"}
 
@@ -262,6 +267,9 @@ def _module_names(tree: ast.Module) -> set[str]:
 
 
 def _read_field(node, inp: str | None, module_globals: set[str]) -> str | None:
+    if isinstance(node, ast.Call) and "regressor" in (getattr(node.func, "id", None),
+                                                      getattr(node.func, "attr", None)):
+        return "regressor()"
     if isinstance(node, ast.Attribute) and node.attr in NEEDED_BY:
         base = node.value
         if isinstance(base, ast.Name) and base.id in module_globals:

@@ -104,7 +104,7 @@ def law_entry(law, title: str) -> str:
 #: a namedtuple argument would be unboxed array by array on every call from Python
 POLICY_ARGS = ("t", "q", "dq", "y", "held", "gains", "flags", "header", "params", "ws",
                "reference", "funnel", "vec", "mat", "scratch", "slots", "ds", "law_signals",
-               "zeros", "period")
+               "zeros", "period", "regressor")
 
 
 def shape_constants(controller, n: int, sampled: bool, lanes: int) -> dict:

@@ -260,7 +260,9 @@ def _lane_work(work, b, lanes):
         trig=(lane2(ref, 0, b, lanes, ref.shape[0] // TRIG_WIDTH, TRIG_WIDTH),
               lane2(dist, 0, b, lanes, dist.shape[0] // TRIG_WIDTH, TRIG_WIDTH),
               lane2(loe, 0, b, lanes, loe.shape[0] // TRIG_WIDTH, TRIG_WIDTH),
-              lane2(add, 0, b, lanes, add.shape[0] // TRIG_WIDTH, TRIG_WIDTH)))
+              lane2(add, 0, b, lanes, add.shape[0] // TRIG_WIDTH, TRIG_WIDTH)),
+        # no regressor buffer: a law that needs one is not batched (simulation.batch)
+        y=lane2(work.law_signals, 0, b, lanes, K, N))
 
 
 def _lane_held(carry, b, lanes):

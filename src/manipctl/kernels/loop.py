@@ -107,19 +107,22 @@ N_MAT = 5
 
 #: The buffers ``advance`` works in (``workspace`` allocates them once per run).
 Work = namedtuple("Work", ["stages", "yt", "slots", "vec", "mat", "scratch", "ds",
-                           "law_signals", "trig"])
+                           "law_signals", "trig", "y"])
 
 
-def workspace(n: int, m: int, k: int, scratch_rows: int, signal_tables) -> Work:
+def workspace(n: int, m: int, k: int, scratch_rows: int, signal_tables,
+              regressor: int = 0) -> Work:
     """The buffers of one run: n joints, m controller states, k law signals,
     ``scratch_rows`` rows of law scratch; ``signal_tables`` the reference, disturbance,
-    effectiveness and additive tables (each gets its trig table)."""
+    effectiveness and additive tables (each gets its trig table); ``regressor`` the
+    columns of the law's regressor buffer ``y`` (n x p; 0 for a law without one)."""
     size = 2 * n + m
     trig = tuple(np.zeros((rows.shape[0], signals.TRIG_WIDTH)) for rows in signal_tables)
     return Work(stages=np.zeros((4, size)), yt=np.zeros(size),
                 slots=np.zeros((3, N_SIGNAL_ROWS, n)), vec=np.zeros((N_VEC, n)),
                 mat=np.zeros((N_MAT, n, n)), scratch=np.zeros((max(scratch_rows, 1), n)),
-                ds=np.zeros(m), law_signals=np.zeros((k, n)), trig=trig)
+                ds=np.zeros(m), law_signals=np.zeros((k, n)), trig=trig,
+                y=np.zeros((n, regressor)))
 
 
 #: the functions the template calls by name, bound by ``bind``:
@@ -176,14 +179,15 @@ def _step_trig(sig, trig, exact, t0, hk, h_rot):
 
 
 @kernel
-def law_bundles(t, q, v, tau, work):
+def law_bundles(t, q, v, tau, work, model):
     """The law's input, output and scratch bundles at time t and state (q, v): views of
-    ``work`` (the signals of the time slot loaded, the nominal terms computed), its torque
-    into ``tau``."""
+    ``work`` (the signals of the time slot loaded, the nominal terms computed) and the
+    nominal plant ``model``, its torque into ``tau``."""
     vec, mat = work.vec, work.mat
     inp = LawInput(t, q, v, vec[V_QR], vec[V_VR], vec[V_AR], vec[V_RHO], vec[V_DRHO],
-                   mat[M_H0], vec[V_B0], mat[M_C0], vec[V_G0])
-    return inp, LawOutput(tau, work.ds, work.law_signals), Scratch(work.scratch, mat[M_LAW])
+                   mat[M_H0], vec[V_B0], mat[M_C0], vec[V_G0], model)
+    return (inp, LawOutput(tau, work.ds, work.law_signals),
+            Scratch(work.scratch, mat[M_LAW], work.y))
 
 
 @kernel
@@ -238,7 +242,7 @@ def stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel,
     else:
         dynamics_pair(plants.actual, plants.nominal, q, v, h, b, h0, b0)
         law_terms(plants.nominal, ctrl, q, v, vec, mat)
-        inp, out, scratch = law_bundles(t, q, v, tau_n, work)
+        inp, out, scratch = law_bundles(t, q, v, tau_n, work, plants.nominal)
         law(ctrl.kind, ctrl.gains, inp, s, out, scratch)
         for i in range(m):
             stages[st, 2 * n + i] = work.ds[i]
@@ -320,7 +324,7 @@ def sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
                 return i
     dynamics(plants.nominal, qm, vm, h0, b0)
     law_terms(plants.nominal, ctrl, qm, vm, vec, mat)
-    inp, out, scratch = law_bundles(t, qm, vm, cmd, work)
+    inp, out, scratch = law_bundles(t, qm, vm, cmd, work, plants.nominal)
     law_routine(ctrl.kind, ctrl.gains, inp, s, out, scratch)
     for i in range(n):
         if sched.delay > 0:

@@ -34,14 +34,16 @@ N_FLAGS = 3
 
 @kernel
 def bundles(gains, flags, header, params, ws, vec, mat, scratch, slots, ds, law_signals,
-            zeros, period):
+            zeros, period, regressor):
     """(plants, controller, schedule, work) for ``loop.sample``; ``zeros`` is a
-    (1 x 2n) array of zeros (the noise row, the quantization steps)."""
+    (1 x 2n) array of zeros (the noise row, the quantization steps), ``regressor`` the
+    law's regressor buffer (n x p)."""
     plant = Plant(header, params, ws)
     ctrl = Law(flags[F_KIND], gains, flags[F_STOPS] != 0, flags[F_NEEDS])
     row = zeros[0]
     sched = Schedule(row, flags, period, zeros, row, np.int64(0), row)
-    work = Work(vec, vec, slots, vec, mat, scratch, ds, law_signals, (vec, vec, vec, vec))
+    work = Work(vec, vec, slots, vec, mat, scratch, ds, law_signals, (vec, vec, vec, vec),
+                regressor)
     return Plants(plant, plant), ctrl, sched, work
 
 
@@ -83,12 +85,12 @@ def bind(jit=None, **ops):
 
 
 def step(t, q, dq, y, held, gains, flags, header, params, ws, reference, funnel_table, vec,
-         mat, scratch, slots, ds, law_signals, zeros, period):
+         mat, scratch, slots, ds, law_signals, zeros, period, regressor):
     """One policy sample from flat arrays: returns -1, the joint found outside the funnel
     (a law that stops there), or -2 - i for a non-finite entry i of [q, q']."""
     bad = load(t, q, dq, y, reference, funnel_table, slots)
     if bad != -1:
         return bad
     plants, ctrl, sched, work = bundles(gains, flags, header, params, ws, vec, mat, scratch,
-                                        slots, ds, law_signals, zeros, period)
+                                        slots, ds, law_signals, zeros, period, regressor)
     return sample(plants, ctrl, t, y, slots, sched, 0, held, work, y[2 * q.size:])

@@ -75,7 +75,8 @@ class LawAt:
         self.b0, self.g0 = np.zeros(n), np.zeros(n)
         self.qr, self.vr, self.ar, self.rho, self.drho = (np.zeros(n) for _ in range(5))
         self.out = LawOutput(np.zeros(n), np.zeros(m), np.zeros((len(ctrl.signals), n)))
-        self.scratch = Scratch(np.zeros((max(ctrl.scratch, 1), n)), np.zeros((n, n)))
+        self.scratch = Scratch(np.zeros((max(ctrl.scratch, 1), n)), np.zeros((n, n)),
+                               np.zeros((n, inputs.regressor_columns)))
         self.t = 0.0
         self.s = np.zeros(m)
 
@@ -100,7 +101,7 @@ class LawAt:
             self.plant.gravity(self.nominal, q, self.g0)
         self.call(self.inputs.gains,
                   LawInput(self.t, q, v, self.qr, self.vr, self.ar, self.rho, self.drho,
-                           self.h0, self.b0, self.c0, self.g0),
+                           self.h0, self.b0, self.c0, self.g0, self.nominal),
                   self.s, self.out, self.scratch)
         tau = self.out.tau.copy()
         return tau, np.linalg.solve(self.h0, tau - self.b0)

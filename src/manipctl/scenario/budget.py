@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from ..controllers import resolve
 from ..errors import ConfigError
 from ..kernels.loop import record_layout
+from ..plants import access
 
 #: the most steps one run may take (its grid: the step, the breakpoints and the sample
 #: instants): some hours of computing
@@ -110,7 +111,8 @@ def check_budget(scenario, controller=None, *, refine: int = 1,
     if record:
         law = resolve(controller if controller is not None
                       else scenario.control.controller, scenario).controller
-        k, m = len(law.signals), law.state_size(n)
+        p = access.parameter_count(scenario.models()[1]) if law.uses_parameters else None
+        k, m = len(law.signals), law.state_size(n, p)
         values = record_layout(n, k, m)[2]
         columns = values + 2 * n + 8           # t, x1, x2 and the L2 series beside it
     samples = steps if scenario.control.rate_hz is not None else 0

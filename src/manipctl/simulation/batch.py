@@ -87,10 +87,11 @@ def shape_key(inputs: KernelInputs, every: int) -> tuple:
 
 
 def batchable(inputs: KernelInputs) -> bool:
-    """Whether the batch engine runs these inputs: a compiled law, and signals of the kinds
+    """Whether the batch engine runs these inputs: a compiled law without a regressor
+    buffer (the batch's lanes have none), and signals of the kinds
     its time-signal loops evaluate (a piecewise polynomial, a sampled trajectory's spline,
     is a table of its own per run: such runs go through ``simulate``)."""
-    return inputs.controller.compiled and all(
+    return inputs.controller.compiled and not inputs.regressor_columns and all(
         not np.isin(inputs.signals[t][:, KIND], (signals.PPOLY, signals.END)).any()
         for t in TABLES)
 

@@ -22,6 +22,7 @@ from .. import controllers, plants
 from ..errors import ConfigError
 from ..kernels import bundles
 from ..kernels import step as kstep
+from ..plants import access
 from ..plants.kinds import kind_of
 from ..scenario import Scenario
 from ..scenario.budget import check_budget
@@ -105,8 +106,18 @@ class KernelInputs:
         return self.law.controller
 
     @property
+    def parameter_count(self) -> int:
+        """p, the length of the nominal arm's parameter vector (0: no regressor)."""
+        return access.parameter_count(self.nominal)
+
+    @property
+    def regressor_columns(self) -> int:
+        """The columns of the law's regressor buffer: p when it needs the regressor."""
+        return self.parameter_count if "regressor" in self.controller.needs else 0
+
+    @property
     def state_size(self) -> int:
-        return self.controller.state_size(self.actual.dof)
+        return self.controller.state_size(self.actual.dof, self.parameter_count)
 
     def bundles(self, kind: int):
         """The fixed bundles of a run: (plants, controller, signals, schedule)."""
@@ -147,6 +158,9 @@ def inputs_for(scenario: Scenario, controller=None, *, refine: int = 1,
                  record=record, every_key=every_key)
     actual, nominal = scenario.models()
     kind_of(actual), kind_of(nominal)          # a kind outside plants.kinds.KINDS: an error
+    ctrl = law.controller
+    if "regressor" in ctrl.needs or ctrl.uses_parameters:
+        access.check_regressor(nominal, f"controller '{law.name}'")
     n = actual.dof
     cfg = scenario.control
     step = dt or scenario.sim.dt
@@ -181,8 +195,10 @@ def inputs_for(scenario: Scenario, controller=None, *, refine: int = 1,
                               "set control.torque_limit")
     else:
         tau_limit = np.full(n, np.inf)
+    p = access.parameter_count(nominal)
+    theta0 = access.nominal_parameters(nominal) if p else None
     y0 = np.concatenate([scenario.initial.q, scenario.initial.dq,
-                         law.controller.state_at_start(n)])
+                         ctrl.state_at_start(n, p, theta0)])
     return KernelInputs(
         actual=actual, nominal=nominal, law=law,
         gains=law.gains.pack(n, f"controllers.{law.name}"),

@@ -51,7 +51,8 @@ def new_workspace(inputs: KernelInputs) -> kloop.Work:
     ctrl, sig = inputs.controller, inputs.signals
     work = kloop.workspace(inputs.actual.dof, inputs.state_size, len(ctrl.signals),
                            ctrl.scratch, (sig["reference"], sig["disturbance"],
-                                          sig["effectiveness"], sig["additive"]))
+                                          sig["effectiveness"], sig["additive"]),
+                           inputs.regressor_columns)
     return blank_undeclared(work, ctrl)
 
 
@@ -110,7 +111,7 @@ def law_arguments(inputs: KernelInputs, work: kloop.Work, t: float = 0.0,
         _coriolis(nominal, q, v, mat[kloop.M_C0])
     if "gravity" in inputs.controller.needs:
         _gravity(nominal, q, vec[kloop.V_G0])
-    inp, out, scratch = kloop.law_bundles.py_func(t, q, v, vec[kloop.V_TAU], work)
+    inp, out, scratch = kloop.law_bundles.py_func(t, q, v, vec[kloop.V_TAU], work, nominal)
     return inputs.gains, inp, y[2 * n:], out, scratch
 
 

@@ -99,9 +99,10 @@ class Policy:
         #: the actuator limits of the scenario (inf: none); the policy does not saturate
         self.torque_limit = inputs.tau_limit.copy()
         self._n, self._m = n, m
-        work = blank_undeclared(kloop.workspace(n, m, k, law.scratch, ()), law)
+        work = blank_undeclared(kloop.workspace(n, m, k, law.scratch, (),
+                                                inputs.regressor_columns), law)
         self._y = np.zeros(2 * n + m)
-        self._s0 = law.state_at_start(n)
+        self._s0 = inputs.y0[2 * n:].copy()
         self._s_before = self._s0.copy()
         self._ds = work.ds                  # the last sample's rate: the next call's step
         self._ds_before = work.ds.copy()
@@ -117,7 +118,7 @@ class Policy:
         self._step = eng.module.policy_step if eng is not None else _python_step(law)
         self._args = (self._y, self._held, inputs.gains, flags, *nominal, self._reference,
                       self._funnel, work.vec, work.mat, work.scratch, work.slots, work.ds,
-                      work.law_signals, np.zeros((1, 2 * n)), self.period)
+                      work.law_signals, np.zeros((1, 2 * n)), self.period, work.y)
         # the first call compiles (or loads) the entry: here, not in the caller's loop (a
         # law that does not compile is one line; a compilation is announced)
         def warm_up():
@@ -213,7 +214,8 @@ class Policy:
         """The law's state by block name (``Controller.state``), each n values."""
         n = self._n
         s = self.state
-        return {name: s[i * n:(i + 1) * n] for i, name in enumerate(self.controller.state)}
+        return {name: s[where] for name, where in self.controller.blocks(
+            n, self.controller.parameters_of_width(n, s.size)).items()}
 
     @property
     def signals(self) -> dict[str, np.ndarray]:

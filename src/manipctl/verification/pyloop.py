@@ -82,7 +82,8 @@ def run(inputs, actual, nominal, *, steps: int | None = None,
     d, lf, tbar, g0 = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
     c0 = np.zeros((n, n))
     out = LawOutput(np.zeros(n), np.zeros(m), np.zeros((len(ctrl.signals), n)))
-    scratch = Scratch(np.zeros((ctrl.scratch, n)), np.zeros((n, n)))
+    scratch = Scratch(np.zeros((ctrl.scratch, n)), np.zeros((n, n)),
+                      np.zeros((n, inputs.regressor_columns)))
 
     def f(t, t_act, y):
         q, v, s = y[:n], y[n:2 * n], y[2 * n:]
@@ -94,7 +95,7 @@ def run(inputs, actual, nominal, *, steps: int | None = None,
         if "gravity" in ctrl.needs:
             eng.module.gravity(nominal_plant, q, g0)
         eng.module.law_routine(kind, gains, LawInput(t, q, v, qr, vr, ar, rho, drho, h0, b0,
-                                                     c0, g0), s, out, scratch)
+                                                     c0, g0, nominal_plant), s, out, scratch)
         tau = out.tau
         signals.value(dist, t, t_act, d)
         signals.value(loe, t, t_act, lf)

@@ -419,6 +419,166 @@ def mass_matrix_and_bias(plant, q, v, h_out, b_out):
     _bias(plant.header, plant.params, q, v, plant.ws, b_out)
 
 
+# ---------------------------------------------------------------------- the regressor
+#: the 10 parameters of a body, in Pinocchio's order (``Inertia.toDynamicParameters``): the
+#: mass, the first moment m c and the rotational inertia about the joint frame's origin,
+#: in the joint frame; then one rotor armature per joint
+BODY_PARAMETERS = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
+N_BODY = len(BODY_PARAMETERS)
+#: the inertia entries (row, column) of parameters 4..9
+_UNIT = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
+W_W = W_T + 12                   # per body: w_k = J_k v (the reference velocity)
+W_UNIT = W_M                     # base row: the unit inertia of one parameter (10 floats)
+
+
+def parameter_count(n: int) -> int:
+    """p of an n-joint chain: 10 per body and one armature per joint."""
+    return (N_BODY + 1) * n
+
+
+def parameter_names(header) -> tuple[str, ...]:
+    n = int(header[1])
+    return (*(f"{name}_{i + 1}" for i in range(n) for name in BODY_PARAMETERS),
+            *(f"armature_{i + 1}" for i in range(n)))
+
+
+@kernel
+def _unit_inertia(row, l, base):
+    """base[W_UNIT:W_UNIT + 10] = the world-frame spatial inertia (m, h, J about the world
+    origin) of parameter ``l`` of the body whose frame (oR, o) is in ``row``: a unit mass
+    at the origin o (l = 0), a unit first moment along axis l - 1 (h = oR e, J = 2 (o.h) 1 -
+    o h^T - h o^T), or a unit entry of the inertia about o (J = oR E oR^T)."""
+    for k in range(10):
+        base[W_UNIT + k] = 0.0
+    ox, oy, oz = row[W_POS], row[W_POS + 1], row[W_POS + 2]
+    if l == 0:
+        base[W_UNIT] = 1.0
+        hx, hy, hz = ox, oy, oz
+        c = ox * ox + oy * oy + oz * oz
+        base[W_UNIT + 4] = c - ox * ox
+        base[W_UNIT + 5] = c - oy * oy
+        base[W_UNIT + 6] = c - oz * oz
+        base[W_UNIT + 7] = -ox * oy
+        base[W_UNIT + 8] = -ox * oz
+        base[W_UNIT + 9] = -oy * oz
+        base[W_UNIT + 1] = hx
+        base[W_UNIT + 2] = hy
+        base[W_UNIT + 3] = hz
+    elif l < 4:
+        e = l - 1
+        hx, hy, hz = row[W_ROT + e], row[W_ROT + 3 + e], row[W_ROT + 6 + e]
+        base[W_UNIT + 1] = hx
+        base[W_UNIT + 2] = hy
+        base[W_UNIT + 3] = hz
+        d = 2.0 * (ox * hx + oy * hy + oz * hz)
+        base[W_UNIT + 4] = d - 2.0 * ox * hx
+        base[W_UNIT + 5] = d - 2.0 * oy * hy
+        base[W_UNIT + 6] = d - 2.0 * oz * hz
+        base[W_UNIT + 7] = -(ox * hy + hx * oy)
+        base[W_UNIT + 8] = -(ox * hz + hx * oz)
+        base[W_UNIT + 9] = -(oy * hz + hy * oz)
+    else:
+        ea, eb = _UNIT[l - 4]
+        ax, ay, az = row[W_ROT + ea], row[W_ROT + 3 + ea], row[W_ROT + 6 + ea]
+        bx, by, bz = row[W_ROT + eb], row[W_ROT + 3 + eb], row[W_ROT + 6 + eb]
+        f = 1.0 if ea == eb else 2.0      # E = e_a e_b^T + e_b e_a^T off the diagonal
+        h = 0.5 * f
+        base[W_UNIT + 4] = h * (ax * bx + bx * ax)
+        base[W_UNIT + 5] = h * (ay * by + by * ay)
+        base[W_UNIT + 6] = h * (az * bz + bz * az)
+        base[W_UNIT + 7] = h * (ax * by + bx * ay)
+        base[W_UNIT + 8] = h * (ax * bz + bx * az)
+        base[W_UNIT + 9] = h * (ay * bz + by * az)
+
+
+@routine
+def _regressor(pi, pf, q, dq, v, a, ws, out):
+    """Y(q, q', v, a) (n x 11n) with Y theta = H a + C(q, q') v + G, C the Christoffel
+    factorization of ``_coriolis_matrix``, theta the 10 parameters of each body
+    (``BODY_PARAMETERS``) then the n armatures.
+
+    The body factorization of C makes the inverse dynamics linear in each body's spatial
+    inertia I_k: tau_i = S_i . sum_{k >= i} f_k with
+        f_k = I_k x_k + 1/2 v_k x* (I_k w_k) + 1/2 w_k x* (I_k v_k),
+        x_k = alpha_k - 1/2 v_k x w_k,   alpha_k = sum_{j <= k} (S_j a_j + S_j' v_j) - g,
+    v_k = J_k q' and w_k = J_k v (S_j' = v_j x S_j); for v = q' it is Newton-Euler. The
+    column of body k's parameter l is S_i . f_k with I_k its unit inertia (``_unit_inertia``).
+    """
+    n = pi[1]
+    _kinematics(pi, pf, q, ws)
+    base = ws[n]
+    for k in range(6):
+        base[W_V + k] = 0.0
+        base[W_W + k] = 0.0
+        base[W_F + k] = 0.0
+    for k in range(3):
+        base[W_F + 3 + k] = -pf[GRAVITY + k]
+    for i in range(n):           # velocities and accelerations (alpha in W_F, x in W_T)
+        row = ws[i]
+        par = ws[i - 1] if i > 0 else base
+        for k in range(6):
+            row[W_V + k] = par[W_V + k] + row[W_S + k] * dq[i]
+            row[W_W + k] = par[W_W + k] + row[W_S + k] * v[i]
+        cross_motion(row, W_V, row, W_S, row, W_T + 6)
+        for k in range(6):
+            row[W_F + k] = par[W_F + k] + row[W_S + k] * a[i] + row[W_T + 6 + k] * v[i]
+        cross_motion(row, W_V, row, W_W, row, W_T)
+        for k in range(6):
+            row[W_T + k] = row[W_F + k] - 0.5 * row[W_T + k]
+    for kk in range(n):
+        row = ws[kk]
+        for l in range(N_BODY):
+            col = N_BODY * kk + l
+            _unit_inertia(row, l, base)
+            inertia_times(base, W_UNIT, W_UNIT + 1, W_UNIT + 4, row, W_T, base, W_T)
+            inertia_times(base, W_UNIT, W_UNIT + 1, W_UNIT + 4, row, W_W, base, W_T + 6)
+            cross_force_add(row, W_V, base, W_T + 6, base, W_T, 0.5)
+            inertia_times(base, W_UNIT, W_UNIT + 1, W_UNIT + 4, row, W_V, base, W_F)
+            cross_force_add(row, W_W, base, W_F, base, W_T, 0.5)
+            for i in range(n):
+                out[i, col] = dot6(ws[i], W_S, base, W_T) if i <= kk else 0.0
+    for i in range(n):
+        for j in range(n):
+            out[i, N_BODY * n + j] = a[i] if i == j else 0.0
+
+
+@kernel
+def _parameters(pi, pf, out):
+    """theta of the chain: per body m, m c and the inertia about the joint origin
+    I_o = I_c + m (|c|^2 1 - c c^T) (joint frame), then the armatures."""
+    n = pi[1]
+    for i in range(n):
+        b = HEADER + i * JOINT_WIDTH
+        m = pf[b + P_MASS]
+        c0, c1, c2 = pf[b + P_COM], pf[b + P_COM + 1], pf[b + P_COM + 2]
+        o = N_BODY * i
+        out[o] = m
+        out[o + 1] = m * c0
+        out[o + 2] = m * c1
+        out[o + 3] = m * c2
+        cc = c0 * c0 + c1 * c1 + c2 * c2
+        for u in range(6):
+            r, c = _UNIT[u]
+            cr = pf[b + P_COM + r]
+            ccol = pf[b + P_COM + c]
+            value = pf[b + P_INERTIA + 3 * r + c] - m * cr * ccol
+            if r == c:
+                value += m * cc
+            out[o + 4 + u] = value
+        out[N_BODY * n + i] = pf[b + P_ARMATURE]
+
+
+@kernel
+def regressor(plant, q, dq, v, a, out):
+    _regressor(plant.header, plant.params, q, dq, v, a, plant.ws, out)
+
+
+@kernel
+def parameters(plant, out):
+    _parameters(plant.header, plant.params, out)
+
+
 KIND = PlantKind("serial-chain", mass_matrix=mass_matrix, bias=bias, gravity=gravity,
                  coriolis_matrix=coriolis_matrix, mass_matrix_and_bias=mass_matrix_and_bias,
-                 pair=pair)
+                 pair=pair, regressor=regressor, parameters=parameters,
+                 parameter_names=parameter_names)

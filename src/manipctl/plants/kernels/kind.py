@@ -14,6 +14,11 @@ A kind is a ``PlantKind``: its name and its compiled functions, each taking the 
     mass_matrix_and_bias(plant, q, v, h, b)    H and C q' + G together (the loop's call)
     pair(a, b, q, v, ha, ba, hb, bb)           optional: two plants of this kind (the actual
                                                and nominal arm) at one state, sharing work
+    regressor(plant, q, dq, v, a, out)         optional: Y(q, q', v, a) (n x p) with
+                                               Y theta = H a + C(q, q') v + G (Slotine-Li)
+    parameters(plant, out)                     with ``regressor``: theta (p) of the plant
+    parameter_names(header)                    with ``regressor``, Python: the p names of
+                                               theta (their count is p)
 
 The engine (``manipctl.engine``) generates the dispatch over the list, so a kind is one
 module of kernels (its compiled functions and a ``KIND`` record, in this package), one
@@ -38,3 +43,13 @@ class PlantKind:
     coriolis_matrix: Callable
     mass_matrix_and_bias: Callable
     pair: Callable | None = None
+    regressor: Callable | None = None
+    parameters: Callable | None = None
+    parameter_names: Callable | None = None
+
+    def __post_init__(self):
+        given = [f is not None for f in (self.regressor, self.parameters,
+                                          self.parameter_names)]
+        if any(given) and not all(given):
+            raise TypeError(f"plant kind '{self.name}': regressor, parameters and "
+                            "parameter_names come together")

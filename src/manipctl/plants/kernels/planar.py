@@ -173,5 +173,56 @@ def mass_matrix_and_bias(plant, q, v, h, b):
     _velocity_terms(plant, q, v, b, True)
 
 
+# ---------------------------------------------------------------------- the regressor
+@routine
+def regressor(plant, q, dq, v, a, out):
+    """Y(q, q', v, a) (n x 2n), Y theta = H a + C(q, q') v + G, theta = (m_1..m_n,
+    J_1..J_n): the arm is linear in its tip masses and rotor inertias, the lengths and g
+    known. With alpha = L a, beta = L v, the absolute torques of a unit mass m_i are
+    u_k = [k <= i] (sum_{b <= i} l_k l_b (c_kb alpha_b + s_kb omega_b beta_b) + g l_k cos
+    theta_k) (K_kb's derivative is l_k l_b [max(k, b) <= i]), and its column is L^T u
+    (suffix sums); the column of J_i is a_i on row i. O(n^3), n^2 values."""
+    n = q.size
+    p, ws = plant.params, plant.ws
+    _angles(plant, q)
+    _rates(plant, dq)
+    alpha = ws[W_MAT]                  # L a in the scratch, L v over theta (read by no one:
+    beta = ws[W_THETA]                 # the trig rows hold what the formulas need of it)
+    acc_a = 0.0
+    acc_v = 0.0
+    for b in range(n):
+        acc_a += a[b]
+        acc_v += v[b]
+        alpha[b] = acc_a
+        beta[b] = acc_v
+    for i in range(n):
+        total = 0.0
+        for k in range(n - 1, -1, -1):
+            if k <= i:
+                u = p[GRAVITY] * p[1 + k] * ws[W_COS, k]
+                for b in range(i + 1):
+                    u += p[1 + k] * p[1 + b] * (_cos_diff(ws, k, b) * alpha[b]
+                                                + _sin_diff(ws, k, b) * ws[W_OMEGA, b]
+                                                * beta[b])
+                total += u
+            out[k, i] = total
+        for k in range(n):
+            out[k, n + i] = a[i] if k == i else 0.0
+
+
+@kernel
+def parameters(plant, out):
+    """theta = (m_1..m_n, J_1..J_n): the parameter vector's entries 1 + n .. 1 + 3n."""
+    n = plant.header[1]
+    for j in range(2 * n):
+        out[j] = plant.params[1 + n + j]
+
+
+def parameter_names(header) -> tuple[str, ...]:
+    n = int(header[1])
+    return (*(f"m{i + 1}" for i in range(n)), *(f"J{i + 1}" for i in range(n)))
+
+
 KIND = PlantKind("planar", mass_matrix=mass_matrix, bias=bias, gravity=gravity,
-                 coriolis_matrix=coriolis_matrix, mass_matrix_and_bias=mass_matrix_and_bias)
+                 coriolis_matrix=coriolis_matrix, mass_matrix_and_bias=mass_matrix_and_bias,
+                 regressor=regressor, parameters=parameters, parameter_names=parameter_names)

@@ -147,6 +147,56 @@ def pair(a, b, q, v, ha, ba, hb, bb):
     _add_velocity_terms(pb, printed_b, s2, v, bb)
 
 
+# ---------------------------------------------------------------------- the regressor
+#: theta of both forms: the rotor inertias and the tip masses, the parameters the model is
+#: linear in with the lengths r1, r2 and gravity g known (the letter's uncertainty is in
+#: the masses); its entries in the parameter vector
+THETA = (J1, J2, M1, M2)
+THETA_NAMES = ("J1", "J2", "m1", "m2")
+
+
+@kernel
+def regressor(plant, q, dq, v, a, out):
+    """Y(q, q', v, a) (2 x 4), Y theta = H(q) a + C(q, q') v + G(q), theta = (J1, J2, m1,
+    m2), C the factorization of ``coriolis_matrix`` (lagrange: Christoffel; printed: its
+    diagonal one). Closed form: each column is the model's derivative in one parameter."""
+    p = plant.params
+    r1, r2, g = p[R1], p[R2], p[GRAVITY]
+    c1, c2, s2, c12 = _trig(q)
+    k = r1 * r2
+    out[0, 0] = a[0]
+    out[1, 0] = 0.0
+    out[0, 1] = 0.0
+    out[1, 1] = a[1]
+    if _printed(plant):
+        out[0, 2] = r1 * r1 * a[0] + g * r1 * c2
+        out[1, 2] = 0.0
+        out[0, 3] = ((r1 * r1 + r2 * r2 + 2.0 * k * c2) * a[0] + k * c2 * a[1]
+                     - k * s2 * (dq[0] + 2.0 * dq[1]) * v[0] + g * r1 * c2 + g * r2 * c12)
+        out[1, 3] = k * c2 * a[0] + r2 * r2 * a[1] + k * s2 * dq[1] * v[1] + g * r2 * c12
+    else:
+        out[0, 2] = r1 * r1 * a[0] + g * r1 * c1
+        out[1, 2] = 0.0
+        out[0, 3] = ((r1 * r1 + r2 * r2 + 2.0 * k * c2) * a[0] + (k * c2 + r2 * r2) * a[1]
+                     - k * s2 * (dq[1] * v[0] + (dq[0] + dq[1]) * v[1])
+                     + g * r1 * c1 + g * r2 * c12)
+        out[1, 3] = ((k * c2 + r2 * r2) * a[0] + r2 * r2 * a[1] + k * s2 * dq[0] * v[0]
+                     + g * r2 * c12)
+
+
+@kernel
+def parameters(plant, out):
+    """theta = (J1, J2, m1, m2) of the arm."""
+    for j in range(len(THETA)):
+        out[j] = plant.params[THETA[j]]
+
+
+def parameter_names(header) -> tuple[str, ...]:
+    """The names of theta (both forms)."""
+    return THETA_NAMES
+
+
 KIND = PlantKind("twolink", mass_matrix=mass_matrix, bias=bias, gravity=gravity,
                  coriolis_matrix=coriolis_matrix, mass_matrix_and_bias=mass_matrix_and_bias,
-                 pair=pair)
+                 pair=pair, regressor=regressor, parameters=parameters,
+                 parameter_names=parameter_names)
