@@ -63,8 +63,8 @@ division by zero gives inf or NaN, which the loop reports as divergence, instead
 inside compiled code); a law outside the package is not cached on its own (its engine is).
 
 Imports: ``config``, ``controllers.base``, ``controllers.space``, ``plants.access`` and
-``kernels`` only (this module is a facade: it defines nothing). Used by law files (``examples/laws``, a user's
-``--law FILE.py``).
+``kernels`` only (this module is a facade: it defines nothing). Used by law files
+(``examples/laws``, a user's ``--law FILE.py``).
 """
 
 from .config import Invalid, require

@@ -119,7 +119,8 @@ class Controller:
     adaptive_gain  the state block that metrics and figures show as "adaptive gain"
     signals        per-joint signals the law records at each step, e.g. ("xi",)
     needs          nominal terms the loop computes for the law beyond H0 and C0 q' + G0:
-                   "coriolis" (the matrix C0), "gravity" (G0)
+                   "coriolis" (the matrix C0), "gravity" (G0); "regressor": the law's
+                   regressor buffer work.y (n x p), on an arm whose kind has one
     scratch        rows of the (rows x n) scratch vectors the law may use
     uses_funnel    the law is undefined outside the funnel: the run stops at its boundary
     stand_in_for   the letter's comparison law this one stands in for (labels in reports)
