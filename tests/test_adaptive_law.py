@@ -212,3 +212,17 @@ def test_adaptation_on_the_panda(slotine_li):
     worst_on = max(on.metrics["max_abs_error_after_Ts"])
     worst_off = max(off.metrics["max_abs_error_after_Ts"])
     assert worst_on < 0.2 * worst_off, (worst_on, worst_off)
+
+
+def test_a_regressor_law_runs_one_run_at_a_time(slotine_li, monkeypatch):
+    """The batch engine's lanes have no regressor buffer: a study runs such a law run by
+    run, and the line says why."""
+    from manipctl.engine import engines
+    from manipctl.simulation import batch, inputs_for
+
+    sc = load("paper", [])
+    assert not batch.batchable(inputs_for(sc, slotine_li))
+    assert batch.batchable(inputs_for(sc, "ctc"))
+    monkeypatch.setattr(engines.Engine, "needs_compiling", lambda self: False)
+    lanes, line = batch.batch_choice(sc, [slotine_li], 10_000, 2)
+    assert lanes is None and "'slotine-li' needs the regressor" in line
