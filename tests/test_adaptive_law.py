@@ -167,7 +167,8 @@ def test_theta_hat_is_shown_everywhere(slotine_li):
     assert "theta_hat_5" not in cols
     assert r.metrics["law_state_at_end"]["theta_hat"] == block[-1].tolist()
     fig = figures.law_series([r], "state", "theta_hat")
-    assert sum(ax.axison for ax in fig.axes) == 4
+    shown = [ax for ax in fig.axes if ax.axison]
+    assert [ax.get_ylabel().split(" ")[-1] for ax in shown] == ["(J1)", "(J2)", "(m1)", "(m2)"]
     plt.close(fig)
     pol = manipctl.policy(sc, slotine_li, rate_hz=1000.0)
     pol(0.0, sc.initial.q, sc.initial.dq)
@@ -212,6 +213,10 @@ def test_adaptation_on_the_panda(slotine_li):
     worst_on = max(on.metrics["max_abs_error_after_Ts"])
     worst_off = max(off.metrics["max_abs_error_after_Ts"])
     assert worst_on < 0.2 * worst_off, (worst_on, worst_off)
+    fig = figures.law_series([on, off], "state", "theta_hat")     # too many for a panel each
+    (ax,) = [ax for ax in fig.axes if ax.axison]
+    assert "(77 values)" in ax.get_ylabel()
+    plt.close(fig)
 
 
 def test_a_regressor_law_runs_one_run_at_a_time(slotine_li, monkeypatch):

@@ -30,6 +30,8 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
 from . import metrics, style  # noqa: E402
+from .controllers.base import PARAMETERS  # noqa: E402
+from .plants import access  # noqa: E402
 
 MAX_POINTS = 4000
 WIDTH = 6.4                  # inches: one column of panels
@@ -391,6 +393,7 @@ def law_series(results, kind: str, name: str, labels=None, colours=None, highlig
     # or, when too many to read, one panel of its distance from its start
     width = block(chosen[0]).shape[1]
     many = width > MAX_PANELS
+    names = _parameter_names(chosen[0], kind, name, width)
     fig, axes, spare = _axes(1 if many else width, f"The law's {what} ${_symbol(name)}$")
     for j, ax in enumerate(axes):
         if many:
@@ -398,10 +401,22 @@ def law_series(results, kind: str, name: str, labels=None, colours=None, highlig
             ax.set_ylabel(f"$|{_symbol(name)}(t) - {_symbol(name)}(0)|$ ({width} values)")
         else:
             runs.draw(ax, lambda r, j=j: block(r)[:, j])
-            ax.set_ylabel(f"${{{_symbol(name)}}}_{{{j + 1}}}$")
+            ax.set_ylabel(f"${{{_symbol(name)}}}_{{{j + 1}}}$" + (
+                f" ({names[j]})" if names else ""))
         ax.ticklabel_format(axis="y", style="sci", scilimits=(-2, 3))
     _legend(fig, axes, spare, runs=runs)
     return fig
+
+
+def _parameter_names(result, kind: str, name: str, width: int) -> tuple[str, ...]:
+    """The arm's parameter names of a state block of the arm's parameter count (theta_hat:
+    J1, m1, ...), else none."""
+    law = result.law
+    if kind != "state" or not result.models or \
+            law.block_sizes[law.state.index(name)] != PARAMETERS:
+        return ()
+    names = access.parameter_names(result.models[1])
+    return names if len(names) == width else ()
 
 
 def _symbol(name: str) -> str:

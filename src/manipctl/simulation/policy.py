@@ -211,7 +211,8 @@ class Policy:
 
     @property
     def state_blocks(self) -> dict[str, np.ndarray]:
-        """The law's state by block name (``Controller.state``), each n values."""
+        """The law's state by block name (``Controller.state``), each its block's length (n
+        values, or its own size: theta_hat the arm's parameter count)."""
         n = self._n
         s = self.state
         return {name: s[where] for name, where in self.controller.blocks(
