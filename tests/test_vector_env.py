@@ -20,8 +20,8 @@ from manipctl import envs  # noqa: E402
 
 #: a short horizon: episodes both truncate (kept inside) and terminate (pushed out)
 SHORT = ["sim.horizon=0.25"]
-NOISY = ["control.rate_hz=1000", "control.delay_samples=1", "control.noise_q_std=1e-5", "control.seed=2",
-         "control.quantization_q=1e-6"]
+NOISY = ["control.rate_hz=1000", "control.delay_samples=1", "control.noise_q_std=1e-5",
+         "control.seed=2", "control.quantization_q=1e-6"]
 
 
 def pair(n, overrides, threads=1, **kwargs):
@@ -46,7 +46,7 @@ def actions(k, n, rng):
 
 
 def assert_same(got, want):
-    for x, y in zip(got[:-1], want[:-1]):
+    for x, y in zip(got[:-1], want[:-1], strict=True):
         np.testing.assert_array_equal(x, y)
     assert sorted(got[-1]) == sorted(want[-1])
     for key, value in want[-1].items():

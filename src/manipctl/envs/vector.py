@@ -142,16 +142,17 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             return
         bounds = np.linspace(0, self.num_envs, self.threads + 1).astype(int)
         jobs = [self._pool.submit(self._call, actions, todo, int(a), int(b))
-                for a, b in zip(bounds[:-1], bounds[1:])]
+                for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
         for job in jobs:
             job.result()
 
     def _reset_copies(self, mask: np.ndarray) -> None:
         """The buffers of the copies of ``mask`` as a fresh run's (``CompiledPlant.reset``)."""
-        for stacked, fresh in zip(self._carry, self._fresh_carry):
+        for stacked, fresh in zip(self._carry, self._fresh_carry, strict=True):
             stacked[mask] = fresh
         work, fresh = self._work, self._fresh_work
-        for stacked, one in zip((*work[:-1], *work.trig), (*fresh[:-1], *fresh.trig)):
+        for stacked, one in zip((*work[:-1], *work.trig), (*fresh[:-1], *fresh.trig),
+                                strict=True):
             stacked[mask] = one
         self._j[mask] = 0
         self._ended[mask] = False

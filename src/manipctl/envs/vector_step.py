@@ -103,10 +103,10 @@ def bind(jit=None, **ops):
 def step(plants, ctrl, sig, sched, carry, work, rows, every, task, begin, end, actions,
          todo, j, ended, last, obs, rewards, terminated, truncated, times, status, tau):
     """Copies [begin, end) one step on, as ``todo`` says of each: STEP it with its
-    action, observe it at t = 0 (RESET: the caller reset its buffers), or SKIP it. Per copy: ``j`` the next
-    sample, ``ended`` whether its episode is over, ``last`` its last observation; out:
-    ``obs``, ``rewards``, ``terminated``, ``truncated``, ``times``, ``status`` (codes of
-    ``STATUS_NAMES``), ``tau`` (the torque applied over the period)."""
+    action, observe it at t = 0 (RESET: the caller reset its buffers), or SKIP it. Per
+    copy: ``j`` the next sample, ``ended`` whether its episode is over, ``last`` its last
+    observation; out: ``obs``, ``rewards``, ``terminated``, ``truncated``, ``times``,
+    ``status`` (codes of ``STATUS_NAMES``), ``tau`` (the torque applied over the period)."""
     n = actions.shape[1]
     grid, sample_steps = task.grid, task.sample_steps
     n_samples = sample_steps.size - 1
