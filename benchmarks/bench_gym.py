@@ -5,10 +5,10 @@ residual on the base law ``ftnhc-ppc`` (the law sampled inside the step).
 
 Then steps per second (environment steps, all copies counted), side by side: one
 ``TrackingEnv``, ``TrackingVectorEnv`` of N copies (one compiled call per step, on one
-thread and on two) and gymnasium's ``SyncVectorEnv`` over N ``TrackingEnv``; each the
-median of ``--blocks`` timed blocks of ``--vector-steps`` steps, zero torque (the arm falls
-out of its funnel in about 0.29 s: the autoresets are in the timing), the machine's load
-average printed with them.
+thread and on two, and with zero residuals on ``ftnhc-ppc``) and gymnasium's
+``SyncVectorEnv`` over N ``TrackingEnv``; each the median of ``--blocks`` timed blocks of
+``--vector-steps`` steps, zero torque (the arm falls out of its funnel in about 0.29 s:
+the autoresets are in the timing), the machine's load average printed with them.
 
     python benchmarks/bench_gym.py [--steps 10000] [--copies 64] [--vector-steps 500]
 
@@ -72,6 +72,8 @@ def vector_table(scenario, copies: int, steps: int, blocks: int) -> None:
              lambda: TrackingVectorEnv(copies, scenario), copies, steps),
             (f"TrackingVectorEnv, N = {copies}, 2 threads",
              lambda: TrackingVectorEnv(copies, scenario, threads=2), copies, steps),
+            (f"TrackingVectorEnv, N = {copies}, residual on ftnhc-ppc",
+             lambda: TrackingVectorEnv(copies, scenario, base_law="ftnhc-ppc"), copies, steps),
             (f"SyncVectorEnv of TrackingEnv, N = {copies}",
              lambda: gymnasium.vector.SyncVectorEnv([lambda: TrackingEnv(scenario)] * copies),
              copies, max(steps // 10, 10))]
@@ -80,7 +82,7 @@ def vector_table(scenario, copies: int, steps: int, blocks: int) -> None:
         rates[label] = steps_per_second(make(), n, k, blocks)
     base = rates[rows[-1][0]]
     for label, rate in rates.items():
-        print(f"  {label:42s} {rate:>11,.0f} steps/s  ({rate / base:6.1f} x SyncVectorEnv)")
+        print(f"  {label:50s} {rate:>9,.0f} steps/s ({rate / base:5.1f} x SyncVectorEnv)")
 
 
 def main() -> None:

@@ -53,9 +53,10 @@ def assert_same(got, want):
         np.testing.assert_array_equal(got[-1][key], value, err_msg=key)
 
 
+@pytest.mark.parametrize("base_law", [None, "ftnhc-ppc"])
 @pytest.mark.parametrize("overrides", [[], NOISY], ids=["exact", "delay-noise-quantized"])
-def test_the_copies_are_single_environments_stepped_alone(overrides):
-    vector, sync = pair(6, overrides)
+def test_the_copies_are_single_environments_stepped_alone(overrides, base_law):
+    vector, sync = pair(6, overrides, base_law=base_law)
     assert vector.metadata["autoreset_mode"] == gymnasium.vector.AutoresetMode.NEXT_STEP
     assert vector.observation_space == sync.observation_space
     assert vector.action_space == sync.action_space
@@ -73,8 +74,10 @@ def test_the_copies_are_single_environments_stepped_alone(overrides):
     assert seen == {"invalid_action", "left_funnel", "truncated"}
 
 
-def test_a_masked_reset_threads_and_clipped_actions():
-    limits = dict(action_limit=[40.0, 20.0], reward_weights=(0.5, 0.1), torque_scale=7.0)
+@pytest.mark.parametrize("base_law", [None, "ftnhc-ppc"])
+def test_a_masked_reset_threads_and_clipped_actions(base_law):
+    limits = dict(action_limit=[40.0, 20.0], reward_weights=(0.5, 0.1), torque_scale=7.0,
+                  base_law=base_law)
     vector, sync = pair(5, NOISY, **limits)
     threaded, _ = pair(5, NOISY, threads=2, **limits)
     for env in (vector, sync, threaded):
@@ -131,9 +134,6 @@ def test_made_by_make_vec_without_importing_manipctl_envs():
 
 def test_the_refusals():
     scenario = load("paper", SHORT)
-    with pytest.raises(ValueError, match="base_law: the vector environment steps joint "
-                                         "torques only"):
-        envs.TrackingVectorEnv(2, scenario, rate_hz=1000, base_law="ftnhc-ppc")
     for bad in (0, 2.5):
         with pytest.raises(ValueError, match="num_envs: a positive integer"):
             envs.TrackingVectorEnv(bad, scenario, rate_hz=1000)
@@ -155,3 +155,31 @@ def test_a_mujoco_plant_is_refused():
     s = load("panda", ['plant.engine="mujoco"', "control.rate_hz=500", "sim.horizon=0.1"])
     with pytest.raises(ValueError, match="plant.engine = 'mujoco'"):
         envs.TrackingVectorEnv(2, s)
+
+
+def test_a_python_base_law_is_refused():
+    from manipctl.controllers import plugins
+
+    path = Path(__file__).parent.parent / "examples" / "laws" / "pd_gravity_python.py"
+    (controller,) = plugins.laws_in(plugins.module_from_file(path)).values()
+    scenario = load("paper", SHORT)
+    envs.TrackingEnv(scenario, rate_hz=1000, base_law=controller)     # the single one runs
+    with pytest.raises(ValueError, match=f"base_law: '{controller.name}' is a Python law"):
+        envs.TrackingVectorEnv(2, scenario, rate_hz=1000, base_law=controller)
+
+
+def test_a_base_law_that_stops_at_a_sample():
+    """Measurement noise of 0.4 rad: the base law finds the measured error outside its
+    funnel at a sample (where the true one is inside) and the copy stops there, as the
+    single environment's policy raising LeftFunnel stops it."""
+    noisy = ["control.rate_hz=1000", "control.noise_q_std=0.4", "control.seed=3"]
+    vector, sync = pair(4, noisy, base_law="ftnhc-ppc")
+    assert_same(vector.reset(seed=0), sync.reset(seed=0))
+    at_samples = 0
+    for _ in range(200):
+        got, want = vector.step(np.zeros((4, 2))), sync.step(np.zeros((4, 2)))
+        assert_same(got, want)
+        left = want[-1]["status"] == "left_funnel"
+        t = want[-1]["t"][left] * 1000.0
+        at_samples += int(np.sum(np.abs(t - np.round(t)) < 1e-9))
+    assert at_samples >= 3

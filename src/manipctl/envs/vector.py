@@ -2,13 +2,15 @@
 (``manipctl.envs.TrackingVectorEnv``; ``gymnasium.make_vec("manipctl/Tracking-v0",
 num_envs=N)`` makes it, the registration's ``vector_entry_point``).
 
-Each copy is ``TrackingEnv`` in the joint-torque action mode, with the same arguments:
+Each copy is a ``TrackingEnv`` with the same arguments (joint torques, or with
+``base_law`` residuals on that law's command):
 its observations, rewards, terminations, truncations and infos are those of N single
 environments stepped alone (``gymnasium.vector.SyncVectorEnv`` over them;
 tests/test_vector_env.py checks it to the bit). One ``step`` is one call of the compiled
-``envs.vector_step.step``, which advances every copy one control period by the loop of the
-arm's kind (the single environment's compiled plant), and computes the observations and
-rewards; nothing per copy runs in Python.
+``envs.vector_step.step``, which samples each copy's base law (the engine's compiled
+``policy_step``, as ``Policy`` does), advances every copy one control period by the loop
+of the arm's kind (the single environment's compiled plant), and computes the observations
+and rewards; nothing per copy runs in Python.
 
 Autoreset: gymnasium's ``NEXT_STEP`` mode (``metadata["autoreset_mode"]``, as
 ``SyncVectorEnv`` by default): a copy whose episode ended (terminated or truncated) is
@@ -18,15 +20,16 @@ with reward 0, ``terminated`` and ``truncated`` False, and no ``tau`` in the inf
 or those of the mask. An episode depends on the scenario only, as a single environment's;
 ``reset(seed=...)`` seeds the vector environment's ``np_random``.
 
-Not vectorized (one line, ``ValueError``): a ``base_law`` (the residual action mode samples
-a law per copy in Python; use ``gymnasium.make_vec(..., vectorization_mode="sync")``) and
-a MuJoCo plant.
+Not vectorized (one line, ``ValueError``; use ``gymnasium.make_vec(...,
+vectorization_mode="sync")``): a plain Python ``base_law`` (it runs in the interpreter) and
+a MuJoCo plant. A compiled law that raises stops the whole step with its error.
 
 ``threads`` > 1 steps the copies in that many slices at once (the compiled step releases
 the GIL).
 
-Layer: ``manipctl.envs`` (imports ``engine``, ``kernels``, ``simulation.loop``, ``extras``
-and ``envs.tracking``, ``envs.vector_step``). Used by gymnasium's registry and users.
+Layer: ``manipctl.envs`` (imports ``engine``, ``kernels``, ``plants.kinds``,
+``simulation.loop``, ``extras`` and ``envs.tracking``, ``envs.vector_step``). Used by
+gymnasium's registry and users.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from .. import engine
 from ..extras import require
 from ..kernels.bundles import Carry
 from ..kernels.loop import Work
+from ..plants.kinds import kind_of
 from ..simulation.loop import new_carry, new_workspace
 from . import vector_step
 from .tracking import TrackingEnv
@@ -66,11 +70,11 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             raise ValueError(f"num_envs: a positive integer (got {num_envs!r})")
         if not (isinstance(threads, (int, np.integer)) and threads >= 1):
             raise ValueError(f"threads: a positive integer (got {threads!r})")
-        if kwargs.get("base_law"):
-            raise ValueError("base_law: the vector environment steps joint torques only; "
-                             "for residuals on a base law use gymnasium.make_vec(..., "
-                             "vectorization_mode='sync')")
         single = TrackingEnv(scenario, **kwargs)
+        if single.base is not None and not single.base.controller.compiled:
+            raise ValueError(f"base_law: '{single.base.controller.name}' is a Python law; the "
+                             "vector environment samples compiled laws only (use "
+                             "gymnasium.make_vec(..., vectorization_mode='sync'))")
         if single.scenario.plant.engine == "mujoco":
             raise ValueError("plant.engine = 'mujoco': the vector environment steps "
                              "manipctl's compiled plant; use gymnasium.make_vec(..., "
@@ -90,8 +94,14 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         plant, copies = single.plant, self.num_envs
         inputs = plant.inputs
         n, self.n = plant.n, plant.n
-        plants_b, ctrl_b, sig_b, sched_b = inputs.bundles(engine.stand_in_address())
-        self._bundles = (plants_b, ctrl_b._replace(uses_funnel=plant.stops), sig_b, sched_b)
+        # a slice's own plants (their workspace is written by the dynamics)
+        self._bundles = []
+        for _ in range(self.threads):
+            plants_b, ctrl_b, sig_b, sched_b = inputs.bundles(engine.stand_in_address())
+            self._bundles.append((plants_b, ctrl_b._replace(uses_funnel=plant.stops), sig_b,
+                                  sched_b))
+        self._base = self._base_of(single, copies)
+        self._base_state = single.base.state if single.base is not None else None
         self._fresh_carry = new_carry(inputs.y0, n, plant.k)
         self._fresh_work = new_workspace(inputs)
         self._carry = Carry(*(_stacked(a, copies) for a in self._fresh_carry))
@@ -119,30 +129,53 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
                      np.zeros((copies, n)))
         self._no_action = np.zeros((copies, n))
         loop = engine.plant_loop(inputs.actual)
+        kind = kind_of(inputs.actual).name
         title = f"{loop.title}, copies stepped together"
-        module = engine.load_module("manipctl", f"loop-vector-{loop.family}",
+        module = engine.load_module("manipctl", f"loop-vector-{kind}",
                                     vector_step.source(loop.module.__name__, title),
                                     [vector_step])
-        part = engine.Part(f"vector-{loop.family}", title, module, "step")
+        part = engine.Part(f"vector-{kind}", title, module, "step")
         self._step_fn = module.step
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         todo = np.full(copies, SKIP, np.int64)
         engine.first_call(engine.Engine(part.family, title, module, (part,)),
                           lambda: self._call(self._no_action, todo, 0, 0))
 
+    @staticmethod
+    def _base_of(single: TrackingEnv, copies: int) -> vector_step.Base:
+        """The base law's policy of every copy (``vector_step.Base``): the single
+        environment's buffers, copied per copy; without a base law, empty ones of the same
+        types (the compiled step then never samples a law)."""
+        policy = single.base
+        if policy is None:
+            inputs = single.plant.inputs
+            n = single.plant.n
+            plant = inputs.nominal.bundle()
+            empty = {"y": 1, "held": 2, "ws": plant.ws.ndim, "vec": 2, "mat": 3,
+                     "scratch": 2, "slots": 3, "ds": 1, "law_signals": 2}
+            return vector_step.Base(
+                False, gains=inputs.gains, flags=np.zeros(3, np.int64), header=plant.header,
+                params=plant.params, reference=inputs.signals["reference"],
+                funnel=inputs.funnel, zeros=np.zeros((1, 2 * n)), period=0.0,
+                **{name: np.zeros((0,) * (dims + 1)) for name, dims in empty.items()})
+        args = dict(zip(vector_step.Base._fields[1:], policy.sample_arguments, strict=True))
+        for name in vector_step.BASE_PER_COPY:
+            args[name] = _stacked(args[name], copies)
+        return vector_step.Base(True, **args)
+
     # ------------------------------------------------------------------ the copies
-    def _call(self, actions, todo, begin, end) -> None:
-        self._step_fn(*self._bundles, self._carry, self._work, self._rows, self._every,
-                      self._task, begin, end, actions, todo, self._j, self._ended,
-                      self._last, *self._out)
+    def _call(self, actions, todo, begin, end, slice_=0) -> None:
+        self._step_fn(*self._bundles[slice_], self._carry, self._work, self._rows,
+                      self._every, self._task, self._base, begin, end, actions, todo,
+                      self._j, self._ended, self._last, *self._out)
 
     def _run(self, actions, todo) -> None:
         if self._pool is None:
             self._call(actions, todo, 0, self.num_envs)
             return
         bounds = np.linspace(0, self.num_envs, self.threads + 1).astype(int)
-        jobs = [self._pool.submit(self._call, actions, todo, int(a), int(b))
-                for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+        jobs = [self._pool.submit(self._call, actions, todo, int(a), int(b), k)
+                for k, (a, b) in enumerate(zip(bounds[:-1], bounds[1:], strict=True))]
         for job in jobs:
             job.result()
 
@@ -156,6 +189,13 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             stacked[mask] = one
         self._j[mask] = 0
         self._ended[mask] = False
+        base = self._base
+        if base.on:                                   # Policy.reset
+            n = self.n
+            base.y[mask] = 0.0
+            base.y[np.ix_(mask, np.arange(2 * n, base.y.shape[1]))] = self._base_state
+            base.ds[mask] = 0.0
+            base.held[mask] = 0.0
 
     # ------------------------------------------------------------------ gymnasium
     def reset(self, *, seed=None, options=None):
@@ -193,7 +233,9 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         every = np.ones(self.num_envs, bool)
         info = {"t": times.copy(), "_t": every,
                 "status": np.array(vector_step.STATUS_NAMES, object)[status],
-                "_status": every.copy(), "tau": tau.copy(), "_tau": stepped}
+                "_status": every.copy()}
+        if stepped.any():           # as SyncVectorEnv: no key that no copy's info has
+            info.update(tau=tau.copy(), _tau=stepped)
         return obs.copy(), rewards.copy(), terminated.copy(), truncated.copy(), info
 
     def close_extras(self, **kwargs) -> None:

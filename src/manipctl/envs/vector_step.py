@@ -1,18 +1,21 @@
 """The compiled step of N copies of the tracking task: one call advances every copy one
 control period (``envs.vector.TrackingVectorEnv``).
 
-Each copy is what ``envs.tracking.TrackingEnv`` steps in the joint-torque action mode: the
-action checked (a NaN or inf applies nothing and ends the episode), clipped and held
-(one sample late with a delay), the plant integrated over the sample period by the loop
-of its kind (the engine's ``run``, the same compiled loop as the single environment's
-``sampled.CompiledPlant``, called here once per copy), then the observation, the reward
-and the end of the episode. The copies' buffers are the single run's ``Carry`` and
-``Work`` stacked along a first axis; a copy is the namedtuple of the views of row i.
+Each copy is what ``envs.tracking.TrackingEnv`` steps: the action checked (a NaN or inf
+applies nothing and ends the episode) and clipped, in the residual mode the base law
+sampled on the measured state (the loop module's compiled ``policy_step``, on the copy's
+own policy buffers) and added to it, the command held (one sample late with a delay), the
+plant integrated over the sample period by the loop of its kind (the engine's ``run``, the
+same compiled loop as the single environment's ``sampled.CompiledPlant``, called here once
+per copy), then the observation, the reward and the end of the episode. The copies'
+buffers are the single run's ``Carry`` and ``Work`` stacked along a first axis; a copy is
+the namedtuple of the views of row i.
 
-``step`` is a template: ``bind(jit, run=...)`` rebuilds it with an engine's loop as its
-``run``; ``source(loop_module, title)`` is the module that ``envs.vector`` has
-``engine.load_module`` write, compile and cache: the template bound to the loop module's
-compiled ``run`` (not inlined: the loop is compiled once per plant kind and reused).
+``step`` is a template: ``bind(jit, run=..., policy_step=...)`` rebuilds it with an
+engine's loop and policy sample; ``source(loop_module, title)`` is the module that
+``envs.vector`` has ``engine.load_module`` write, compile and cache: the template bound to
+the loop module's compiled ``run`` and ``policy_step`` (called, not inlined: they are
+compiled once per plant kind and reused).
 ``reward`` is the task's reward, the one definition both environments call.
 
 Imports: numpy and ``kernels`` only. Used by ``envs.tracking``, ``envs.vector`` and the
@@ -28,7 +31,7 @@ from ..kernels import signals as ksignals
 from ..kernels import step as kstep
 from ..kernels.bundles import Carry, Record
 from ..kernels.jit import kernel, rebind
-from ..kernels.loop import Work
+from ..kernels.loop import S_QR, S_RHO, Work
 
 #: a status code beyond the loop's (``kernels.step``): the action was not a number
 INVALID_ACTION = 3
@@ -44,6 +47,15 @@ STEP, RESET, SKIP = 0, 1, 2
 #: in samples and whether the measurement is the true state (no noise, no quantization)
 Task = namedtuple("Task", ["sample_steps", "grid", "noise", "quantization", "reference",
                            "funnel", "low", "high", "scale", "weights", "delay", "exact"])
+
+
+#: the base law's policy of every copy (the residual action mode): ``on``, then the
+#: arguments of the compiled sample after (t, q, dq) (``Policy.sample_arguments``), those
+#: that are a copy's own buffers stacked along a first axis (``BASE_PER_COPY``)
+Base = namedtuple("Base", ["on", "y", "held", "gains", "flags", "header", "params", "ws",
+                           "reference", "funnel", "vec", "mat", "scratch", "slots", "ds",
+                           "law_signals", "zeros", "period"])
+BASE_PER_COPY = ("y", "held", "ws", "vec", "mat", "scratch", "slots", "ds", "law_signals")
 
 
 @kernel
@@ -92,16 +104,37 @@ def _unbound(*args):
     raise RuntimeError("envs.vector_step: the template is unbound; use bind(...).step")
 
 
-run = _unbound
+run = policy_step = _unbound
 
 
 def bind(jit=None, **ops):
-    """``step`` with ``ops`` (``run``, an engine's loop) as its global."""
-    return rebind(globals(), ("step",), ("run",), ops, jit)
+    """``step`` with ``ops`` (``run``, an engine's loop, and ``policy_step``, its policy
+    sample) as its globals."""
+    return rebind(globals(), ("base_sample", "step"), ("run", "policy_step"), ops, jit)
 
 
-def step(plants, ctrl, sig, sched, carry, work, rows, every, task, begin, end, actions,
-         todo, j, ended, last, obs, rewards, terminated, truncated, times, status, tau):
+def base_sample(base, i, t, q, v, sample_step, counters, fcarry):
+    """Copy i's base law sampled at t on the measured (q, q'), as ``Policy.__call__``:
+    True with its command, signals and state in ``base.held[i]`` and ``base.y[i]``, or
+    False where the measured error left its funnel (the run stopped there, as
+    ``SampledPlant.left_funnel`` stops it)."""
+    code = policy_step(t, q, v, base.y[i], base.held[i], base.gains, base.flags, base.header,
+                       base.params, base.ws[i], base.reference, base.funnel, base.vec[i],
+                       base.mat[i], base.scratch[i], base.slots[i], base.ds[i],
+                       base.law_signals[i], base.zeros, base.period)
+    if code < -1:
+        raise ValueError("envs.vector: a copy's measured state is not finite")
+    if code == -1:
+        return True
+    x1 = q[code] - base.slots[i][0, S_QR, code]
+    rho = base.slots[i][0, S_RHO, code]
+    kstep.first_violation(counters, fcarry, sample_step, code, x1, rho)
+    kstep.event(counters, fcarry, kstep.LEFT_FUNNEL, sample_step, code, x1, rho)
+    return False
+
+
+def step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, end,
+         actions, todo, j, ended, last, obs, rewards, terminated, truncated, times, status, tau):
     """Copies [begin, end) one step on, as ``todo`` says of each: STEP it with its
     action, observe it at t = 0 (RESET: the caller reset its buffers), or SKIP it. Per
     copy: ``j`` the next sample, ``ended`` whether its episode is over, ``last`` its last
@@ -148,20 +181,20 @@ def step(plants, ctrl, sig, sched, carry, work, rows, every, task, begin, end, a
             for r in range(obs.shape[1]):
                 obs[i, r] = last[i, r]
             continue
-        for r in range(n):
-            cmd = min(max(a[r], task.low[r]), task.high[r])
-            if task.delay > 0:
-                held[kstep.H_APPLIED, r] = held[kstep.H_PENDING, r]
-                held[kstep.H_PENDING, r] = cmd
-            else:
-                held[kstep.H_APPLIED, r] = cmd
-        wk = work
-        run(plants, ctrl, sig, sched, Carry(y, held, counters, carry.fcarry[i]),
-            Record(rows[i], every),
-            Work(wk.stages[i], wk.yt[i], wk.slots[i], wk.vec[i], wk.mat[i], wk.scratch[i],
-                 wk.ds[i], wk.law_signals[i],
-                 (wk.trig[0][i], wk.trig[1][i], wk.trig[2][i], wk.trig[3][i])),
-            sample_steps[jj], sample_steps[jj + 1])
+        fcarry = carry.fcarry[i]
+        inside = True
+        if base.on:             # the residual mode: the base law's sample first
+            inside = base_sample(base, i, grid[sample_steps[jj]], last[i, :n],
+                                 last[i, n:2 * n], sample_steps[jj], counters, fcarry)
+        if inside:
+            hold(task, base, i, a, held)
+            wk = work
+            run(plants, ctrl, sig, sched, Carry(y, held, counters, fcarry),
+                Record(rows[i], every),
+                Work(wk.stages[i], wk.yt[i], wk.slots[i], wk.vec[i], wk.mat[i],
+                     wk.scratch[i], wk.ds[i], wk.law_signals[i],
+                     (wk.trig[0][i], wk.trig[1][i], wk.trig[2][i], wk.trig[3][i])),
+                sample_steps[jj], sample_steps[jj + 1])
         jj += 1
         j[i] = jj
         code = counters[kstep.C_STATUS]
@@ -190,6 +223,24 @@ def step(plants, ctrl, sig, sched, carry, work, rows, every, task, begin, end, a
 
 
 @kernel
+def hold(task, base, i, a, held):
+    """The clipped action (plus the base law's command in the residual mode) held from
+    this sample on, one sample late with a delay (``SampledPlant.hold``; the law's
+    signals and state, which only the record shows, stay in the copy's policy buffers:
+    the vector environment keeps no record)."""
+    n = a.size
+    for r in range(n):
+        cmd = min(max(a[r], task.low[r]), task.high[r])
+        if base.on:
+            cmd = base.held[i][kstep.H_APPLIED, r] + cmd
+        if task.delay > 0:
+            held[kstep.H_APPLIED, r] = held[kstep.H_PENDING, r]
+            held[kstep.H_PENDING, r] = cmd
+        else:
+            held[kstep.H_APPLIED, r] = cmd
+
+
+@kernel
 def measure_true(y, obs):
     """The true q, q' into obs[:2n] (the last observation of an episode)."""
     for i in range(obs.size // 7 * 2):
@@ -205,12 +256,13 @@ def source(loop_module: str, title: str) -> str:
         "from numba import njit",
         "from manipctl.envs import vector_step as _vector_step",
         "from manipctl.kernels.jit import template",
+        f"from {loop_module} import policy_step as _policy_step",
         f"from {loop_module} import run as _run", "",
-        "_step = _vector_step.bind(template, run=_run).step", "", "",
+        "_step = _vector_step.bind(template, run=_run, policy_step=_policy_step).step", "", "",
         '@njit(_nrt=False, nogil=True, cache=True, error_model="numpy")',
-        "def step(plants, ctrl, sig, sched, carry, work, rows, every, task, begin, end,",
+        "def step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, end,",
         "         actions, todo, j, ended, last, obs, rewards, terminated, truncated,",
         "         times, status, tau):",
-        "    _step(plants, ctrl, sig, sched, carry, work, rows, every, task, begin, end,",
+        "    _step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, end,",
         "          actions, todo, j, ended, last, obs, rewards, terminated, truncated,",
         "          times, status, tau)", ""])
