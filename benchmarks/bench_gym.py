@@ -64,8 +64,8 @@ def vector_table(scenario, copies: int, steps: int, blocks: int) -> None:
     from manipctl.envs import TrackingEnv, TrackingVectorEnv
 
     load = os.getloadavg()
-    print(f"\nsteps/s, two-link arm at 1 kHz, zero torque, N = {copies}; median of {blocks} "
-          f"blocks; {os.cpu_count()} CPUs, load average {load[0]:.1f} "
+    print(f"\nsteps/s, two-link arm at 1 kHz, zero torque, N = {copies}, median of {blocks} "
+          f"blocks;\n{os.cpu_count()} CPUs, load average {load[0]:.1f} "
           f"({'loaded' if load[0] > 0.5 * os.cpu_count() else 'quiet'})")
     rows = [("TrackingEnv (one copy)", lambda: TrackingEnv(scenario), 1, steps * 10),
             (f"TrackingVectorEnv, N = {copies}, 1 thread",
