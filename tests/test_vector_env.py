@@ -4,6 +4,7 @@ observations, rewards, terminations, truncations and infos, through non-finite a
 funnel exits, truncation and gymnasium's NEXT_STEP autoreset), with a delay, noise and
 quantization; masked and seeded resets; threads; the registration; the refusals."""
 
+import inspect
 import os
 import subprocess
 import sys
@@ -183,3 +184,18 @@ def test_a_base_law_that_stops_at_a_sample():
         t = want[-1]["t"][left] * 1000.0
         at_samples += int(np.sum(np.abs(t - np.round(t)) < 1e-9))
     assert at_samples >= 3
+
+
+def test_the_base_laws_arguments_are_the_policys():
+    """The vector env calls the engine's compiled sample with the arguments of
+    ``POLICY_ARGS`` (a new one, such as the regressor buffer, must reach it too)."""
+    from manipctl.engine.generate import POLICY_ARGS
+    from manipctl.envs import vector_step
+
+    assert vector_step.Base._fields[1:] == POLICY_ARGS[3:]
+    assert set(vector_step.BASE_PER_COPY) <= set(POLICY_ARGS)
+    from manipctl.kernels.loop import Work
+
+    # the copy's own Work, field by field, in the compiled step (a new field must reach it)
+    source = inspect.getsource(vector_step.step)
+    assert all(f"wk.{name}" in source for name in Work._fields), Work._fields

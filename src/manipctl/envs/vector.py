@@ -56,7 +56,7 @@ STEP, RESET, SKIP = vector_step.STEP, vector_step.RESET, vector_step.SKIP
 
 
 def _stacked(a: np.ndarray, copies: int) -> np.ndarray:
-    return np.ascontiguousarray(np.broadcast_to(a, (copies, *a.shape)))
+    return np.broadcast_to(a, (copies, *a.shape)).copy()   # writable even when empty
 
 
 class TrackingVectorEnv(gymnasium.vector.VectorEnv):
@@ -106,8 +106,8 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         self._fresh_work = new_workspace(inputs)
         self._carry = Carry(*(_stacked(a, copies) for a in self._fresh_carry))
         work = self._fresh_work
-        self._work = Work(*(_stacked(a, copies) for a in work[:-1]),
-                          tuple(_stacked(a, copies) for a in work.trig))
+        self._work = Work(**{name: tuple(_stacked(b, copies) for b in a) if name == "trig"
+                             else _stacked(a, copies) for name, a in work._asdict().items()})
         # one record row per copy: the vector environment keeps no record
         self._rows = np.zeros((copies, 1, plant.rows.shape[1]))
         self._every = np.int64(inputs.grid.size)
@@ -152,13 +152,13 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
             n = single.plant.n
             plant = inputs.nominal.bundle()
             empty = {"y": 1, "held": 2, "ws": plant.ws.ndim, "vec": 2, "mat": 3,
-                     "scratch": 2, "slots": 3, "ds": 1, "law_signals": 2}
+                     "scratch": 2, "slots": 3, "ds": 1, "law_signals": 2, "regressor": 2}
             return vector_step.Base(
                 False, gains=inputs.gains, flags=np.zeros(3, np.int64), header=plant.header,
                 params=plant.params, reference=inputs.signals["reference"],
                 funnel=inputs.funnel, zeros=np.zeros((1, 2 * n)), period=0.0,
                 **{name: np.zeros((0,) * (dims + 1)) for name, dims in empty.items()})
-        args = dict(zip(vector_step.Base._fields[1:], policy.sample_arguments, strict=True))
+        args = dict(zip(vector_step.Base._fields[1:], policy.step_arguments(), strict=True))
         for name in vector_step.BASE_PER_COPY:
             args[name] = _stacked(args[name], copies)
         return vector_step.Base(True, **args)
@@ -184,9 +184,11 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         for stacked, fresh in zip(self._carry, self._fresh_carry, strict=True):
             stacked[mask] = fresh
         work, fresh = self._work, self._fresh_work
-        for stacked, one in zip((*work[:-1], *work.trig), (*fresh[:-1], *fresh.trig),
-                                strict=True):
-            stacked[mask] = one
+        for name in work._fields:
+            pairs = (zip(work.trig, fresh.trig, strict=True) if name == "trig"
+                     else [(getattr(work, name), getattr(fresh, name))])
+            for stacked, one in pairs:
+                stacked[mask] = one
         self._j[mask] = 0
         self._ended[mask] = False
         base = self._base

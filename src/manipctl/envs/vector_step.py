@@ -50,12 +50,14 @@ Task = namedtuple("Task", ["sample_steps", "grid", "noise", "quantization", "ref
 
 
 #: the base law's policy of every copy (the residual action mode): ``on``, then the
-#: arguments of the compiled sample after (t, q, dq) (``Policy.sample_arguments``), those
-#: that are a copy's own buffers stacked along a first axis (``BASE_PER_COPY``)
+#: arguments of the compiled sample after (t, q, dq) (``Policy.step_arguments``, in the
+#: order of ``engine.generate.POLICY_ARGS``), those that are a copy's own buffers stacked
+#: along a first axis (``BASE_PER_COPY``)
 Base = namedtuple("Base", ["on", "y", "held", "gains", "flags", "header", "params", "ws",
                            "reference", "funnel", "vec", "mat", "scratch", "slots", "ds",
-                           "law_signals", "zeros", "period"])
-BASE_PER_COPY = ("y", "held", "ws", "vec", "mat", "scratch", "slots", "ds", "law_signals")
+                           "law_signals", "zeros", "period", "regressor"])
+BASE_PER_COPY = ("y", "held", "ws", "vec", "mat", "scratch", "slots", "ds", "law_signals",
+                 "regressor")
 
 
 @kernel
@@ -121,7 +123,7 @@ def base_sample(base, i, t, q, v, sample_step, counters, fcarry):
     code = policy_step(t, q, v, base.y[i], base.held[i], base.gains, base.flags, base.header,
                        base.params, base.ws[i], base.reference, base.funnel, base.vec[i],
                        base.mat[i], base.scratch[i], base.slots[i], base.ds[i],
-                       base.law_signals[i], base.zeros, base.period)
+                       base.law_signals[i], base.zeros, base.period, base.regressor[i])
     if code < -1:
         raise ValueError("envs.vector: a copy's measured state is not finite")
     if code == -1:
@@ -193,7 +195,8 @@ def step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, 
                 Record(rows[i], every),
                 Work(wk.stages[i], wk.yt[i], wk.slots[i], wk.vec[i], wk.mat[i],
                      wk.scratch[i], wk.ds[i], wk.law_signals[i],
-                     (wk.trig[0][i], wk.trig[1][i], wk.trig[2][i], wk.trig[3][i])),
+                     (wk.trig[0][i], wk.trig[1][i], wk.trig[2][i], wk.trig[3][i]),
+                     wk.y[i]),
                 sample_steps[jj], sample_steps[jj + 1])
         jj += 1
         j[i] = jj

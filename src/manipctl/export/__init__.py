@@ -46,7 +46,8 @@ from ..simulation import Policy, prepare
 from . import csource, native
 
 #: the policy's arrays (``Policy.step_arguments`` without the period), by name
-ARRAYS = POLICY_ARGS[3:-1]
+ARRAYS = tuple(name for name in POLICY_ARGS[3:] if name != "period")
+PERIOD = POLICY_ARGS[3:].index("period")
 Y, HELD, FLAGS, DS = (ARRAYS.index(name) for name in ("y", "held", "flags", "ds"))
 
 
@@ -102,12 +103,12 @@ def export_law(scenario, controller=None, *, out, rate_hz: float | None = None,
         raise ConfigError(f"export: {err}") from None
     policy.reset()
     args = policy.step_arguments()
-    arrays, period = args[:-1], args[-1]
+    arrays, period = (*args[:PERIOD], *args[PERIOD + 1:]), args[PERIOD]
     n = policy.dof
     eng = engine.for_controller(law, inputs.actual, "policy_step")
     prefix = csource.prefix_of(law.name)
     step = native.native_step(eng.module.policy_step, engine.law_part(law).function, arrays,
-                              n, period, (FLAGS, kpolicy.F_KIND), f"{prefix}_sample",
+                              n, (PERIOD, period), (FLAGS, kpolicy.F_KIND), f"{prefix}_sample",
                               f"the law '{law.name}'")
     layout = native.Layout.of(arrays)
     f0, i0 = layout.blocks(arrays)

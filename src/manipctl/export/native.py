@@ -123,20 +123,23 @@ def _offset_intrinsic():
     return offset
 
 
-def wrapper_source(layout: Layout, n: int, period: float, kind_at: tuple[int, int]) -> str:
+def wrapper_source(layout: Layout, n: int, period: tuple[int, float],
+                   kind_at: tuple[int, int]) -> str:
     """The source of ``export_step(t, q, dq, F, I)``: the policy's arrays over the blocks,
-    the law's address in entry ``kind_at[1]`` of array ``kind_at[0]`` (the flags)."""
+    the law's address in entry ``kind_at[1]`` of array ``kind_at[0]`` (the flags), the
+    period (its place among the arguments after the arrays', its value) a constant."""
     names = [f"a{j}" for j in range(len(layout.slots))]
+    arguments = [*names[:period[0]], repr(float(period[1])), *names[period[0]:]]
     lines = ["def export_step(t, q, dq, F, I):",
              f"    qa = carray(q, {n})", f"    dqa = carray(dq, {n})"]
     for name, (block, off, shape) in zip(names, layout.slots, strict=True):
         lines.append(f"    {name} = carray(offset({block}, {off}), {shape!r})")
     lines += [f"    a{kind_at[0]}[{kind_at[1]}] = law_address()",
-              f"    return policy_step(t, qa, dqa, {', '.join(names)}, {float(period)!r})"]
+              f"    return policy_step(t, qa, dqa, {', '.join(arguments)})"]
     return "\n".join(lines)
 
 
-def wrapper(policy_step, entry, layout: Layout, n: int, period: float,
+def wrapper(policy_step, entry, layout: Layout, n: int, period: tuple[int, float],
             kind_at: tuple[int, int]):
     """The compiled ``export_step`` and its numba signature."""
     import numba
@@ -243,11 +246,12 @@ class NativeStep:
     triple: str
 
 
-def native_step(policy_step, entry, arrays, n: int, period: float,
+def native_step(policy_step, entry, arrays, n: int, period: tuple[int, float],
                 kind_at: tuple[int, int], symbol: str, what: str) -> NativeStep:
     """The policy's sample (``policy_step`` calling ``entry``, on ``arrays`` laid out by
-    ``Layout.of(arrays)``; the entry's address goes to ``arrays[kind_at[0]][kind_at[1]]``)
-    as object code with the C entry ``symbol``."""
+    ``Layout.of(arrays)``, the period (position among them, value) a constant; the entry's
+    address goes to ``arrays[kind_at[0]][kind_at[1]]``) as object code with the C entry
+    ``symbol``."""
     layout = Layout.of(arrays)
     compiled, signature = wrapper(policy_step, entry, layout, n, period, kind_at)
     library = c_entry(compiled, signature, symbol)

@@ -205,13 +205,6 @@ class Policy:
 
     # ------------------------------------------------------------------ what it holds
     @property
-    def sample_arguments(self) -> tuple:
-        """The arrays the compiled sample takes after (t, q, dq), its own buffers among them
-        (``kernels.policy.step``'s y, held, gains, ..., period): for a caller that runs
-        copies of this policy from compiled code (``envs.vector``)."""
-        return self._args
-
-    @property
     def state(self) -> np.ndarray:
         """The law's own state (its blocks side by side, e.g. eta), after the last call."""
         return self._y[2 * self._n:].copy()
