@@ -100,10 +100,12 @@ def unbatchable_signal(inputs: KernelInputs) -> str | None:
 
 
 def batchable(inputs: KernelInputs) -> bool:
-    """Whether the batch engine runs these inputs: a compiled law, and signals of the kinds
+    """Whether the batch engine runs these inputs: a compiled law without a regressor
+    buffer (the batch's lanes have none), and signals of the kinds
     its time-signal loops evaluate (a piecewise polynomial, a sampled trajectory's spline,
     is a table of its own per run: such runs go through ``simulate``)."""
-    return inputs.controller.compiled and unbatchable_signal(inputs) is None
+    return (inputs.controller.compiled and not inputs.regressor_columns
+            and unbatchable_signal(inputs) is None)
 
 
 def _stack(columns: list[np.ndarray], dtype=np.float64) -> np.ndarray:
@@ -341,6 +343,9 @@ def batch_choice(scenarios, laws, runs: int, workers: int) -> tuple[int | None, 
             if not c.compiled:
                 return None, (f"one run at a time: '{c.name}' is a Python law (the batch "
                               f"engine runs compiled laws)")
+            if inputs.regressor_columns:
+                return None, (f"one run at a time: '{c.name}' needs the regressor (the "
+                              f"batch engine's lanes have no regressor buffer)")
             signal = unbatchable_signal(inputs)
             if signal:
                 return None, (f"one run at a time: {signal} is piecewise polynomial (a "
