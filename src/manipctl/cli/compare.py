@@ -248,14 +248,23 @@ def _comment(text: str) -> str:
 @click.option("--jobs", type=int, default=None,
               help="Laws tuned side by side (default: every core; the result does not "
                    "depend on it).")
+@click.option("--batch/--no-batch", default=None,
+              help="Run each batch of trials as lanes of the lock-step batch engine (one "
+                   "engine per law, compiled once), or one run at a time. Default: the "
+                   "batch engine where it repays its compilation (said in one line; a "
+                   "resumed --store keeps its own).")
+@click.option("--store", "store_dir", type=click.Path(file_okay=False), default=None,
+              help="Keep every trial in the study store DIR/results.sqlite as it is told "
+                   "(manipctl.load_study reads it); the same command with the same DIR "
+                   "resumes, running only the trials not stored.")
 def tune_command(scenario, names, laws, overrides, budget, seed, objective, write_path, out,
-                 jobs):
+                 jobs, batch, store_dir):
     """Tune the laws' gains on SCENARIO by optimization (Optuna): every law, the letter's
     included, searched over its own declared space with the same budget, under the
     funnel, the torque cap, no chattering and the law's own conditions (see
     manipctl.paper.tuning). Print the tuned gains as scenario sections (TOML on stdout,
     progress on stderr). Default: every controller, the laws of --law included."""
-    from ..paper import fronts, tuning
+    from ..paper import fronts, trials, tuning
 
     budget = tuning.BUDGET if budget is None else budget
     tuning.check_budget(budget, seed)
@@ -269,16 +278,59 @@ def tune_command(scenario, names, laws, overrides, budget, seed, objective, writ
         io.check_editable(Path(write_path))       # before any tuning
     if out and Path(out).parent and not Path(out).parent.is_dir():
         raise ConfigError(f"--out {out}: no such directory {Path(out).parent}")
-    err_console.print(f"objective: {goal.text}; budget {budget} evaluations per law, "
-                      f"seed {seed}")
-    start = time.perf_counter()
-    with progress(None, "tune") as shown:
-        tuned = tuning.tune(sc, chosen, budget=budget, seed=seed, objective=goal, jobs=jobs,
-                            progress=_Count(shown).study, on_compile=compile_status)
-    seconds = time.perf_counter() - start
+    lanes, line = _tune_batch(sc, chosen, budget, batch, store_dir, seed, goal)
+    spec = trials.spec_of(sc, chosen, budget, seed, goal.text, lanes)
+    store = trials.TrialStore(store_dir, spec) if store_dir else None
+    try:
+        stored = store.stored() if store else {}
+        err_console.print(f"objective: {goal.text}; budget {budget} evaluations per law, "
+                          f"seed {seed}; {line}"
+                          + (f"; resuming {store_dir} ({sum(map(len, stored.values()))} "
+                             f"trials stored)" if store and store.resumed else ""))
+        start = time.perf_counter()
+        with progress(None, "tune") as shown:
+            tuned = tuning.tune(sc, chosen, budget=budget, seed=seed, objective=goal,
+                                jobs=jobs, progress=_Count(shown).study,
+                                on_compile=compile_status, lanes=lanes, stored=stored,
+                                record=store.record if store else None)
+        seconds = time.perf_counter() - start
+    finally:
+        if store:
+            store.close()
+    _print_tuned(sc, tuned, goal, budget, seed, seconds, line, write_path)
+    if out:
+        io.write_json(Path(out), fronts.document(sc, tuned, goal, budget, seed, seconds,
+                                                 lanes))
+
+
+def _tune_batch(sc, names, budget, batch, store_dir, seed, goal) -> tuple:
+    """(the batch engine's width or None, the line that says so): --batch/--no-batch, a
+    resumed store's own choice, else ``tuning.batching``."""
+    from ..paper import trials, tuning
+
+    if store_dir and batch is None and (Path(store_dir) / "results.sqlite").is_file():
+        lanes = trials.stored_lanes(store_dir)
+        return lanes, _batch_line(lanes, "the store's own")
+    if batch is not None:
+        return (tuning.LANES if batch else None), _batch_line(
+            tuning.LANES if batch else None, "--batch" if batch else "--no-batch")
+    return tuning.batching(sc, names, budget)
+
+
+def _batch_line(lanes, why: str) -> str:
+    from ..paper import tuning
+
+    return (f"lock-step batches of {tuning.BATCH} trials ({why})" if lanes
+            else f"one run at a time ({why})")
+
+
+def _print_tuned(sc, tuned, goal, budget, seed, seconds, line, write_path) -> None:
+    """The tuned gains as scenario sections on stdout (--write: into the file)."""
+    from ..paper import tuning
+
     cap = tuned[0].cap if tuned else []
     head = [f"manipctl tune: scenario {sc.name} ({sc.plant.model} plant), "
-            f"{budget} evaluations per law, seed {seed}, {seconds:.0f} s",
+            f"{budget} evaluations per law, seed {seed}, {seconds:.0f} s; {line}",
             f"objective: {goal.text}",
             "constraints: the law's conditions, the funnel kept, no chattering, peak "
             f"|tau_i| <= the cap {fmt(cap)} N m (ftnhc-ppc's, printed gains)"]
@@ -296,8 +348,6 @@ def tune_command(scenario, names, laws, overrides, budget, seed, objective, writ
         sections[t.controller] = section
         lines.append(section)
     click.echo("\n".join(lines).rstrip("\n"))
-    if out:
-        io.write_json(Path(out), fronts.document(sc, tuned, goal, budget, seed, seconds))
     if write_path:
         path = Path(write_path)
         io.edit_text(path, tuning.update_sections(path.read_text(), sections))

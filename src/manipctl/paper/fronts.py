@@ -84,11 +84,13 @@ def summary(law: dict, rho_T: float) -> dict:
             "evaluations": len(law["trials"]),
             "feasible": sum(bool(t.get("feasible")) for t in law["trials"]),
             "infeasible": {k: sum(t["violations"].get(k, 0) > 0 for t in law["trials"])
-                           for k in ("conditions", "funnel", "chattering", "cap")}}
+                           for k in ("conditions", "funnel", "chattering", "cap", "step")}}
 
 
-def document(scenario, tuned, objective, budget: int, seed: int, seconds: float) -> dict:
-    """The tuning results file: the settings, every law's trials, gains and front."""
+def document(scenario, tuned, objective, budget: int, seed: int, seconds: float,
+             lanes: int | None = None) -> dict:
+    """The tuning results file: the settings (``lanes``: the batch engine's width, None
+    for one run at a time), every law's trials, gains and front."""
     rho_T = float(min(scenario.funnel_table(len(scenario.initial.q))[:, 2]))
     laws = {t.controller: t.document() for t in tuned}
     for law in laws.values():
@@ -99,7 +101,7 @@ def document(scenario, tuned, objective, budget: int, seed: int, seconds: float)
             "hypervolume_reference": {"point": list(REFERENCE_POINT),
                                       "axes": "(log10(e / rho_T), peak / cap)",
                                       "floor": FLOOR},
-            "wall_time_s": seconds, "laws": laws}
+            "wall_time_s": seconds, "lanes": lanes, "laws": laws}
 
 
 def figure(doc: dict):

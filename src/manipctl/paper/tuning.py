@@ -9,8 +9,7 @@ before it asks (nothing run twice): NSGA-II spreads over the front, TPE then clo
 the tuned point. The first trials are the law's starting points (the scenario's gains --
 the letter's printed gains for its law -- and its design rule's), so the tuned point is
 never worse than they are; a fixed field keeps the design rule's value, else the
-scenario's. Trials are asked ``BATCH`` at a time and evaluated by one call of ``evaluate``
-(a list of gains in, their metrics out: the one place a batch engine replaces).
+scenario's.
 
 OBJECTIVE (default ``FRONT``): max_i max_{t>=T_s} |x1_i| and max_i max_t |tau_i| (NSGA-II:
 each law's own trade-off front); or ``--objective``: named metrics (``METRICS``, worst joint),
@@ -27,8 +26,22 @@ cap is the peak of the letter's law with its printed gains on the same scenario.
 that diverges or raises is an infeasible trial.
 
 THE TUNED POINT: the feasible trial within the cap with the smallest first objective (ties:
-the trial's number); none such: the scenario's gains are kept, the origin saying so
-("kept: none of n trials feasible within the cap").
+the trial's number) that is also converged at the scenario's step (``step_converged``:
+halving dt moves max|x1| after T_s by under 2 % and q by under 1e-4 rad -- a stiff point
+that dt does not resolve breaks the "step" constraint and the next candidate is tried, up to
+``STEP_TRIES``); none such: the scenario's gains are kept, the origin saying so ("kept: none
+of n trials feasible within the cap").
+
+BATCHES: all the trials of a batch are asked before any is told (Optuna's ask-and-tell) and
+evaluated by one call of ``evaluate``: with ``lanes``, as the lanes of one compiled
+lock-step batch engine per law (``simulate_many``; ``batching`` decides, as
+``batch_choice`` does for a study). NSGA-II asks a whole generation at a time (the first
+with the starting points, which it counts in no generation): it breeds a generation from
+the previous one, complete, so these are the trials it asks one by one. TPE asks ``BATCH``
+at a time with the constant liar (a running trial counts as the worst value, which spreads
+a batch): its model is refitted once per batch instead of once per trial, so with the same
+budget it closes in less finely than one-by-one TPE would (5 refits over 100 trials).
+A resumed tune tells the stored trials (``Log``) without a run.
 
 Layer: ``manipctl.paper``, above ``compare``; imports the core's ``simulation``,
 ``scenario``, ``controllers``, ``metrics``, ``extras`` (Optuna: the ``tune`` extra) and
@@ -38,6 +51,7 @@ Used by the ``tune`` command, ``fronts`` and the report.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import multiprocessing as mp
@@ -46,7 +60,7 @@ import runpy
 import warnings
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .. import controllers
@@ -56,16 +70,20 @@ from ..controllers.design import round_sig
 from ..errors import ConfigError
 from ..metrics import worst_joint
 from ..scenario import Scenario
-from ..simulation import compile_all, simulate
+from ..simulation import compile_all, convergence_check, simulate
+from ..simulation.batch import DEFAULT_LANES, batch_choice, simulate_many, width_for
 from .compare import check_conditions, with_gains
 
 REFERENCE = "ftnhc-ppc"
 #: evaluations per law (the same for every law)
 BUDGET = 200
-#: trials asked and evaluated together
-BATCH = 10
-#: NSGA-II's population
+#: NSGA-II's population (at most): a generation is asked and evaluated at once
 POPULATION = 20
+#: TPE's trials asked and evaluated together (with the constant liar)
+BATCH = POPULATION
+#: the width of the batch engine that runs a batch (one engine per law): a batch and the
+#: law's starting points (at most 2), rounded up to the engine's vector width
+LANES = width_for(BATCH + 2)
 #: the default objectives: tracking after T_s against peak torque
 FRONT = ("max_abs_error_after_Ts", "max_abs_torque")
 #: the metrics an objective may name (worst joint of a per-joint one), all minimized
@@ -83,6 +101,9 @@ METRICS = {
 #: an objective's value where the run has none (it stopped, diverged, or was not run)
 PENALTY = 1e6
 CONSTRAINTS = ("conditions", "funnel", "chattering", "cap")
+#: the tuned point's own constraint: converged at the scenario's step (``step_converged``:
+#: tests/test_controllers.py's criterion), tried on at most STEP_TRIES candidates
+STEP_CHANGE, STEP_Q, STEP_TRIES = 0.02, 1e-4, 8
 #: the front is searched up to this multiple of the cap
 FRONT_CAP = 3.0
 
@@ -219,25 +240,55 @@ def judge(number: int, values: dict, metrics: dict, cap, objective: Objective,
 
 
 # ------------------------------------------------------------------- evaluation
-def evaluate(scenario: Scenario, name: str, points: list[dict]) -> list[dict]:
+def evaluate(scenario: Scenario, name: str, points: list[dict], *,
+             lanes: int | None = None) -> list[dict]:
     """The metrics of a run of law ``name`` with each set of gains of ``points`` on
     ``scenario`` ({"status": "invalid", "message"} where the gains break the law's own
     conditions, {"status": "error", ...} where the run raised): the one evaluation of the
-    tuning, a list in and a list out, so that a batch engine can replace it."""
+    tuning, a list in and a list out. ``lanes``: the valid points run together as lanes of
+    the lock-step batch engine (``simulate_many``, an engine ``lanes`` wide); None: one
+    run at a time."""
     ctrl = controllers.get(name)
-    out = []
-    for values in points:
+    out: list = [None] * len(points)
+    runs = []
+    for i, values in enumerate(points):
         try:
             gains = ctrl.make_gains(values)
             check_conditions(with_gains(scenario, name, **values), [name])
         except ConfigError as err:
-            out.append({"status": "invalid", "message": str(err)})
+            out[i] = {"status": "invalid", "message": str(err)}
             continue
+        runs.append((i, Configured(ctrl, gains)))
+    if lanes and runs:
         try:
-            out.append(simulate(scenario, Configured(ctrl, gains)).metrics)
+            done = simulate_many([scenario] * len(runs), [c for _, c in runs], lanes=lanes)
+        except Exception:  # noqa: BLE001 - rerun one by one: the error is the trial's own
+            done = None
+        if done is not None:
+            for (i, _), result in zip(runs, done, strict=True):
+                out[i] = result.metrics
+            return out
+    for i, law in runs:
+        try:
+            out[i] = simulate(scenario, law).metrics
         except Exception as err:  # noqa: BLE001 - a trial that fails is counted, not fatal
-            out.append({"status": "error", "message": f"{type(err).__name__}: {err}"})
+            out[i] = {"status": "error", "message": f"{type(err).__name__}: {err}"}
     return out
+
+
+def evaluator_for(lanes: int | None) -> Callable:
+    """``evaluate`` one run at a time (``lanes`` None) or in lock-step batches."""
+    return evaluate if not lanes else functools.partial(evaluate, lanes=lanes)
+
+
+def batching(scenario: Scenario, names, budget: int) -> tuple[int | None, str]:
+    """(the batch engine's width for the trials of ``names``, or None for one run at a
+    time; the line that says which and why): ``batch_choice`` for ``budget`` runs per law,
+    counted on one worker (each law's search is one process: the choice, and with it the
+    result's last bits, must not depend on ``--jobs``)."""
+    lanes, line = batch_choice(scenario, list(names), budget, 1)
+    return (LANES if lanes else None), line.replace(f"batches of {DEFAULT_LANES} runs",
+                                                    f"batches of {BATCH} trials")
 
 
 # ------------------------------------------------------------------- the search
@@ -364,12 +415,29 @@ def starting_points(scenario: Scenario, name: str) -> list[dict]:
     return [own] + ([rule] if rule is not None and rule != own else [])
 
 
+@dataclass
+class Log:
+    """A law's trials already stored (a resumed tune: number -> (gains, metrics), told to
+    the sampler without a run) and where its new ones go (``record(name, number, trial,
+    metrics)``, or None)."""
+
+    stored: dict = field(default_factory=dict)
+    record: Callable | None = None
+
+
 def _run_phase(study, scenario, name, space, base, cap, objective, phase, n, trials,
-               replay=(), evaluator=evaluate, progress=None, total=0) -> list:
+               replay=(), evaluator=evaluate, progress=None, total=0, batch=BATCH,
+               log: Log | None = None, first: int = 0) -> list:
     """Tell ``study`` the ``replay`` trials' known results (no run), then ask, evaluate and
-    tell ``n`` new trials, ``BATCH`` at a time; append them to ``trials``. Returns the
-    metrics of the new trials (for a later phase's replay)."""
+    tell ``n`` new trials, ``batch`` at a time (all asked before any is told: one call of
+    ``evaluator``, one batch of lanes; the first batch ``first`` more: the enqueued
+    starting points, which NSGA-II counts in no generation, so that the first batch is
+    a whole generation with them); append them to ``trials``. A trial stored in
+    ``log`` is told its stored metrics (it must ask the stored gains: a search is
+    determined by its seed). Returns the metrics of the new trials (for a later phase's
+    replay)."""
     horizon = scenario.sim.horizon
+    log = log or Log()
 
     def tell(t, number, values, metrics) -> Trial:
         trial = judge(number, values, metrics, cap, objective, horizon, phase)
@@ -385,25 +453,51 @@ def _run_phase(study, scenario, name, space, base, cap, objective, phase, n, tri
         tell(t, 0, values, metrics)
     new = []
     while len(new) < n:
-        asked = [study.ask() for _ in range(min(BATCH, n - len(new)))]
+        asked = [study.ask() for _ in range(min(batch + (first if not new else 0),
+                                                n - len(new)))]
         points = [suggest(t, space, base) for t in asked]
-        measured = iter(evaluator(scenario, name, [p for p, why in points if not why]))
-        for t, (values, why) in zip(asked, points, strict=True):
-            metrics = {"status": "invalid", "message": why} if why else next(measured)
-            trials.append(tell(t, len(trials), values, metrics))
+        numbers = range(len(trials), len(trials) + len(asked))
+        known = [_stored(log, name, k, values) for k, (values, _) in zip(numbers, points,
+                                                                        strict=True)]
+        todo = [p for (p, why), m in zip(points, known, strict=True) if not why and m is None]
+        measured = iter(evaluator(scenario, name, todo) if todo else ())
+        for t, k, (values, why), m in zip(asked, numbers, points, known, strict=True):
+            fresh = m is None
+            metrics = m if not fresh else ({"status": "invalid", "message": why} if why
+                                           else next(measured))
+            trial = tell(t, k, values, metrics)
+            trials.append(trial)
             new.append((t.params, values, metrics))
+            if fresh and log.record:
+                log.record(name, k, trial, metrics)
         if progress:
             progress(len(trials), total)
     return new
 
 
+def _stored(log: Log, name: str, number: int, values: dict) -> dict | None:
+    """The stored metrics of trial ``number`` (None: not stored); a stored trial with other
+    gains is one line (the store belongs to another search)."""
+    if number not in log.stored:
+        return None
+    gains, metrics = log.stored[number]
+    if gains != values:
+        raise ConfigError(f"the stored trial {number} of {name} has gains {gains}, this "
+                          f"search asks {values}: the store holds another search's trials")
+    return metrics
+
+
 def search(scenario: Scenario, name: str, cap, *, budget: int = BUDGET, seed: int = 0,
            objective: Objective | None = None,
            progress: Callable[[int, int], None] | None = None,
-           evaluator: Callable = evaluate) -> Tuned:
+           evaluator: Callable = evaluate, log: Log | None = None,
+           batch: int | None = None, step_check: bool = False) -> Tuned:
     """One law's search (module docstring): one objective, TPE on the whole budget; several,
-    NSGA-II on the first half (the front) and TPE on the second half for the first
-    objective under the cap, told the first half's results first (no run repeated)."""
+    NSGA-II on the first half (the front), a generation at a time, and TPE on the second
+    half for the first objective under the cap, ``BATCH`` at a time, told the first half's
+    results first (no run repeated). ``batch``: trials asked at a time in both phases
+    instead (1: one by one). ``step_check``: the tuned point must also be converged at
+    the scenario's step (``choose``, ``step_converged``)."""
     optuna = _optuna()
     objective = objective or Objective()
     ctrl = controllers.get(name)
@@ -415,29 +509,35 @@ def search(scenario: Scenario, name: str, cap, *, budget: int = BUDGET, seed: in
     point = objective if objective.size == 1 else Objective(objective.names[:1])
     n_front = 0 if objective.size == 1 else budget - budget // 2
     trials: list[Trial] = []
+    common = {"evaluator": evaluator, "progress": progress, "total": budget, "log": log}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         replay = []
         if n_front:
+            sampler = sampler_for(objective, s, n_front)
             front = optuna.create_study(directions=["minimize"] * objective.size,
-                                        sampler=sampler_for(objective, s, n_front))
+                                        sampler=sampler)
             for p in starts:
                 front.enqueue_trial(start_params(ctrl.space, p))
             replay = _run_phase(front, scenario, name, ctrl.space, starts[-1], cap, objective,
-                                "front", n_front, trials, evaluator=evaluator,
-                                progress=progress, total=budget)
+                                "front", n_front, trials, first=0 if batch else len(starts),
+                                batch=batch or sampler.population_size, **common)
         single = optuna.create_study(direction="minimize",
                                      sampler=sampler_for(point, s, budget - n_front))
         if not n_front:
             for p in starts:
                 single.enqueue_trial(start_params(ctrl.space, p))
         _run_phase(single, scenario, name, ctrl.space, starts[-1], cap, point, "point",
-                   budget - n_front, trials, replay, evaluator, progress, budget)
+                   budget - n_front, trials, replay, batch=batch or BATCH,
+                   first=0 if n_front or batch else len(starts), **common)
     sampler = "NSGA-II front + TPE" if n_front else "TPE"
-    best = select(trials)
+    best, trials = choose(trials, functools.partial(step_converged, scenario, name)
+                          if step_check else None)
     if best is None:
-        origin = (f"kept: none of {len(trials)} trials feasible within the cap ({sampler} "
-                  f"seed {seed})")
+        stepped = sum("step" in t.violations for t in trials)
+        origin = (f"kept: none of {len(trials)} trials feasible within the cap"
+                  + (f" and converged at the step ({stepped} tried)" if stepped else "")
+                  + f" ({sampler} seed {seed})")
         values = starts[0]
     else:
         origin = (f"tuned: {sampler} seed {seed}, {sum(t.feasible for t in trials)} of "
@@ -451,6 +551,32 @@ def select(trials: list[Trial]) -> Trial | None:
     """The tuned trial: feasible, within the cap, the smallest first objective."""
     fit = [t for t in trials if t.feasible and t.within_cap]
     return min(fit, key=lambda t: (t.objectives[0], t.number)) if fit else None
+
+
+def choose(trials: list[Trial], check: Callable | None) -> tuple[Trial | None, list]:
+    """(the tuned trial, the trials with the step violation set): ``select``'s order, the
+    first whose ``check(values)`` (the step-halving check) says "" -- a candidate that
+    fails it breaks the "step" constraint and the next is tried, at most ``STEP_TRIES``."""
+    trials = list(trials)
+    for _ in range(STEP_TRIES if check else 1):
+        best = select(trials)
+        why = check(best.values) if best is not None and check else ""
+        if not why:
+            return best, trials
+        trials[trials.index(best)] = replace(best, violations={**best.violations, "step": 1.0},
+                                      message=why)
+    return None, trials
+
+
+def step_converged(scenario: Scenario, name: str, values: dict) -> str:
+    """"" when the run with ``values`` is converged at the scenario's step (the suite's
+    criterion: halving dt moves max|x1| after T_s by under ``STEP_CHANGE`` and q by under
+    ``STEP_Q`` rad, with the same status), else why not (one line)."""
+    rep = convergence_check(with_gains(scenario, name, **values), name)
+    if (rep.status[0] == rep.status[1] and rep.relative_change < STEP_CHANGE
+            and rep.max_state_difference < STEP_Q):
+        return ""
+    return "not converged at the step: " + rep.describe()
 
 
 def feasible_for_front(t: dict, cap) -> bool:
@@ -472,42 +598,62 @@ def reference_cap(scenario: Scenario, on_compile=None) -> tuple[list, dict]:
 def tune(scenario: Scenario, names=None, *, budget: int = BUDGET, seed: int = 0,
          objective: Objective | None = None, jobs: int | None = None,
          progress: Callable[[str, int, int], None] | None = None,
-         on_compile=None) -> list[Tuned]:
+         on_compile=None, lanes: int | None = None, stored: dict | None = None,
+         record: Callable | None = None) -> list[Tuned]:
     """Every law of ``names`` (default: every registered one, the letter's included) tuned
     with the same budget (module docstring); ``jobs`` laws side by side (default: every
-    core; each law's search is sequential, so the result does not depend on ``jobs``)."""
+    core; each law's search is sequential, so the result does not depend on ``jobs``).
+    ``lanes``: the trials of a batch run as lanes of the batch engine (``batching``);
+    None: one run at a time. ``stored``: per law, its trials already stored (``Log``),
+    told without a run; ``record(name, number, trial, metrics)``: called in this process
+    with every new trial (after each batch with one job, after each law with several)."""
     check_budget(budget, seed)
     _optuna()                                  # a missing extra is one line, before any run
     objective = objective or Objective()
     names = list(names or controllers.names())
-    compile_all(scenario, list(dict.fromkeys([REFERENCE, *names])), on_compile)
+    tasks = [n for n in names if controllers.get(n).space is not None]
+    compile_all(scenario, list(dict.fromkeys([REFERENCE, *names])), on_compile,
+                batch=[(scenario, n) for n in tasks] if lanes else (), lanes=lanes or 1)
     cap, ref_metrics = reference_cap(scenario, on_compile)
     objective.values(ref_metrics)              # a user's objective checked before tuning
-    tasks = [n for n in names if controllers.get(n).space is not None]
     if jobs is None:
         from ..studies.executor import default_jobs
 
         jobs = default_jobs()
     jobs = max(1, min(jobs, len(tasks) or 1))
+    stored = stored or {}
+    settings = {"budget": budget, "seed": seed, "objective": objective,
+                "evaluator": evaluator_for(lanes), "step_check": True}
     done = {}
     if jobs == 1:
         for n in tasks:
-            done[n] = search(scenario, n, cap, budget=budget, seed=seed, objective=objective,
+            done[n] = search(scenario, n, cap, **settings,
                              progress=(lambda d, t, n=n: progress(n, d, t)) if progress
-                             else None)
+                             else None, log=Log(stored.get(n, {}), record))
     else:
-        # fork: the workers inherit the compiled loop and the laws loaded from files
+        # fork: the workers inherit the compiled loop and the laws loaded from files; their
+        # trials come back with their search and are recorded here (one writer)
         with ProcessPoolExecutor(jobs, mp_context=mp.get_context("fork")) as pool:
-            futures = {n: pool.submit(search, scenario, n, cap, budget=budget, seed=seed,
-                                      objective=objective) for n in tasks}
+            futures = {n: pool.submit(_search_with_metrics, scenario, n, cap, settings,
+                                      stored.get(n, {})) for n in tasks}
             for n in futures if progress else ():
                 progress(n, 0, budget)
             for n, fut in futures.items():
-                done[n] = fut.result()
+                done[n], fresh = fut.result()
+                for number, trial, metrics in fresh if record else ():
+                    record(n, number, trial, metrics)
                 if progress:
                     progress(n, budget, budget)
-    return [done.get(n) or search(scenario, n, cap, budget=budget, seed=seed,
-                                  objective=objective) for n in names]
+    return [done.get(n) or search(scenario, n, cap, **settings) for n in names]
+
+
+def _search_with_metrics(scenario, name, cap, settings, stored) -> tuple:
+    """A worker's ``search``: (its result, its new trials as (number, trial, metrics))."""
+    fresh = []
+    found = search(scenario, name, cap, **settings,
+                   log=Log(stored, lambda _n, k, trial, metrics: fresh.append(
+                       (k, trial, metrics))))
+    return found, fresh
 
 
 # ---------------------------------------------------------------------- TOML
