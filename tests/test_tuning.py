@@ -363,10 +363,16 @@ def test_compare_takes_the_tuning_results_into_the_report(tmp_path):
     """`compare --tuning FILE`: the report gets the tuning section (every law's counts,
     hypervolume, tuned point) and the fronts figure; a file that is not a tuning results
     file is one line, exit 2."""
-    tuned = tmp_path / "tune.json"
+    tuned, small = tmp_path / "tune.json", tmp_path / "fronts.json"
     res = CliRunner().invoke(main, ["tune", "paper", "-c", "ctc", "--set", "sim.horizon=1.2",
-                                    "--budget", "8", "--out", str(tuned)])
+                                    "--budget", "8", "--out", str(tuned), "--fronts",
+                                    str(small)])
     assert res.exit_code == 0, res.stderr
+    # --fronts: no trials, the same section and figure data (what `make run` ships)
+    full, compact = fronts.read(tuned), fronts.read(small)
+    assert "trials" not in compact["laws"]["ctc"] and len(full["laws"]["ctc"]["trials"]) == 8
+    assert fronts.section(compact, None) == fronts.section(full, None)
+    assert compact["laws"]["ctc"]["front"] == full["laws"]["ctc"]["front"]
     out = tmp_path / "cmp"
     res = CliRunner().invoke(main, ["compare", "paper", "-c", "ctc,ftnhc-ppc", "--no-gamma",
                                     "--no-robustness", "--set", "sim.horizon=1.2",

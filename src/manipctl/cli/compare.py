@@ -245,6 +245,9 @@ def _comment(text: str) -> str:
                    "(comments, links and mode kept; the letter's law keeps its printed gains).")
 @click.option("--out", "out", type=click.Path(dir_okay=False), default=None,
               help="Write every trial, the fronts and the choice as JSON (atomically).")
+@click.option("--fronts", "fronts_path", type=click.Path(dir_okay=False), default=None,
+              help="Write the fronts, hypervolumes, best-so-far curves and tuned points only "
+                   "(no trials; what compare --tuning reads) as JSON (atomically).")
 @click.option("--jobs", type=int, default=None,
               help="Laws tuned side by side (default: every core; the result does not "
                    "depend on it).")
@@ -258,7 +261,7 @@ def _comment(text: str) -> str:
                    "(manipctl.load_study reads it); the same command with the same DIR "
                    "resumes, running only the trials not stored.")
 def tune_command(scenario, names, laws, overrides, budget, seed, objective, write_path, out,
-                 jobs, batch, store_dir):
+                 fronts_path, jobs, batch, store_dir):
     """Tune the laws' gains on SCENARIO by optimization (Optuna): every law, the letter's
     included, searched over its own declared space with the same budget, under the
     funnel, the torque cap, no chattering and the law's own conditions (see
@@ -276,8 +279,9 @@ def tune_command(scenario, names, laws, overrides, budget, seed, objective, writ
     check_conditions(sc, chosen)
     if write_path:
         io.check_editable(Path(write_path))       # before any tuning
-    if out and Path(out).parent and not Path(out).parent.is_dir():
-        raise ConfigError(f"--out {out}: no such directory {Path(out).parent}")
+    for option, path in (("--out", out), ("--fronts", fronts_path)):
+        if path and Path(path).parent and not Path(path).parent.is_dir():
+            raise ConfigError(f"{option} {path}: no such directory {Path(path).parent}")
     lanes, line = _tune_batch(sc, chosen, budget, batch, store_dir, seed, goal)
     spec = trials.spec_of(sc, chosen, budget, seed, goal.text, lanes)
     store = trials.TrialStore(store_dir, spec) if store_dir else None
@@ -298,9 +302,11 @@ def tune_command(scenario, names, laws, overrides, budget, seed, objective, writ
         if store:
             store.close()
     _print_tuned(sc, tuned, goal, budget, seed, seconds, line, write_path)
+    doc = fronts.document(sc, tuned, goal, budget, seed, seconds, lanes)
     if out:
-        io.write_json(Path(out), fronts.document(sc, tuned, goal, budget, seed, seconds,
-                                                 lanes))
+        io.write_json(Path(out), doc)
+    if fronts_path:
+        io.write_json(Path(fronts_path), fronts.compact(doc))
 
 
 def _tune_batch(sc, names, budget, batch, store_dir, seed, goal) -> tuple:

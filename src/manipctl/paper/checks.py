@@ -115,16 +115,51 @@ def funnel_kept(ev: Evidence) -> Verdict:
                    f"in every Monte Carlo draw and at every sampling rate tried.")
 
 
+#: a peak torque that grows by at least this factor at each halving of dt grows without bound
+UNBOUNDED = 1.5
+
+
+def step_refinement(label: str, refined: list) -> tuple[str, str]:
+    """(the step-refinement column of an a-priori setting that was left, the verdict's
+    sentence on it): the run at dt, dt/2, dt/4 (``robustness.refined``). An exit that stays
+    (within two of the coarse steps) while the peak torque grows by ``UNBOUNDED`` at each
+    halving: the continuous law needs unbounded torque there (the law's limit, not the
+    integrator's); an exit that moves with the step: the integrator's."""
+    if len(refined) < 2:
+        return "", ""
+    exits, peaks = [r["exit"] for r in refined], [r["peak"] for r in refined]
+    steps = ", ".join(f"dt/{round(refined[0]['dt'] / r['dt'])}" if i else "dt"
+                      for i, r in enumerate(refined))
+    column = (f"step refinement ({steps}): exit {' / '.join(g(e) for e in exits)} s, peak "
+              f"|tau| {' / '.join(g(p) for p in peaks)} N m")
+    stays = max(exits) - min(exits) <= 2 * refined[0]["dt"]
+    grows = all(b >= UNBOUNDED * a for a, b in zip(peaks, peaks[1:], strict=False))
+    if stays and grows:
+        return column, (f"at {label} the run leaves the funnel at {g(exits[0])} s whatever "
+                        f"dt ({steps}) while its peak torque grows as dt shrinks "
+                        f"({' -> '.join(g(p) for p in peaks)} N m): the continuous law needs "
+                        f"unbounded torque there")
+    if not stays:
+        return column, (f"at {label} the exit moves with the step ({' -> '.join(map(g, exits))}"
+                        f" s): the integrator's limit, not only the law's")
+    return column, (f"at {label} the exit ({g(exits[0])} s) and the peak torque stay put as "
+                    f"dt shrinks: the law's own result")
+
+
 def prescribed_accuracy(ev: Evidence) -> Verdict:
     """Every specification (rho_T, T_s) tried is met: the run keeps the funnel to the
-    horizon and ends within its own rho_T after its own T_s."""
-    values, failed, unchecked = {}, [], []
+    horizon and ends within its own rho_T after its own T_s. A setting that was left says
+    how its exit and peak torque move with the step (``step_refinement``)."""
+    values, failed, unchecked, notes = {}, [], [], []
     for item in ev.apriori:
         m = item["metrics"]
         label = f"rho_T={item['rho_T']:g}, T_s={item['T_s']:g}"
         err = worst(m.get("max_abs_error_after_Ts"))
+        column, note = step_refinement(label, item.get("refined") or [])
         values[label] = status_text(m) + (f"; max|x1| after T_s {g(err)} rad"
-                                          if math.isfinite(err) else "")
+                                          if math.isfinite(err) else "") + (
+            f"; {column}" if column else "")
+        notes += [note] if note else []
         if m.get("horizon_reached") and not math.isfinite(err):
             unchecked.append(label)
         elif not (kept(m) and err < item["rho_T"]):
@@ -133,7 +168,8 @@ def prescribed_accuracy(ev: Evidence) -> Verdict:
         return Verdict(CAVEAT, values, "no specification was varied (no a-priori runs).")
     if failed:
         return Verdict(FAILS, values, f"{ev.reference} misses the specification it was "
-                       f"given at: {'; '.join(failed)}.")
+                       f"given at: {'; '.join(failed)}."
+                       + (f" Step refinement: {'; '.join(notes)}." if notes else ""))
     if unchecked:
         return Verdict(CAVEAT, values, "met wherever checked; not checked (T_s beyond the "
                        f"horizon): {'; '.join(unchecked)}.")

@@ -95,6 +95,8 @@ def document(scenario, tuned, objective, budget: int, seed: int, seconds: float,
     laws = {t.controller: t.document() for t in tuned}
     for law in laws.values():
         law.update(summary(law, rho_T) if law["trials"] else {})
+        law["best_trial"] = next((t for t in law["trials"] if t["number"] == law["best"]),
+                                 None)
     return {"scenario": scenario.name, "model": scenario.plant.model, "budget": budget,
             "seed": seed, "objective": objective.text, "reference": REFERENCE,
             "rho_T": rho_T, "front_cap": FRONT_CAP,
@@ -102,6 +104,19 @@ def document(scenario, tuned, objective, budget: int, seed: int, seconds: float,
                                       "axes": "(log10(e / rho_T), peak / cap)",
                                       "floor": FLOOR},
             "wall_time_s": seconds, "lanes": lanes, "laws": laws}
+
+
+def compact(doc: dict) -> dict:
+    """``doc`` without the trials (each law's front, hypervolume, best-so-far curve, counts
+    and tuned trial kept): what the report's section and figure read, small enough to
+    ship (``manipctl tune --fronts``)."""
+    return {**doc, "laws": {name: {k: v for k, v in law.items() if k != "trials"}
+                            for name, law in doc["laws"].items()}}
+
+
+def _tuned(law: dict) -> bool:
+    """Whether the law was searched (a law without a space keeps its gains)."""
+    return bool(law.get("evaluations") or law.get("trials"))
 
 
 def figure(doc: dict):
@@ -116,7 +131,7 @@ def figure(doc: dict):
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(figures.WIDTH * 1.6, 3.8),
                                  layout="constrained")
     for name, law in doc["laws"].items():
-        if not law.get("trials"):
+        if not _tuned(law):
             continue
         colour = style.colour(name)
         fr = law.get("front") or []
@@ -134,7 +149,7 @@ def figure(doc: dict):
         ax.axvline(caps[0], color=style.REFERENCE, ls="--", lw=0.8)
         ax.annotate(" cap (largest joint's)", (caps[0], 1), xycoords=("data", "axes fraction"),
                     ha="left", va="top", fontsize=8)
-    none = [n for n, law in doc["laws"].items() if law.get("trials") and not law.get("front")]
+    none = [n for n, law in doc["laws"].items() if _tuned(law) and not law.get("front")]
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(r"peak $|\tau_i|$, worst joint (N m)")
@@ -167,7 +182,7 @@ def read(path) -> dict:
         raise ConfigError(f"--tuning {path}: cannot read a tuning results file "
                           f"({type(err).__name__}: {err})") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("laws"), dict) or any(
-            not isinstance(v, dict) or "hypervolume" not in v and v.get("trials")
+            not isinstance(v, dict) or "hypervolume" not in v and _tuned(v)
             for v in doc["laws"].values()):
         raise ConfigError(f"--tuning {path}: not a tuning results file (manipctl tune --out)")
     return doc
@@ -193,11 +208,12 @@ def section(doc: dict, image: str | None) -> list:
 
     rows = []
     for name, law in doc["laws"].items():
-        if not law.get("trials"):
+        if not _tuned(law):
             rows.append((name, "-", "-", "-", "-", law.get("origin", "")))
             continue
         bad = law.get("infeasible") or {}
-        best = next((t for t in law["trials"] if t["number"] == law.get("best")), None)
+        best = law.get("best_trial") or next(
+            (t for t in law.get("trials", ()) if t["number"] == law.get("best")), None)
         rows.append((name, f"{law['feasible']} of {law['evaluations']}",
                      ", ".join(f"{k} {v}" for k, v in bad.items() if v) or "none",
                      f"{law['hypervolume']:.3g}",

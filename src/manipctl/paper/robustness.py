@@ -12,7 +12,10 @@ For one scenario (one plant model):
   leaves the funnel or diverges is what the funnel claim reports; not for MuJoCo either);
 - ``apriori``    the letter's law for every (rho_T, T_s) of ``APRIORI_RHO_T`` x
   ``APRIORI_T_S``, everything else unchanged (the 'a-priori' claim: the specification is a
-  free choice, so it is checked at several);
+  free choice, so it is checked at several); a setting whose run leaves the funnel (or
+  diverges) is run again at dt/2 and dt/4 (``REFINE``, ``refined``: recorded every step, and
+  cheap, since such a run stops where it leaves): whether its exit and its peak torque move
+  with the step says whether the law or the integrator is at its limit there;
 - ``long_run``   the letter's law over ``LONG_HORIZON`` s (the funnel claim's horizon), at the
   scenario's step and at half of it (``long_run_fine``): the law's adaptive gain, hence its
   loop's bandwidth, grows without bound, and a fixed step resolves it only up to a point, so
@@ -46,6 +49,8 @@ LADDER = (10000.0, 5000.0, 2000.0, 1000.0, 500.0)
 APRIORI_RHO_T = (0.001, 0.01, 0.05)
 APRIORI_T_S = (0.5, 1.0, 2.0)
 LONG_HORIZON = 40.0
+#: the steps (dt / k) an a-priori setting that left the funnel is run at again
+REFINE = (1, 2, 4)
 DRAWS = 100
 RECORD_EVERY = 10
 MONTECARLO_RECORD_EVERY = 100
@@ -137,6 +142,10 @@ def run(scenario, names, reference: str = "ftnhc-ppc", draws: int = DRAWS,
         ladder = dict(sorted(ladder.items(), reverse=True))
         apriori = [{"rho_T": rho_t, "T_s": t_s, "metrics": by_point[len(rates) + i]}
                    for i, (rho_t, t_s) in enumerate(settings)]
+        for item in apriori:
+            if not (item["metrics"].get("status") == "ok"
+                    and item["metrics"].get("horizon_reached")):
+                item["refined"] = refined(scenario, reference, item["rho_T"], item["T_s"])
         long_run, long_fine = by_point[len(points) - 2], by_point[len(points) - 1]
         seconds["reference"] = time.perf_counter() - start
 
@@ -160,6 +169,23 @@ def run(scenario, names, reference: str = "ftnhc-ppc", draws: int = DRAWS,
     return Robustness(sampled=sampled, montecarlo=montecarlo, ladder=ladder, apriori=apriori,
                       long_run=long_run, long_run_fine=long_fine,
                       draws=draws if montecarlo else 0, seconds=seconds)
+
+
+def refined(scenario, reference: str, rho_t: float, t_s: float) -> list[dict]:
+    """The letter's law at the a-priori setting (rho_T, T_s) at dt/k for k of ``REFINE``
+    (nested grids, recorded every step): per step its status, exit (the first instant
+    outside the funnel, or where it stopped) and worst-joint peak |tau| (N m)."""
+    from ..simulation import simulate
+
+    sc = scenario.with_overrides([f"ppf.rho_T={rho_t!r}", f"ppf.T_s={t_s!r}"])
+    out = []
+    for k in REFINE:
+        m = simulate(sc, reference, refine=k, record_every=1).metrics
+        exit_time = m.get("first_violation_time")
+        out.append({"dt": sc.sim.dt / k, "status": m["status"],
+                    "exit": m["final_time"] if exit_time is None else exit_time,
+                    "peak": max(m["max_abs_torque"])})
+    return out
 
 
 def _metrics(row: dict) -> dict:
