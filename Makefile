@@ -16,9 +16,11 @@ install: $(STAMP)
 
 # The paper's study on the embedded default scenario: every controller on the letter's
 # Section IV, the gamma study of Figs. 9-10, and the claim-by-claim report, for the printed
-# and the Euler-Lagrange two-link models (writes runs/paper-compare-<timestamp>/).
+# and the Euler-Lagrange two-link models (writes runs/paper-compare-<timestamp>/), with the
+# shipped tuning run's fronts (`manipctl tune paper --fronts`: read, not re-tuned).
+TUNING := src/manipctl/scenarios/paper-tuning.json
 run: $(STAMP)
-	$(VENV)/bin/manipctl compare paper --models printed,lagrange
+	$(VENV)/bin/manipctl compare paper --models printed,lagrange --tuning $(TUNING)
 
 # ruff, then the import rule (pyproject.toml's [tool.importlinter] contracts)
 lint: $(STAMP)

@@ -189,7 +189,7 @@ def test_the_tuned_point_must_be_converged_at_the_step(paper):
     stiff = {**good, "phi": 0.0}
     assert tuning.step_converged(sc, "ntsm-feng2002", good) == ""
     why = tuning.step_converged(sc, "ntsm-feng2002", stiff)
-    assert why.startswith("not converged at the step: convergence: halving dt")
+    assert why.startswith("not converged at the step over 3 s: convergence: halving dt")
 
     def trial(number, values, error):
         return tuning.Trial(number, values, (error, 50.0), {"funnel": 0.0, "cap": 0.0}, "ok",
@@ -202,3 +202,34 @@ def test_the_tuned_point_must_be_converged_at_the_step(paper):
     assert best.number == 0 and checked[1].violations["step"] > 0 and not checked[1].feasible
     assert checked[1].message == why
     assert tuning.choose(trials_[1:], lambda v: why) == (None, [checked[1]])
+
+
+def test_make_run_shows_the_shipped_tuning_run_of_the_shipped_gains(paper):
+    """`make run` passes the shipped fronts file to compare (the report's fronts figure),
+    and that file is the tuning run whose tuned gains paper.toml ships: every law searched
+    with the same budget, each tuned law's section equal to its tuned gains, the letter's
+    law keeping its printed gains."""
+    import re
+    from pathlib import Path
+
+    from manipctl import controllers
+    from manipctl.paper import fronts
+
+    root = Path(__file__).resolve().parents[1]
+    make = (root / "Makefile").read_text()
+    shipped = re.search(r"^TUNING := (\S+)$", make, re.MULTILINE).group(1)
+    assert re.search(r"^run: .*\n\t.*manipctl compare paper .*--tuning \$\(TUNING\)", make,
+                     re.MULTILINE)
+    doc = fronts.read(root / shipped)
+    assert doc["scenario"] == "paper" and doc["budget"] == tuning.BUDGET
+    searched = [n for n in controllers.names() if controllers.get(n).space is not None]
+    assert set(searched) <= set(doc["laws"])
+    for name in searched:
+        law = doc["laws"][name]
+        assert law["evaluations"] == tuning.BUDGET and "trials" not in law
+        if name == tuning.REFERENCE:
+            assert paper.gains(name).values() != law["gains"]      # printed, not tuned
+        else:
+            assert paper.gains(name).values() == law["gains"], name
+            if law["origin"].startswith("tuned"):
+                assert controllers.get(name).gains_origin == law["origin"], name

@@ -103,7 +103,7 @@ PENALTY = 1e6
 CONSTRAINTS = ("conditions", "funnel", "chattering", "cap")
 #: the tuned point's own constraint: converged at the scenario's step (``step_converged``:
 #: tests/test_controllers.py's criterion), tried on at most STEP_TRIES candidates
-STEP_CHANGE, STEP_Q, STEP_TRIES = 0.02, 1e-4, 8
+STEP_CHANGE, STEP_Q, STEP_TRIES, STEP_HORIZON = 0.02, 1e-4, 8, 3.0
 #: the front is searched up to this multiple of the cap
 FRONT_CAP = 3.0
 
@@ -571,12 +571,19 @@ def choose(trials: list[Trial], check: Callable | None) -> tuple[Trial | None, l
 def step_converged(scenario: Scenario, name: str, values: dict) -> str:
     """"" when the run with ``values`` is converged at the scenario's step (the suite's
     criterion: halving dt moves max|x1| after T_s by under ``STEP_CHANGE`` and q by under
-    ``STEP_Q`` rad, with the same status), else why not (one line)."""
-    rep = convergence_check(with_gains(scenario, name, **values), name)
-    if (rep.status[0] == rep.status[1] and rep.relative_change < STEP_CHANGE
-            and rep.max_state_difference < STEP_Q):
-        return ""
-    return "not converged at the step: " + rep.describe()
+    ``STEP_Q`` rad, with the same status), on the whole horizon and on its first
+    ``STEP_HORIZON`` s (the suite's own check: there the faults' window after T_s weighs
+    most), else why not (one line)."""
+    tuned = with_gains(scenario, name, **values)
+    horizons = [None] + ([STEP_HORIZON] if STEP_HORIZON < scenario.sim.horizon else [])
+    for horizon in horizons:
+        sc = tuned if horizon is None else tuned.with_overrides([f"sim.horizon={horizon!r}"])
+        rep = convergence_check(sc, name)
+        if not (rep.status[0] == rep.status[1] and rep.relative_change < STEP_CHANGE
+                and rep.max_state_difference < STEP_Q):
+            return (f"not converged at the step over {sc.sim.horizon:g} s: "
+                    + rep.describe())
+    return ""
 
 
 def feasible_for_front(t: dict, cap) -> bool:
