@@ -312,7 +312,8 @@ def test_ctc_closed_form_error():
 # ---------------------------------------------------------------------- gains origin
 def test_gains_origin_is_one_field():
     """The origin of every built-in law's shipped gains: 'source' for the letter's laws,
-    'tuned: ...' or 'kept: none of n trials feasible ...' for the searched ones, the design
+    'tuned: ...', 'kept: none of n trials feasible ...' or 'kept: the k best feasible trials
+    ... are not converged at the step' for the searched ones, the design
     rule for the guarded variant (its paper.toml gains are its rule's), and 'scenario' for
     gains set by the user."""
     sc = load("paper")
@@ -324,7 +325,9 @@ def test_gains_origin_is_one_field():
     for name in ("hinf-chen1994", "ntsm-feng2002", "atntsm", "fast-tsm-yu2005",
                  "nftsm-yang2011", "ppc-br2014", "ctc"):
         assert (seen[name].startswith("tuned: NSGA-II front + TPE seed 0, ")
-                or seen[name].startswith("kept: none of 200 trials feasible")), (name, seen[name])
+                or seen[name].startswith("kept: none of 200 trials feasible")
+                or seen[name].startswith("kept: the 8 best feasible trials within the cap are "
+                                         "not converged at the step")), (name, seen[name])
     changed = with_gains(sc, "ctc", kp=30.0)
     assert origin(controllers.resolve("ctc", changed), changed).startswith("scenario")
 

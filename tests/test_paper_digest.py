@@ -6,7 +6,9 @@ letter's scenario (10 s at dt = 1e-4) with the printed and the Euler-Lagrange tw
 model. A refactoring that moves code must leave every bit of t, q, q', tau_n, w, rho, the
 law's state and the final state where it was. (The digest depends on the machine's libm and
 on numba's code generation: on another machine a mismatch with an otherwise passing suite
-means that, not a bug; the agreement tests bound the values themselves.)
+means that, not a bug; the agreement tests bound the values themselves.) A law whose shipped
+gains were tuned since runs here with the gains of that commit (``DIGEST_GAINS``): the
+digest checks the engine's bits, not the choice of gains.
 """
 
 import hashlib
@@ -60,6 +62,12 @@ DIGESTS = {
 }
 
 
+#: the gains of the digests' commit, for the laws that ship tuned gains since
+_SURFACE = {"p": 5, "q": 3, "b": 8.0, "k": 5.0, "b0": 6.749, "b1": 0.0, "b2": 0.08494}
+DIGEST_GAINS = {"ntsm-feng2002": {**_SURFACE, "phi": 0.0005},
+                "atntsm": {**_SURFACE, "epsilon": 0.0005}}
+
+
 def digest(result) -> str:
     h = hashlib.sha256()
     for a in (result.t, result.q, result.dq, result.tau, result.w, result.rho, result.state,
@@ -77,7 +85,9 @@ def scenarios():
 @pytest.mark.parametrize("key", list(DIGESTS))
 def test_the_paper_run_is_bit_identical(scenarios, key):
     model, law = key.split("/")
-    result = manipctl.simulate(scenarios[model], law)
+    sc = scenarios[model].with_overrides(
+        [f"controllers.{law}.{k}={v!r}" for k, v in DIGEST_GAINS.get(law, {}).items()])
+    result = manipctl.simulate(sc, law)
     expected, status = DIGESTS[key]
     assert result.status == status
     assert digest(result) == expected, f"{key}: the trajectory moved"

@@ -45,14 +45,9 @@ from .space import Range, Space
 
 @dataclass(frozen=True)
 class AtntsmGains(SurfaceGains):
-    """``SurfaceGains`` with epsilon, the arctan width (p, q, b, k: this law's own tuned
-    defaults, in the rows ``SurfaceGains`` gives them)."""
+    """``SurfaceGains`` with epsilon, the arctan width."""
 
-    p: int = 13
-    q: int = 7
-    b: float = 17.71
-    k: float = 12.7
-    epsilon: float = 1.435e-05
+    epsilon: float = 0.0005
 
     def __post_init__(self):
         super().__post_init__()
@@ -81,5 +76,6 @@ CONTROLLER = Controller(
     space=Space(ranges={**SURFACE_RANGES, "epsilon": Range(1e-5, 0.05, log=True)},
                 fixed=SURFACE_FIXED, ratios=SURFACE_RATIOS),
     design_rule=design_rule,
-    gains_origin="tuned: NSGA-II front + TPE seed 0, 38 of 200 feasible",
+    gains_origin=("kept: the 8 best feasible trials within the cap are not converged at the "
+                  "step (NSGA-II front + TPE seed 0)"),
 )

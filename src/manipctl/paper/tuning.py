@@ -535,8 +535,9 @@ def search(scenario: Scenario, name: str, cap, *, budget: int = BUDGET, seed: in
                           if step_check else None)
     if best is None:
         stepped = sum("step" in t.violations for t in trials)
-        origin = (f"kept: none of {len(trials)} trials feasible within the cap"
-                  + (f" and converged at the step ({stepped} tried)" if stepped else "")
+        origin = ((f"kept: the {stepped} best feasible trials within the cap are not "
+                   f"converged at the step" if stepped else
+                   f"kept: none of {len(trials)} trials feasible within the cap")
                   + f" ({sampler} seed {seed})")
         values = starts[0]
     else:
