@@ -233,3 +233,8 @@ def test_make_run_shows_the_shipped_tuning_run_of_the_shipped_gains(paper):
             assert paper.gains(name).values() == law["gains"], name
             if law["origin"].startswith("tuned"):
                 assert controllers.get(name).gains_origin == law["origin"], name
+    # the report's row of a law kept by the step check says so (not "none within the cap")
+    rows = {r[0]: r for b in fronts.section(doc, None) if hasattr(b, "rows") for r in b.rows}
+    stepped = [n for n, law in doc["laws"].items()
+               if "not converged at the step" in law.get("origin", "")]
+    assert stepped and all(rows[n][4] == "none converged at the step" for n in stepped)

@@ -218,7 +218,9 @@ def section(doc: dict, image: str | None) -> list:
                      ", ".join(f"{k} {v}" for k, v in bad.items() if v) or "none",
                      f"{law['hypervolume']:.3g}",
                      (f"{best['error']:.3g} rad, {max(best['peak']):.3g} N m"
-                      if best else "none within the cap"), law.get("origin", "")))
+                      if best else "none converged at the step" if "converged at the step"
+                      in law.get("origin", "") else "none within the cap"),
+                     law.get("origin", "")))
     ref = doc["hypervolume_reference"]
     blocks = [Heading("Tuning: each law's trade-off front", 2),
               Para(f"`manipctl tune {doc['scenario']}` on the {doc['model']} plant: "
