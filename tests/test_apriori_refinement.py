@@ -35,6 +35,9 @@ def test_the_verdict_says_which_limit_the_refinement_shows():
     assert "unbounded torque" in law and "unbounded" not in moves + stays
     assert "the integrator's limit" in moves and "the law's own result" in stays
     assert checks.step_refinement("x", []) == ("", "")
+    # runs stopped at their first step: no peak to compare, no sentence, no error
+    column, note = checks.step_refinement("x", _rows([1e-4] * 3, [None] * 3))
+    assert note == "" and column.endswith("peak |tau| - / - / - N m")
     # in the verdict: the column in the values, the sentence in the detail
     item = {"rho_T": 0.001, "T_s": 0.5, "refined": _rows([0.1089] * 3, [1.75e4, 5.6e4, 1.1e5]),
             "metrics": {"status": "left_funnel", "horizon_reached": False,

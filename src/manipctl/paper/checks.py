@@ -128,6 +128,9 @@ def step_refinement(label: str, refined: list) -> tuple[str, str]:
     if len(refined) < 2:
         return "", ""
     exits, peaks = [r["exit"] for r in refined], [r["peak"] for r in refined]
+    if None in exits or None in peaks:        # a run stopped before it recorded a torque
+        return (f"step refinement: exit {' / '.join(g(e) for e in exits)} s, peak |tau| "
+                f"{' / '.join(g(p) for p in peaks)} N m", "")
     steps = ", ".join(f"dt/{round(refined[0]['dt'] / r['dt'])}" if i else "dt"
                       for i, r in enumerate(refined))
     column = (f"step refinement ({steps}): exit {' / '.join(g(e) for e in exits)} s, peak "

@@ -183,7 +183,9 @@ def run(scenario, names, reference: str = "ftnhc-ppc", draws: int = DRAWS,
 def refined(scenario, reference: str, rho_t: float, t_s: float) -> list[dict]:
     """The letter's law at the a-priori setting (rho_T, T_s) at dt/k for k of ``REFINE``
     (nested grids, recorded every step): per step its status, exit (the first instant
-    outside the funnel, or where it stopped) and worst-joint peak |tau| (N m)."""
+    outside the funnel, or where it stopped) and worst-joint peak |tau| (N m; None for a
+    run stopped before it recorded one)."""
+    from ..metrics import worst_joint
     from ..simulation import simulate
 
     sc = scenario.with_overrides([f"ppf.rho_T={rho_t!r}", f"ppf.T_s={t_s!r}"])
@@ -193,7 +195,7 @@ def refined(scenario, reference: str, rho_t: float, t_s: float) -> list[dict]:
         exit_time = m.get("first_violation_time")
         out.append({"dt": sc.sim.dt / k, "status": m["status"],
                     "exit": m["final_time"] if exit_time is None else exit_time,
-                    "peak": max(m["max_abs_torque"])})
+                    "peak": worst_joint(m["max_abs_torque"], missing="none")})
     return out
 
 
