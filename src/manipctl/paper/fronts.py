@@ -84,22 +84,39 @@ def summary(law: dict, rho_T: float) -> dict:
             "evaluations": len(law["trials"]),
             "feasible": sum(bool(t.get("feasible")) for t in law["trials"]),
             "infeasible": {k: sum(t["violations"].get(k, 0) > 0 for t in law["trials"])
-                           for k in ("conditions", "funnel", "chattering", "cap")}}
+                           for k in ("conditions", "funnel", "chattering", "cap", "step")}}
 
 
-def document(scenario, tuned, objective, budget: int, seed: int, seconds: float) -> dict:
-    """The tuning results file: the settings, every law's trials, gains and front."""
+def document(scenario, tuned, objective, budget: int, seed: int, seconds: float,
+             lanes: int | None = None) -> dict:
+    """The tuning results file: the settings (``lanes``: the batch engine's width, None
+    for one run at a time), every law's trials, gains and front."""
     rho_T = float(min(scenario.funnel_table(len(scenario.initial.q))[:, 2]))
     laws = {t.controller: t.document() for t in tuned}
     for law in laws.values():
         law.update(summary(law, rho_T) if law["trials"] else {})
+        law["best_trial"] = next((t for t in law["trials"] if t["number"] == law["best"]),
+                                 None)
     return {"scenario": scenario.name, "model": scenario.plant.model, "budget": budget,
             "seed": seed, "objective": objective.text, "reference": REFERENCE,
             "rho_T": rho_T, "front_cap": FRONT_CAP,
             "hypervolume_reference": {"point": list(REFERENCE_POINT),
                                       "axes": "(log10(e / rho_T), peak / cap)",
                                       "floor": FLOOR},
-            "wall_time_s": seconds, "laws": laws}
+            "wall_time_s": seconds, "lanes": lanes, "laws": laws}
+
+
+def compact(doc: dict) -> dict:
+    """``doc`` without the trials (each law's front, hypervolume, best-so-far curve, counts
+    and tuned trial kept): what the report's section and figure read, small enough to
+    ship (``manipctl tune --fronts``)."""
+    return {**doc, "laws": {name: {k: v for k, v in law.items() if k != "trials"}
+                            for name, law in doc["laws"].items()}}
+
+
+def _tuned(law: dict) -> bool:
+    """Whether the law was searched (a law without a space keeps its gains)."""
+    return bool(law.get("evaluations") or law.get("trials"))
 
 
 def figure(doc: dict):
@@ -114,7 +131,7 @@ def figure(doc: dict):
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(figures.WIDTH * 1.6, 3.8),
                                  layout="constrained")
     for name, law in doc["laws"].items():
-        if not law.get("trials"):
+        if not _tuned(law):
             continue
         colour = style.colour(name)
         fr = law.get("front") or []
@@ -132,7 +149,7 @@ def figure(doc: dict):
         ax.axvline(caps[0], color=style.REFERENCE, ls="--", lw=0.8)
         ax.annotate(" cap (largest joint's)", (caps[0], 1), xycoords=("data", "axes fraction"),
                     ha="left", va="top", fontsize=8)
-    none = [n for n, law in doc["laws"].items() if law.get("trials") and not law.get("front")]
+    none = [n for n, law in doc["laws"].items() if _tuned(law) and not law.get("front")]
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(r"peak $|\tau_i|$, worst joint (N m)")
@@ -165,7 +182,7 @@ def read(path) -> dict:
         raise ConfigError(f"--tuning {path}: cannot read a tuning results file "
                           f"({type(err).__name__}: {err})") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("laws"), dict) or any(
-            not isinstance(v, dict) or "hypervolume" not in v and v.get("trials")
+            not isinstance(v, dict) or "hypervolume" not in v and _tuned(v)
             for v in doc["laws"].values()):
         raise ConfigError(f"--tuning {path}: not a tuning results file (manipctl tune --out)")
     return doc
@@ -191,16 +208,19 @@ def section(doc: dict, image: str | None) -> list:
 
     rows = []
     for name, law in doc["laws"].items():
-        if not law.get("trials"):
+        if not _tuned(law):
             rows.append((name, "-", "-", "-", "-", law.get("origin", "")))
             continue
         bad = law.get("infeasible") or {}
-        best = next((t for t in law["trials"] if t["number"] == law.get("best")), None)
+        best = law.get("best_trial") or next(
+            (t for t in law.get("trials", ()) if t["number"] == law.get("best")), None)
         rows.append((name, f"{law['feasible']} of {law['evaluations']}",
                      ", ".join(f"{k} {v}" for k, v in bad.items() if v) or "none",
                      f"{law['hypervolume']:.3g}",
                      (f"{best['error']:.3g} rad, {max(best['peak']):.3g} N m"
-                      if best else "none within the cap"), law.get("origin", "")))
+                      if best else "none converged at the step" if "converged at the step"
+                      in law.get("origin", "") else "none within the cap"),
+                     law.get("origin", "")))
     ref = doc["hypervolume_reference"]
     blocks = [Heading("Tuning: each law's trade-off front", 2),
               Para(f"`manipctl tune {doc['scenario']}` on the {doc['model']} plant: "
