@@ -95,3 +95,8 @@ def test_a_piecewise_signal_names_itself(monkeypatch):
     lanes, line = batch.batch_choice(vias, ["ftnhc-ppc"], 10_000, 2)
     assert lanes is None
     assert line.startswith("one run at a time: the disturbance is piecewise polynomial")
+
+
+def test_the_line_counts_the_engines_still_to_compile(uncompiled):
+    lanes, line = batch.batch_choice(PAPER, ["ftnhc-ppc", "ctc"], 100, 2)
+    assert lanes is None and "not more than compiling their 2 engines (about 180 s" in line

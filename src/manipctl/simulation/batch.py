@@ -369,8 +369,10 @@ def batch_choice(scenarios, laws, runs: int, workers: int) -> tuple[int | None, 
     batched = sum(batch_s[::workers])      # workers take the longest batches first
     saving = one_by_one - batched
     if saving <= compile_s:
+        todo = sum(1 for eng, _, _ in groups.values() if eng.needs_compiling())
+        engines = "their engine" if todo <= 1 else f"their {todo} engines"
         return None, (f"one run at a time: lock-step batches would save about "
-                      f"{max(saving, 0.0):.0f} s here, not more than compiling their engine "
+                      f"{max(saving, 0.0):.0f} s here, not more than compiling {engines} "
                       f"(about {compile_s:.0f} s; --batch {DEFAULT_LANES} to use them anyway)")
     cost = f", after compiling it (about {compile_s:.0f} s)" if compile_s else ""
     return DEFAULT_LANES, (f"lock-step batches of {DEFAULT_LANES} runs (the vectorized batch "
