@@ -165,6 +165,9 @@ def test_theta_hat_is_shown_everywhere(slotine_li):
     cols = r.to_pandas().columns
     assert {f"theta_hat_{j}" for j in range(1, 5)} <= set(cols)
     assert "theta_hat_5" not in cols
+    # the time series' last row is the state at the horizon, the whole block
+    last = r.to_pandas().iloc[-1]
+    assert [last[f"theta_hat_{j}"] for j in range(1, 5)] == r.final_state[4:8].tolist()
     assert r.metrics["law_state_at_end"]["theta_hat"] == block[-1].tolist()
     fig = figures.law_series([r], "state", "theta_hat")
     shown = [ax for ax in fig.axes if ax.axison]
@@ -231,3 +234,20 @@ def test_a_regressor_law_runs_one_run_at_a_time(slotine_li, monkeypatch):
     monkeypatch.setattr(engines.Engine, "needs_compiling", lambda self: False)
     lanes, line = batch.batch_choice(sc, [slotine_li], 10_000, 2)
     assert lanes is None and "'slotine-li' needs the regressor" in line
+
+
+def test_a_parameters_block_without_the_regressor_runs_one_run_at_a_time(monkeypatch):
+    """A state block as long as the arm's parameters, and no regressor need: the batch
+    engine's lanes are sized by the joints, so such a law runs run by run (it once raised
+    "the arm's parameter count is needed" inside the batch engine), and the line says why."""
+    from manipctl.engine import engines
+    from manipctl.simulation import batch, inputs_for
+
+    law = _law(state=(("theta_hat", "parameters"),), initial_state=("theta0",))
+    sc = load("paper", ["sim.horizon=0.05"])
+    assert not batch.batchable(inputs_for(sc, law))
+    monkeypatch.setattr(engines.Engine, "needs_compiling", lambda self: False)
+    lanes, line = batch.batch_choice(sc, [law], 10_000, 2)
+    assert lanes is None and "'blocks' has a state block as long as the arm's" in line
+    (result,) = batch.simulate_many([sc], law, lanes=8)        # through simulate
+    assert result.status == "ok" and result.state_blocks["theta_hat"].shape[1] == 4

@@ -120,7 +120,8 @@ class SimulationResult:
                "w": np.full(n, np.nan)}
         row.update({name: np.full(n, np.nan) for name in self.law_signals})
         state = y[2 * n:]
-        row.update({name: state[i * n:(i + 1) * n] for i, name in enumerate(self.law.state)})
+        p = self.law.parameters_of_width(n, state.size)       # blocks of any length
+        row.update({name: state[at] for name, at in self.law.blocks(n, p).items()})
         return {k: np.asarray(v, dtype=float).reshape(1, -1) for k, v in row.items()}
 
     def columns(self) -> dict[str, np.ndarray]:

@@ -101,10 +101,12 @@ def unbatchable_signal(inputs: KernelInputs) -> str | None:
 
 def batchable(inputs: KernelInputs) -> bool:
     """Whether the batch engine runs these inputs: a compiled law without a regressor
-    buffer (the batch's lanes have none), and signals of the kinds
+    buffer and without a state block as long as the arm's parameters (the batch's lanes
+    have neither), and signals of the kinds
     its time-signal loops evaluate (a piecewise polynomial, a sampled trajectory's spline,
     is a table of its own per run: such runs go through ``simulate``)."""
     return (inputs.controller.compiled and not inputs.regressor_columns
+            and not inputs.controller.uses_parameters
             and unbatchable_signal(inputs) is None)
 
 
@@ -346,6 +348,10 @@ def batch_choice(scenarios, laws, runs: int, workers: int) -> tuple[int | None, 
             if inputs.regressor_columns:
                 return None, (f"one run at a time: '{c.name}' needs the regressor (the "
                               f"batch engine's lanes have no regressor buffer)")
+            if c.uses_parameters:
+                return None, (f"one run at a time: '{c.name}' has a state block as long as "
+                              f"the arm's parameters (the batch engine's lanes are sized "
+                              f"by the joints)")
             signal = unbatchable_signal(inputs)
             if signal:
                 return None, (f"one run at a time: {signal} is piecewise polynomial (a "
