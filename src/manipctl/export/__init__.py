@@ -12,8 +12,9 @@ in, and a handle per controller instance (``export.csource``: create, reset, ste
 error_index, destroy). Written into a staging folder and renamed into place: nothing
 reaches ``out`` unless the library links and its first command equals the policy's.
 
-Limits (the header says them too): the object code is this machine's CPU's (numba compiles
-for the host), so the library runs on machines of the same architecture and CPU features;
+Limits (the header says them too): the object code is compiled for numba's target CPU (the
+host's, or ``NUMBA_CPU_NAME``: "generic" runs on any CPU of the architecture), so the library
+runs on machines of the same architecture with that CPU's features;
 it needs libm and libc only (``-Wl,-z,defs`` proves it when linking); a handle is one
 thread's at a time; a step allocates nothing. A user's law is bounds-checked on the initial
 state only (the policy's first call), as ``manipctl.policy`` does.

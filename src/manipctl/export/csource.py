@@ -91,8 +91,9 @@ def header(lib: Library) -> str:
  * outside the funnel: enum {p}_status) and writes nothing; a failed step
  * changes nothing (the state stays the last good step's). It never crashes on bad numbers.
  *
- * Limits: the object code is this machine's ({lib.cpu}, {lib.triple}): it runs only
- * where the CPU has the same features. It needs libm and libc only. A handle is used by
+ * Limits: the object code is compiled for CPU {lib.cpu} ({lib.triple}): it runs only
+ * where the CPU has that CPU's features (any CPU of the triple when it is "generic").
+ * It needs libm and libc only. A handle is used by
  * one thread at a time; separate handles share nothing. _step allocates nothing, takes no
  * lock and makes no system call; _create and _destroy allocate and free.
  */
