@@ -15,7 +15,8 @@ For one scenario (one plant model):
   free choice, so it is checked at several); a setting whose run leaves the funnel (or
   diverges) is run again at dt/2 and dt/4 (``REFINE``, ``refined``: recorded every step, and
   cheap, since such a run stops where it leaves): whether its exit and its peak torque move
-  with the step says whether the law or the integrator is at its limit there;
+  with the step says whether the law or the integrator is at its limit there (not for
+  MuJoCo as the plant, which steps its model's own timestep);
 - ``long_run``   the letter's law over ``LONG_HORIZON`` s (the funnel claim's horizon), at the
   scenario's step and at half of it (``long_run_fine``): the law's adaptive gain, hence its
   loop's bandwidth, grows without bound, and a fixed step resolves it only up to a point, so
@@ -147,8 +148,9 @@ def run(scenario, names, reference: str = "ftnhc-ppc", draws: int = DRAWS,
         apriori = [{"rho_T": rho_t, "T_s": t_s, "metrics": by_point[len(rates) + i]}
                    for i, (rho_t, t_s) in enumerate(settings)]
         for item in apriori:
-            if not (item["metrics"].get("status") == "ok"
-                    and item["metrics"].get("horizon_reached")):
+            # MuJoCo as the plant steps its model's own timestep: no refinement there
+            if sampling and not (item["metrics"].get("status") == "ok"
+                                 and item["metrics"].get("horizon_reached")):
                 item["refined"] = refined(scenario, reference, item["rho_T"], item["T_s"])
         long_run, long_fine = by_point[len(points) - 2], by_point[len(points) - 1]
         seconds["reference"] = time.perf_counter() - start
