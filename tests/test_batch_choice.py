@@ -100,3 +100,16 @@ def test_a_piecewise_signal_names_itself(monkeypatch):
 def test_the_line_counts_the_engines_still_to_compile(uncompiled):
     lanes, line = batch.batch_choice(PAPER, ["ftnhc-ppc", "ctc"], 100, 2)
     assert lanes is None and "not more than compiling their 2 engines (about 180 s" in line
+
+
+def test_tunes_line_names_tunes_own_options(uncompiled):
+    """``tune`` takes --batch/--no-batch (flags), not --batch N: its line says those (it
+    once told the user "--batch 32 to use them anyway", which tune refuses)."""
+    from manipctl.paper import tuning
+
+    lanes, line = tuning.batching(PAPER, ["ftnhc-ppc", "ctc"], 200)
+    assert lanes is None and line.endswith("--batch to use them anyway)")
+    assert "--batch 32" not in line and "runs" not in line.split("(")[0]
+    _, line = batch.batch_choice(PAPER, ["ftnhc-ppc"], 10_000, 2,
+                                 words=(f"{tuning.BATCH} trials", "--batch", "--no-batch"))
+    assert f"lock-step batches of {tuning.BATCH} trials" in line and "--no-batch for" in line

@@ -170,14 +170,14 @@ def test_tune_store_on_the_command_line(tmp_path, monkeypatch):
 def test_the_batch_choice_does_not_depend_on_jobs(short, monkeypatch):
     seen = []
 
-    def choice(scenario, laws, runs, workers):
+    def choice(scenario, laws, runs, workers, words):
         seen.append(workers)
-        return 32, "lock-step batches of 32 runs (...)"
+        return 32, f"lock-step batches of {words[0]} (...; {words[2]} for one run at a time)"
 
     monkeypatch.setattr(tuning, "batch_choice", choice)
     lanes, line = tuning.batching(short, ["ctc"], 200)
     assert seen == [1] and lanes == tuning.LANES == 24
-    assert f"batches of {tuning.BATCH} trials" in line
+    assert f"batches of {tuning.BATCH} trials" in line and "--no-batch for one" in line
 
 
 def test_the_tuned_point_must_be_converged_at_the_step(paper):

@@ -71,7 +71,7 @@ from ..errors import ConfigError
 from ..metrics import worst_joint
 from ..scenario import Scenario
 from ..simulation import compile_all, convergence_check, simulate
-from ..simulation.batch import DEFAULT_LANES, batch_choice, simulate_many, width_for
+from ..simulation.batch import batch_choice, simulate_many, width_for
 from .compare import check_conditions, with_gains
 
 REFERENCE = "ftnhc-ppc"
@@ -286,9 +286,9 @@ def batching(scenario: Scenario, names, budget: int) -> tuple[int | None, str]:
     time; the line that says which and why): ``batch_choice`` for ``budget`` runs per law,
     counted on one worker (each law's search is one process: the choice, and with it the
     result's last bits, must not depend on ``--jobs``)."""
-    lanes, line = batch_choice(scenario, list(names), budget, 1)
-    return (LANES if lanes else None), line.replace(f"batches of {DEFAULT_LANES} runs",
-                                                    f"batches of {BATCH} trials")
+    lanes, line = batch_choice(scenario, list(names), budget, 1,
+                               words=(f"{BATCH} trials", "--batch", "--no-batch"))
+    return (LANES if lanes else None), line
 
 
 # ------------------------------------------------------------------- the search

@@ -322,7 +322,12 @@ def compile_all(scenarios, laws, on_compile=None, workers: int | None = None, *,
 SINGLE_S_PER_STEP, LANE_S_PER_STEP = 0.74e-6, 0.22e-6
 
 
-def batch_choice(scenarios, laws, runs: int, workers: int) -> tuple[int | None, str]:
+#: how a study's command line names the batches and the options of ``batch_choice``'s line
+STUDY_WORDS = (f"{DEFAULT_LANES} runs", f"--batch {DEFAULT_LANES}", "--batch 1")
+
+
+def batch_choice(scenarios, laws, runs: int, workers: int,
+                 words: tuple[str, str, str] = STUDY_WORDS) -> tuple[int | None, str]:
     """(lanes, or None for one run at a time; the line that says which and why) for a study
     of ``runs`` runs per law of ``laws`` at each of ``scenarios`` (one scenario, or one per
     grid point of a sweep or a sampling study) on ``workers`` processes: the batch engine
@@ -374,16 +379,16 @@ def batch_choice(scenarios, laws, runs: int, workers: int) -> tuple[int | None, 
                       for _ in range(-(-count // DEFAULT_LANES))), reverse=True)
     batched = sum(batch_s[::workers])      # workers take the longest batches first
     saving = one_by_one - batched
+    size, use, alone = words          # the batch's size and the options, as the caller says
     if saving <= compile_s:
         todo = sum(1 for eng, _, _ in groups.values() if eng.needs_compiling())
         engines = "their engine" if todo <= 1 else f"their {todo} engines"
         return None, (f"one run at a time: lock-step batches would save about "
                       f"{max(saving, 0.0):.0f} s here, not more than compiling {engines} "
-                      f"(about {compile_s:.0f} s; --batch {DEFAULT_LANES} to use them anyway)")
+                      f"(about {compile_s:.0f} s; {use} to use them anyway)")
     cost = f", after compiling it (about {compile_s:.0f} s)" if compile_s else ""
-    return DEFAULT_LANES, (f"lock-step batches of {DEFAULT_LANES} runs (the vectorized batch "
-                           f"engine: about {saving:.0f} s saved{cost}; --batch 1 for one run "
-                           f"at a time)")
+    return DEFAULT_LANES, (f"lock-step batches of {size} (the vectorized batch engine: about "
+                           f"{saving:.0f} s saved{cost}; {alone} for one run at a time)")
 
 
 def lane_bytes(scenario, controller=None, record_every: int | None = None) -> int:
