@@ -30,7 +30,7 @@ nav:
   - The comparison: comparison/report.md
   - Tuning by optimization: tuning.md
   - Studies: studies.md
-  - Batches and the GPU route: gpu.md
+  - Batches and the CUDA kernel: gpu.md
   - Reference trajectories: trajectories.md
   - Writing your own controller: own-controller.md
   - Plants: plants.md

@@ -6,7 +6,7 @@ more imports it through ``require``, which turns a missing module into one line 
 
 Layer: foundation; imports only ``errors``. Used by the modules that need an extra
 (``plants.urdf``, ``plants.mujoco_plant``, ``figures_arm``, ``simulation.mujoco``, ``envs``,
-``studies.executor``, ``verification``, ``paper.tuning``).
+``studies.executor``, ``verification``, ``paper.tuning``, ``simulation.cuda``).
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ EXTRAS = {
     "report": "report.html's zoomable figures need it",
     "docs": "the documentation site needs it",
     "tune": "manipctl tune needs it",
+    "gpu": "--device cuda needs it",
 }
 
 

@@ -95,6 +95,39 @@ def with_batch(spec, batch, jobs, resumed: bool = False):
     return dataclasses.replace(spec, batch=lanes), line
 
 
+device_option = click.option(
+    "--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True,
+    help="cuda: every run a CUDA thread on the GPU (the gpu extra; see docs/gpu.md).")
+
+
+def with_device(spec, device, batch, jobs, scheduler, chunk):
+    """(``spec``, jobs, chunk) for ``--device``: unchanged for the CPU; for cuda the runs as
+    CUDA threads in one process (launches of up to ``simulation.cuda.DEFAULT_LAUNCH`` runs),
+    after checking, before anything is written, that the gpu extra, a CUDA driver and a GPU
+    are there and that every law can run on it (each a one-line error)."""
+    import dataclasses
+
+    if device != "cuda":
+        return spec, jobs, chunk
+    from ..simulation import cuda, inputs_for
+
+    for option, given in (("--batch", batch), ("--scheduler", scheduler)):
+        if given is not None:
+            raise ConfigError(f"{option}: not with --device cuda (every run is a thread of "
+                              f"the GPU, in this process)")
+    if jobs not in (None, 1):
+        raise ConfigError(f"--jobs {jobs}: --device cuda runs in one process (the GPU's "
+                          f"threads are its workers)")
+    cuda.check_available()
+    scenario, _, _ = spec.build(0)
+    for law in spec.controllers:
+        line = cuda.refusal(scenario, inputs_for(scenario, law, record=False))
+        if line:
+            raise ConfigError(line)
+    size = chunk or min(max(spec.n_runs, 1), cuda.DEFAULT_LAUNCH)
+    return dataclasses.replace(spec, device="cuda", batch=0), 1, size
+
+
 class Terminated(KeyboardInterrupt):
     """SIGTERM, handled as Ctrl-C is."""
 
@@ -315,8 +348,9 @@ def sampling_command(scenario, rates, controllers, runs, seed, overrides, out, b
 @set_option
 @study_out_option
 @batch_option
+@device_option
 @execution_options
-def montecarlo_command(scenario, runs, seed, controllers, overrides, out, batch, jobs,
+def montecarlo_command(scenario, runs, seed, controllers, overrides, out, batch, device, jobs,
                        scheduler, resume, overwrite, chunk, record_every, no_figures, laws,
                        print_as):
     """Monte Carlo over the distributions the scenario declares in [montecarlo]."""
@@ -332,7 +366,8 @@ def montecarlo_command(scenario, runs, seed, controllers, overrides, out, batch,
         load_laws(laws)
         spec = builders.montecarlo(scenario, overrides, runs=runs, seed=seed,
                                    controllers=controllers, record_every=record_every)
-    spec, chosen = with_batch(spec, batch, jobs, resumed)
+    spec, jobs, chunk = with_device(spec, device, batch, jobs, scheduler, chunk)
+    spec, chosen = (spec, None) if device == "cuda" else with_batch(spec, batch, jobs, resumed)
     directory, summary = _execute(spec, out, resume, overwrite, jobs, scheduler, chunk,
                                   no_figures, command)
     if chosen:

@@ -12,6 +12,8 @@
 - ``sampled``: plants stepped between the samples of a policy (or an agent)
 - ``mujoco``: MuJoCo as the plant, in its own integrator (the ``mujoco`` extra)
 - ``batch``: many runs of one shape in lock-step (``simulate_many``)
+- ``cuda``: many runs as CUDA threads, one per run (``cuda.simulate_many_cuda``, the ``gpu``
+  extra; imported by its users, not re-exported: numba-cuda is optional)
 
 This facade re-exports what the layers above use; the submodules import each other, never
 this facade.

@@ -21,7 +21,7 @@ the CPU batch's vmath, so the same bound is expected (metrics within 1e-9 relati
 ``simulate`` over the paper's 10 s) but it was not measured on a GPU (docs/gpu.md). In the
 simulator a run's arithmetic is the CPU's own (tests/test_cuda.py).
 
-Layer: simulation (imports ``errors``, ``kernels``, ``plants`` and the drivers
+Layer: simulation (imports ``errors``, ``extras``, ``kernels``, ``plants`` and the drivers
 ``inputs``, ``loop`` and ``bounds`` beside it). Used by ``studies``.
 """
 
@@ -34,14 +34,13 @@ import time
 import numpy as np
 
 from ..errors import ConfigError
+from ..extras import MissingExtra
 from ..kernels import bundles, jit
 from ..plants.kinds import kind_of
 from .bounds import unchecked
 from .inputs import KernelInputs, inputs_for
 from .loop import loop_arguments, result_of, run
 
-#: the extra that installs numba-cuda (and NVVM, libdevice, the CUDA runtime)
-EXTRA = "pip install 'manipctl[gpu]'"
 #: threads per block (a multiple of the warp's 32; small, as each thread holds a whole
 #: closed loop's registers)
 THREADS = 64
@@ -54,18 +53,20 @@ def simulated() -> bool:
     return os.environ.get("NUMBA_ENABLE_CUDASIM", "0") not in ("", "0")
 
 
-def unavailable(option: str = "--device cuda") -> str | None:
+def unavailable(option: str = "--device cuda", driver=None) -> str | None:
     """One line naming what a run on the GPU lacks (the extra, the CUDA driver, a GPU),
-    or None when it can run (on a GPU, or in numba's CUDA simulator)."""
+    or None when it can run (on a GPU, or in numba's CUDA simulator). ``driver``: numba-cuda's
+    driver object (default: its own; a stand-in for the tests)."""
     if importlib.util.find_spec("numba_cuda") is None:
-        return f"{option}: numba-cuda is not installed ({EXTRA})"
+        return str(MissingExtra("gpu", "numba-cuda"))   # "... --device cuda needs it: pip ..."
     if simulated():
         return None
     try:
-        from numba.cuda.cudadrv.driver import driver
         from numba.cuda.cudadrv.error import CudaSupportError
+        if driver is None:
+            from numba.cuda.cudadrv.driver import driver
     except ImportError as err:                # a broken install of the extra
-        return f"{option}: numba-cuda cannot be imported ({err}; {EXTRA})"
+        return f"{option}: {MissingExtra('gpu', 'numba-cuda', str(err))}"
     try:
         available = driver.is_available
     except CudaSupportError as err:
@@ -75,7 +76,7 @@ def unavailable(option: str = "--device cuda") -> str | None:
     if not available:
         first = next((line.strip(" :") for line in reason.splitlines() if line.strip(" :")
                       and "Error at driver init" not in line), "no detail")
-        if "cannot be found" in first or "libcuda" in first:
+        if "cannot be found" in first:
             return (f"{option}: no CUDA driver on this machine (libcuda, which comes with "
                     f"the NVIDIA driver, was not found)")
         return f"{option}: the CUDA driver found no usable GPU ({first})"
@@ -205,6 +206,22 @@ def launch(kern, stacked: tuple, steps: np.ndarray) -> tuple[np.ndarray, ...]:
             dcarry.fcarry.copy_to_host(), drec.rows.copy_to_host())
 
 
+def run_bytes(args: tuple) -> int:
+    """The device memory one run takes: its arrays (``loop_arguments``; the record most)."""
+    return sum(v.nbytes for v in _leaves(args) if isinstance(v, np.ndarray))
+
+
+def launch_fit(per_run: int, launch_size: int = DEFAULT_LAUNCH) -> int:
+    """How many runs of ``per_run`` bytes go to the device in one launch: at most
+    ``launch_size``, and no more than half the GPU's free memory holds."""
+    if simulated():
+        return launch_size
+    from numba import cuda
+
+    free, _ = cuda.current_context().get_memory_info()
+    return max(1, min(launch_size, int(0.5 * free // max(per_run, 1))))
+
+
 # ---------------------------------------------------------------------- the entry
 def refusal(scenario, inputs: KernelInputs) -> str | None:
     """Why a run cannot go to the device (one line), or None: a MuJoCo plant, a Python law."""
@@ -221,7 +238,8 @@ def simulate_many_cuda(scenarios, controller=None, *, record_every: int | None =
                        launch_size: int = DEFAULT_LAUNCH, on_compile=None) -> list:
     """Simulate every scenario of ``scenarios`` with ``controller`` (default: each one's
     own; a list gives one per scenario) as CUDA threads, one thread per run, at most
-    ``launch_size`` runs a launch; one ``SimulationResult`` per scenario, in order, as
+    ``launch_size`` runs a launch (fewer where half the GPU's free memory holds fewer:
+    ``launch_fit``); one ``SimulationResult`` per scenario, in order, as
     ``simulate`` returns it (the launch's wall time shared among its runs). A run the device
     cannot take (``refusal``) is a ``ConfigError`` naming why, before anything runs."""
     check_available()
@@ -250,8 +268,9 @@ def simulate_many_cuda(scenarios, controller=None, *, record_every: int | None =
             run(scenarios[i0], inputs_for(scenarios[i0], laws[i0],
                                           record_every=first.every), on_compile=on_compile)
         kern = kernel_for(first.controller, kind_of(first.actual))
-        for start in range(0, len(members), launch_size):
-            part = members[start:start + launch_size]
+        size = launch_fit(run_bytes(members[0][2]), launch_size)
+        for start in range(0, len(members), size):
+            part = members[start:start + size]
             stacked = stack_runs([args for _, _, args in part])
             steps = np.array([x.grid.size - 1 for _, x, _ in part], np.int64)
             began = time.perf_counter()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import base64
 import copy
+import functools
 import json
 import math
 import time
@@ -46,6 +47,7 @@ class StudySpec:
     record_every: int = 20
     laws: tuple[str, ...] = ()         # the source of every law loaded by --law (shipped)
     batch: int = 0                     # runs per lock-step batch (simulation.batch); 0: one by one
+    device: str = "cpu"                # "cuda": the runs as CUDA threads (simulation.cuda)
 
     # ------------------------------------------------------------------ laws
     def load_laws(self) -> None:
@@ -306,13 +308,12 @@ def simulate_runs(spec: StudySpec, runs) -> list[tuple[dict, object | None, obje
         out.append((row, scenario, time.perf_counter() - start))
     built = [(row, scenario) for row, scenario, _ in out if scenario is not None]
     results: dict[int, object] = {}
-    if spec.batch and built:
-        from ..simulation import simulate_many
-
+    simulate_many = _many(spec)
+    if simulate_many and built:
         start = time.perf_counter()
         try:
             many = simulate_many([sc for _, sc in built], [r["controller"] for r, _ in built],
-                                 record_every=spec.record_every, lanes=spec.batch)
+                                 record_every=spec.record_every)
         except Exception:  # noqa: BLE001 - one run's failure: each on its own, below
             many = None
         if many is not None:
@@ -328,12 +329,9 @@ def simulate_runs(spec: StudySpec, runs) -> list[tuple[dict, object | None, obje
                 if row["run"] in results:
                     result, share = results[row["run"]]
                     start -= share
-                elif spec.batch:    # alone: the one lane of a batch of the study's
-                    from ..simulation import simulate_many  # width (the same bits)
-
-                    result = simulate_many([scenario], row["controller"],
-                                           record_every=spec.record_every,
-                                           lanes=spec.batch)[0]
+                elif simulate_many:  # alone: the one lane of a batch of the study's
+                    result = simulate_many([scenario], row["controller"],  # width (the
+                                           record_every=spec.record_every)[0]  # same bits)
                 else:
                     result = simulate(scenario, row["controller"],
                                       record_every=spec.record_every)
@@ -348,6 +346,20 @@ def simulate_runs(spec: StudySpec, runs) -> list[tuple[dict, object | None, obje
         row["wall_s"] = build_s
         finished.append((row, scenario, result))
     return finished
+
+
+def _many(spec: StudySpec):
+    """What runs ``spec``'s runs together: CUDA threads (``device`` "cuda"), the CPU's
+    lock-step batches of ``spec.batch`` lanes, or None (one run at a time)."""
+    if spec.device == "cuda":
+        from ..simulation.cuda import simulate_many_cuda
+
+        return simulate_many_cuda
+    if spec.batch:
+        from ..simulation import simulate_many
+
+        return functools.partial(simulate_many, lanes=spec.batch)
+    return None
 
 
 def _build(spec: StudySpec, run: int) -> tuple[dict, object | None]:
