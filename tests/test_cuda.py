@@ -211,6 +211,74 @@ def test_the_kernel_compiles_for_an_h100(monkeypatch):
     assert "0 bytes spill stores" in done.stderr
 
 
+GAPS_SOURCE = """
+import sys
+import types as pytypes
+import numpy as np
+from numba import cuda, types
+from numba.cuda import dispatcher
+
+# np.round is an overload, compiled as a device function: a stand-in device answers cc 9.0
+dispatcher.get_current_device = lambda: pytypes.SimpleNamespace(compute_capability=(9, 0))
+
+def k(a):
+    i = cuda.grid(1)
+    x = a[i]
+    a[i] = (np.sqrt(x) + np.exp(x) + np.abs(x) + np.sign(x) + np.copysign(x, -1.0)
+            + np.round(x) + (1.0 if np.isfinite(x) else 0.0))
+
+def compile_it():
+    return cuda.compile_ptx(k, (types.float64[::1],), cc=(9, 0))[0]
+
+if sys.argv[1] == "install":
+    from manipctl.kernels import cuda_math
+    cuda_math.install()
+try:
+    ptx = compile_it()
+except Exception as err:
+    print("failed:", type(err).__name__)
+else:
+    print("compiled:", "sqrt.rn.f64" in ptx, "cvt.rni.f64.f64" in ptx)
+"""
+
+
+@pytest.mark.skipif(gpu.simulated(), reason="NUMBA_ENABLE_CUDASIM is set: no device compiler")
+@pytest.mark.skipif(not _nvvm(), reason="no NVVM (the gpu extra's nvidia-cuda-nvcc-cu12)")
+def test_cuda_math_fills_numba_cudas_gaps():
+    """A kernel with the loop's scalar NumPy functions does not compile with numba-cuda
+    alone (no device loop for np.sqrt, ...; np.round as an intrinsic NVVM rejects) and does
+    after ``cuda_math.install`` (each in a fresh process: the install is process-wide, and
+    numba-cuda keeps what it compiled of np.round before it)."""
+    def compiled(mode):
+        done = subprocess.run([sys.executable, "-c", GAPS_SOURCE, mode], capture_output=True,
+                              text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-3000:]
+        return done.stdout.strip().splitlines()[-1]
+
+    assert compiled("alone").startswith("failed:")              # the gap this module fills
+    assert compiled("install") == "compiled: True True"
+
+
+def test_cuda_math_keeps_numpys_semantics():
+    """Each device implementation, run on the host, is NumPy's function on floats:
+    NaN, infinities and signed zeros included (where Python's math does not raise) (``np.round``'s replacement, libdevice's rint,
+    runs on a device only)."""
+    from manipctl.kernels import cuda_math
+
+    xs = [0.0, -0.0, 1.5, -2.5, 3.0, 1e-300, -1e300, np.inf, -np.inf, np.nan]
+    for ufunc, (fn, nin) in cuda_math.SCALAR.items():
+        for x in xs:
+            args = (x,) if nin == 1 else (x, -1.0)
+            want = ufunc(*args)
+            try:
+                got = fn(*args)
+            except (ValueError, OverflowError):   # Python's math raises where libdevice
+                continue                          # (and NumPy) give NaN or inf
+
+            assert (np.isnan(want) and np.isnan(got)) or (
+                want == got and np.signbit(want) == np.signbit(got)), (ufunc, x, got)
+
+
 def _nvcc_ptxas():
     try:
         import nvidia.cuda_nvcc as nvcc

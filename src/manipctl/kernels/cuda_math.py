@@ -8,7 +8,7 @@ closed loop's kernels use all of them (a law's ``np.sqrt``, the quantizer's ``np
 so ``install`` adds the missing loops, each the ``math`` function numba-cuda already maps to
 libdevice (``math.sqrt`` to ``__nv_sqrt``, ``math.exp`` to ``__nv_exp``, ...), and points
 ``np.round`` at libdevice's ``__nv_rint`` (round half to even, as NumPy's). The functions
-keep NumPy's semantics on floats (``np.sign`` of NaN is NaN, of +-0 is +-0); nothing of the
+keep NumPy's semantics on floats (``np.sign`` of NaN is NaN, of -0.0 is +0.0); nothing of the
 kernels' source changes.
 
 Imports: numba-cuda only. Used by ``manipctl.simulation.cuda`` before it compiles a kernel
@@ -25,7 +25,7 @@ def _sign(x):
         return 1.0
     if x < 0.0:
         return -1.0
-    return x                       # +-0 and NaN as NumPy's
+    return x if x != x else 0.0    # NaN stays NaN; NumPy's sign of -0.0 is +0.0
 
 
 #: the ufunc -> (its scalar implementation on floats, number of inputs)
