@@ -1,7 +1,9 @@
-"""Metrics of a closed-loop run: plain functions of recorded arrays, plus ``compute``.
+"""Metrics of a closed-loop run: ``compute`` (the metrics dictionary), plus the record's
+L2 series and the plain functions the laws' own metrics use.
 
-Per joint where it applies. Integrals use the rectangle rule on the record grid (every
-step by default). Definitions:
+Per joint where it applies. The tracking, torque and L2 metrics are counted by the loop at
+every step (``kernels.online``: the one definition, whatever the record keeps); integrals
+use the rectangle rule on the step grid. Definitions:
 
 - errors after T_s: max and RMS of |x1_i| for t >= T_s (the funnel's final width is rho_T);
 - funnel margin: min over t of rho_i(t) - |x1_i(t)|;
@@ -17,7 +19,7 @@ step by default). Definitions:
   metrics (``Controller.metrics``, under "law": for the letter's laws its L2 ratio of
   z = [w1 x1; w2 xi] against gamma and the Lemma-1 bound).
 
-Layer: foundation (pure numpy): imports nothing of manipctl. Used by ``result``, ``figures``,
+Layer: foundation (numpy): imports nothing of manipctl. Used by ``result``, ``figures``,
 ``output``, the laws' own metrics (``ftnhc_ppc``), the studies and the paper.
 """
 
@@ -36,45 +38,6 @@ def weights(t: np.ndarray, t_end: float) -> np.ndarray:
 
 def after(t: np.ndarray, t_from: float) -> np.ndarray:
     return t >= t_from - 1e-12
-
-
-def max_abs(x: np.ndarray, mask: np.ndarray) -> list:
-    if not mask.any():
-        return [None] * x.shape[1]
-    return np.max(np.abs(x[mask]), axis=0).tolist()
-
-
-def rms(x: np.ndarray, w: np.ndarray, mask: np.ndarray) -> list:
-    if not mask.any() or w[mask].sum() <= 0:
-        return [None] * x.shape[1]
-    return np.sqrt(np.sum(w[mask, None] * x[mask] ** 2, axis=0) / w[mask].sum()).tolist()
-
-
-def settling_time(t: np.ndarray, e: np.ndarray, band: float) -> list:
-    """First instant after which |e_i| <= band for the rest of the record (None if never)."""
-    out = []
-    for i in range(e.shape[1]):
-        outside = np.nonzero(np.abs(e[:, i]) > band)[0]
-        if outside.size == 0:
-            out.append(float(t[0]) if t.size else None)
-        elif outside[-1] + 1 < t.size:
-            out.append(float(t[outside[-1] + 1]))
-        else:
-            out.append(None)
-    return out
-
-
-def overshoot(e: np.ndarray) -> list:
-    """max(0, max_t -sgn(e_i(0)) e_i(t)): excursion past zero opposite to the initial error."""
-    if not e.shape[0]:
-        return [None] * e.shape[1]
-    sign = np.sign(e[0])
-    sign[sign == 0] = 1.0
-    return np.maximum(0.0, np.max(-sign * e, axis=0)).tolist()
-
-
-def total_variation(x: np.ndarray) -> np.ndarray:
-    return np.sum(np.abs(np.diff(x, axis=0)), axis=0) if x.shape[0] > 1 else np.zeros(x.shape[1])
 
 
 def cumulative_energy(w_t: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -165,30 +128,20 @@ def series(result) -> dict[str, np.ndarray]:
 
 
 def compute(result) -> dict:
-    """The metrics dictionary of one run (the keys of metrics.json)."""
+    """The metrics dictionary of one run (the keys of metrics.json): the loop's online
+    metrics (``result.online``, counted at every step), the run's status and events, and
+    the law's own metrics (from the record)."""
     s = result.scenario
-    t, e, tau = result.t, result.e, result.tau
-    n = e.shape[1]
-    t_s = s.settle_time()
-    l2 = result.l2
-    wt, z_sq = l2.weights, l2.z_sq
-    ratio = l2.series["l2_ratio"]
-    late = after(t, t_s)
-    margin = result.rho - np.abs(e)
-    tv = total_variation(tau)
+    t = result.t
+    n = result.dof
+    on = result.online
+    tv = np.asarray(on["torque_total_variation"])
     duration = max(result.final_time - (t[0] if t.size else 0.0), 1e-300)
-    final_ratio = float(ratio[-1]) if ratio.size and np.isfinite(ratio[-1]) else None
     tv_rate = (tv / duration).tolist()
     chattering = bool(np.max(tv / duration) > s.metrics.chatter_tv_rate) if n else False
-    onsets = fault_onsets(s)
-    if onsets:
-        window = (t >= onsets[-1] - 1e-12) & (t < onsets[-1] + FAULT_WINDOW)
-        fault_window = max_abs(e, window)
-    else:
-        fault_window = [None] * n
+    margins = on["min_funnel_margin_per_joint"]
     reached = result.horizon_reached
-    law_state = {name: block[-1].tolist() if t.size else None
-                 for name, block in result.state_blocks.items()}
+    law_state = {name: block.tolist() for name, block in end_state(result).items()}
     gain = result.law.adaptive_gain
     out = {
         "status": result.status,
@@ -197,30 +150,28 @@ def compute(result) -> dict:
         "first_violation_time": (result.first_violation or {}).get("time"),
         "first_violation": result.first_violation,
         "funnel_kept": result.status == "ok",
-        "max_abs_error_after_Ts": max_abs(e, late),
-        "rms_error_after_Ts": rms(e, wt, late),
-        "max_abs_error": max_abs(e, np.ones(t.size, bool)),
-        "min_funnel_margin": float(np.min(margin)) if t.size else None,
-        "min_funnel_margin_per_joint": np.min(margin, axis=0).tolist() if t.size else None,
+        "max_abs_error_after_Ts": on["max_abs_error_after_Ts"],
+        "rms_error_after_Ts": on["rms_error_after_Ts"],
+        "max_abs_error": on["max_abs_error"],
+        "min_funnel_margin": min(margins) if None not in margins else None,
+        "min_funnel_margin_per_joint": margins if None not in margins else None,
         # a run that stopped has no settling time: it might have left the band again
-        "settling_time": (settling_time(t, e, s.metrics.settling_band) if reached
-                          else [None] * n),
+        "settling_time": on["settling_time"] if reached else [None] * n,
         "settling_band": s.metrics.settling_band,
-        "overshoot": overshoot(e),
-        "max_abs_torque": max_abs(tau, np.ones(t.size, bool)),
-        "peak_torque_time": peak_time(t, tau),
-        "rms_torque": rms(tau, wt, np.ones(t.size, bool)),
-        "control_energy": np.sum(wt[:, None] * tau**2, axis=0).tolist(),
+        "overshoot": on["overshoot"],
+        "max_abs_torque": on["max_abs_torque"],
+        "peak_torque_time": on["peak_torque_time"],
+        "rms_torque": on["rms_torque"],
+        "control_energy": on["control_energy"],
         "torque_total_variation": tv.tolist(),
         "torque_tv_rate": tv_rate,
         "chattering": chattering,
         "performance_vector": PERFORMANCE_VECTOR,
-        "l2_gain_ratio": final_ratio,
-        "z_rms": float(np.sqrt(np.sum(wt * z_sq) / wt.sum())) if wt.sum() > 0 else None,
-        "z_rms_after_Ts": (float(np.sqrt(np.sum(wt[late] * z_sq[late]) / wt[late].sum()))
-                           if late.any() and wt[late].sum() > 0 else None),
-        "fault_onsets": onsets,
-        "max_abs_error_fault_window": fault_window,
+        "l2_gain_ratio": on["l2_gain_ratio"],
+        "z_rms": on["z_rms"],
+        "z_rms_after_Ts": on["z_rms_after_Ts"],
+        "fault_onsets": fault_onsets(s),
+        "max_abs_error_fault_window": on["max_abs_error_fault_window"],
         "law_state_at_end": law_state,
         "adaptive_gain": gain,
         "final_adaptive_gain": law_state.get(gain) if gain else None,
@@ -235,11 +186,13 @@ def compute(result) -> dict:
     return out
 
 
-def peak_time(t: np.ndarray, x: np.ndarray) -> list:
-    """Per joint, the first record instant of the peak |x_i| (None without records)."""
-    if not t.size:
-        return [None] * x.shape[1]
-    return [float(t[i]) for i in np.argmax(np.abs(x), axis=0)]
+def end_state(result) -> dict[str, np.ndarray]:
+    """The law's state blocks where the run ended (at the horizon, or where it stopped):
+    the loop's final state, not the last record row (which a study keeps every 20th step)."""
+    n = result.dof
+    state = np.asarray(result.final_state)[2 * n:]
+    p = result.law.parameters_of_width(n, state.size)
+    return {name: state[at] for name, at in result.law.blocks(n, p).items()}
 
 
 def worst_joint(values, *, missing: str) -> float | None:

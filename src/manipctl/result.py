@@ -39,6 +39,7 @@ class SimulationResult:
     steps_done: int
     dt: float
     wall_time: float
+    online: dict                     # the metrics counted at every step (kernels.online)
     loop: str = "compiled"           # "compiled" | "python"
     models: tuple = ()               # the (actual, nominal) PlantModels that ran
 

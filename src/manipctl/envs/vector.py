@@ -40,7 +40,7 @@ import numpy as np
 
 from .. import engine
 from ..extras import require
-from ..kernels.bundles import Carry
+from ..kernels.bundles import Carry, Record
 from ..kernels.loop import Work
 from ..plants.kinds import kind_of
 from ..simulation.loop import new_carry, new_workspace
@@ -108,9 +108,12 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
         work = self._fresh_work
         self._work = Work(**{name: tuple(_stacked(b, copies) for b in a) if name == "trig"
                              else _stacked(a, copies) for name, a in work._asdict().items()})
-        # one record row per copy: the vector environment keeps no record
-        self._rows = np.zeros((copies, 1, plant.rows.shape[1]))
-        self._every = np.int64(inputs.grid.size)
+        # one record row per copy: the vector environment keeps no record (its copies'
+        # metrics are counted and never read)
+        width = plant.rows.shape[1]
+        self._record = Record(np.zeros((copies, 1, width)), np.int64(inputs.grid.size),
+                              np.zeros((copies, width)),
+                              _stacked(plant.record.metrics, copies), inputs.metric_constants)
         space = single.action_space
         self._task = vector_step.Task(
             plant.sample_steps.astype(np.int64), inputs.grid, inputs.noise,
@@ -165,8 +168,8 @@ class TrackingVectorEnv(gymnasium.vector.VectorEnv):
 
     # ------------------------------------------------------------------ the copies
     def _call(self, actions, todo, begin, end, slice_=0) -> None:
-        self._step_fn(*self._bundles[slice_], self._carry, self._work, self._rows,
-                      self._every, self._task, self._base, begin, end, actions, todo,
+        self._step_fn(*self._bundles[slice_], self._carry, self._work, self._record,
+                      self._task, self._base, begin, end, actions, todo,
                       self._j, self._ended, self._last, *self._out)
 
     def _run(self, actions, todo) -> None:

@@ -135,7 +135,7 @@ def base_sample(base, i, t, q, v, sample_step, counters, fcarry):
     return False
 
 
-def step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, end,
+def step(plants, ctrl, sig, sched, carry, work, rec, task, base, begin, end,
          actions, todo, j, ended, last, obs, rewards, terminated, truncated, times, status, tau):
     """Copies [begin, end) one step on, as ``todo`` says of each: STEP it with its
     action, observe it at t = 0 (RESET: the caller reset its buffers), or SKIP it. Per
@@ -192,7 +192,7 @@ def step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, 
             hold(task, base, i, a, held)
             wk = work
             run(plants, ctrl, sig, sched, Carry(y, held, counters, fcarry),
-                Record(rows[i], every),
+                Record(rec.rows[i], rec.every, rec.row[i], rec.metrics[i], rec.constants),
                 Work(wk.stages[i], wk.yt[i], wk.slots[i], wk.vec[i], wk.mat[i],
                      wk.scratch[i], wk.ds[i], wk.law_signals[i],
                      (wk.trig[0][i], wk.trig[1][i], wk.trig[2][i], wk.trig[3][i]),
@@ -263,9 +263,9 @@ def source(loop_module: str, title: str) -> str:
         f"from {loop_module} import run as _run", "",
         "_step = _vector_step.bind(template, run=_run, policy_step=_policy_step).step", "", "",
         '@njit(_nrt=False, nogil=True, cache=True, error_model="numpy")',
-        "def step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, end,",
+        "def step(plants, ctrl, sig, sched, carry, work, rec, task, base, begin, end,",
         "         actions, todo, j, ended, last, obs, rewards, terminated, truncated,",
         "         times, status, tau):",
-        "    _step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, end,",
+        "    _step(plants, ctrl, sig, sched, carry, work, rec, task, base, begin, end,",
         "          actions, todo, j, ended, last, obs, rewards, terminated, truncated,",
         "          times, status, tau)", ""])

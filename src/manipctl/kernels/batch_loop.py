@@ -67,7 +67,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from . import bundles, loop, step
+from . import bundles, loop, online, step
 from .batch_signals import T_ROWS
 from .jit import batch_routine, kernel, rebind
 from .lanes import lane1, lane2, lane3
@@ -102,7 +102,9 @@ Schedule = namedtuple("Schedule", ["t", "steps", "flags", "sample_period", "nois
                                    "quantization", "delay", "tau_limit"])
 #: y (2N + M, B), held ((2 + K) * N, B), counters (N_COUNTERS, B), fcarry (N_FCARRY, B)
 Carry = bundles.Carry
-#: the record rows (rows * width, B) and how often a step is recorded
+#: the record rows (rows * width, B), how often a step is recorded, the step's row (width,
+#: B), the metric accumulators (``online.size(N)``, B) and their constants
+#: (``len(online.CONSTANTS)``, B)
 Record = bundles.Record
 #: loop.Work's buffers, one column per lane (stages 4 (2N + M), slots 3 * 8 * N, vec 14 N,
 #: mat 5 N N, scratch S N, ds M, law_signals K N, trig 4 tables (rows * 8)), the step times
@@ -356,18 +358,37 @@ def _funnel_events(sched, carry, work, k, lanes):
 
 
 def record_lanes(plants, sched, carry, rec, work, k):
-    rows = rec.rows
+    """The record row of step k of every running lane (``loop.record``), kept in the
+    record at the steps it keeps."""
+    rows, row = rec.rows, rec.row
     lanes = LANES
     width = loop.N_RECORD_BLOCKS * N + K * N + M
+    keep = k % rec.every == 0
     rec_k = k // rec.every
     yt = work.yt
     for b in range(lanes):
         if _live(carry.counters, sched.steps, k, b):
-            record(_lane_plants(plants, b, lanes),
-                   lane2(rows, 0, b, lanes, rows.shape[0] // width, width), rec_k,
+            lrow = lane1(row, 0, b, lanes, width)
+            record(_lane_plants(plants, b, lanes), lrow,
                    lane1(yt, 0, b, lanes, N), lane1(yt, N, b, lanes, N),
                    lane1(yt, 2 * N, b, lanes, M), SAMPLED, _lane_held(carry, b, lanes),
                    _lane_work(work, b, lanes))
+            if keep:
+                kept = lane1(rows, rec_k * width, b, lanes, width)
+                for i in range(width):
+                    kept[i] = lrow[i]
+
+
+@batch_routine
+def commit_lanes(sched, carry, rec, k, n):
+    """Step k of every lane still running after it (not stopped at the funnel, not
+    diverged) into its metrics (``online.commit`` of its record row)."""
+    row, acc, consts, t = rec.row, rec.metrics, rec.constants, sched.t
+    lanes = row.shape[1]
+    for b in range(lanes):
+        if carry.counters[C_STATUS, b] == OK and k < sched.steps[b]:
+            online.commit(acc[:, b], consts[:, b], row[:, b], n, k, t[k, b],
+                          t[k + 1, b] - t[k, b])
 
 
 def _divergence_events(sched, carry, work, k, lanes):
@@ -396,10 +417,11 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end, stop_bel
             check = st == 0 or USES_FUNNEL
             if stage_lanes(plants, ctrl, sched, carry, work, k, st, check) > 0:
                 _funnel_events(sched, carry, work, k, lanes)
-            if st == 0 and k % rec.every == 0:
+            if st == 0:
                 record_lanes(plants, sched, carry, rec, work, k)
         if update_lanes(sched, carry, work, k) > 0:
             _divergence_events(sched, carry, work, k, lanes)
+        commit_lanes(sched, carry, rec, k, N)
         if count_live(sched, carry, k + 1) <= stop_below:
             return k + 1
     return k_end

@@ -40,7 +40,9 @@ The closed loop
                and the additive fault, and the funnel table (``signals``, ``funnel``)
 ``Schedule``   the step grid, its per-step flags, the sampled-data settings
 ``Carry``      everything a run carries from one call to the next (chunked runs)
-``Record``     the record array and how often a step is recorded
+``Record``     the record array and how often a step is recorded; the current step's row
+               (built at every step), the run's metric accumulator and its constants
+               (``online``: the metrics count every step, whatever the record keeps)
 """
 
 from collections import namedtuple
@@ -59,7 +61,7 @@ Signals = namedtuple("Signals", ["reference", "disturbance", "effectiveness", "a
 Schedule = namedtuple("Schedule", ["t", "flags", "sample_period", "noise", "quantization",
                                    "delay", "tau_limit"])
 Carry = namedtuple("Carry", ["y", "held", "counters", "fcarry"])
-Record = namedtuple("Record", ["rows", "every"])
+Record = namedtuple("Record", ["rows", "every", "row", "metrics", "constants"])
 
 # Controller.needs bits: nominal terms beyond H0 and b0 that the loop computes for a law
 NEEDS_CORIOLIS = 1

@@ -29,15 +29,18 @@ the caller may run it in chunks with the same buffers.
 The record (one row per ``Record.every`` steps, at the step start) is laid out by
 ``record_layout``: blocks of n columns q, q', q_d, q_d', tau_n (commanded), w (the lumped
 disturbance of eq. (2)), rho, then the law's k recorded signals, then its m state values.
+The row is built at every step (``Record.row``) and, once the step is taken, committed to
+the run's metrics (``online.commit``): the metrics do not depend on how often a row is
+kept.
 
 The step's bookkeeping and formulas (the carry's layout, the step flags, the re-sync of the
 trig tables, the RK4 update, the divergence test, the events) are ``kernels.step``'s, shared
 with the lock-step batch loop (the drivers import them from there); the signal terms and the
 funnel are those of ``kernels.signals`` and ``kernels.funnel``.
 
-Imports: numpy and ``kernels`` (bundles, funnel, jit, linalg, signals, step) only. Used by the
-engines ``manipctl.engine`` generates (``bind``), ``kernels.batch_loop``, ``kernels.policy``
-and the drivers (``manipctl.simulation`` and its siblings: the constants, ``workspace``,
+Imports: numpy and ``kernels`` (bundles, funnel, jit, linalg, online, signals, step) only.
+Used by the engines ``manipctl.engine`` generates (``bind``), ``kernels.batch_loop``,
+``kernels.policy`` and the drivers (``manipctl.simulation`` and its siblings: the constants, ``workspace``,
 ``record_layout``; the template bound in Python for a Python law).
 """
 
@@ -46,10 +49,21 @@ from collections import namedtuple
 
 import numpy as np
 
-from . import funnel, signals
+from . import funnel, online, signals
 from .bundles import NEEDS_CORIOLIS, NEEDS_GRAVITY, LawInput, LawOutput, Scratch
 from .jit import kernel, rebind
 from .linalg import cholesky_solve
+from .online import (  # the record's blocks: laid out where the metrics read them
+    N_RECORD_BLOCKS,
+    R_DQ,
+    R_DQD,
+    R_QD,
+    R_RHO,
+    R_TAU,
+    R_W,
+    RECORD_BLOCKS,
+    R_Q,
+)
 from .step import (  # the carry, the flags and the step's formulas, for the drivers too
     C_SAMPLE,
     C_STEP,
@@ -77,10 +91,6 @@ from .vmath import clamp
 S_QR, S_VR, S_AR, S_D, S_L, S_TBAR, S_RHO, S_DRHO = range(8)
 N_SIGNAL_ROWS = 8
 
-# the record: blocks of n columns, then the law's signals, then its state
-RECORD_BLOCKS = ("q", "dq", "q_ref", "dq_ref", "tau", "w", "rho")
-R_Q, R_DQ, R_QD, R_DQD, R_TAU, R_W, R_RHO = range(len(RECORD_BLOCKS))
-N_RECORD_BLOCKS = len(RECORD_BLOCKS)
 
 
 @kernel
@@ -258,8 +268,10 @@ def stage(plants, ctrl, t, q, v, s, stages, st, sampled, slots, j, check_funnel,
     return outside
 
 
-def record(plants, rows, rec_k, q, v, s, sampled, held, work):
-    """Row ``rec_k`` of the record, from what stage 0 of the step left in the buffers.
+def record(plants, row, q, v, s, sampled, held, work):
+    """The step's record ``row`` (its start: ``record_layout``), from what stage 0 of the
+    step left in the buffers: built at every step, for the metrics (``online.commit``),
+    and kept in the record at the steps it keeps.
 
     Kept out of ``stage`` so that the stage is compiled once, not once with and once
     without recording (the copy then crowds the instruction cache)."""
@@ -278,19 +290,19 @@ def record(plants, rows, rec_k, q, v, s, sampled, held, work):
         rhs[i] = tau_n[i] - b0[i]
     cholesky_solve(h0, rhs, mat[M_CHOL], tmp)
     for i in range(n):
-        rows[rec_k, R_Q * n + i] = q[i]
-        rows[rec_k, R_DQ * n + i] = v[i]
-        rows[rec_k, R_QD * n + i] = vec[V_QR, i]
-        rows[rec_k, R_DQD * n + i] = vec[V_VR, i]
-        rows[rec_k, R_TAU * n + i] = tau_n[i]
-        rows[rec_k, R_W * n + i] = qdd[i] - tmp[i]
-        rows[rec_k, R_RHO * n + i] = vec[V_RHO, i]
+        row[R_Q * n + i] = q[i]
+        row[R_DQ * n + i] = v[i]
+        row[R_QD * n + i] = vec[V_QR, i]
+        row[R_DQD * n + i] = vec[V_VR, i]
+        row[R_TAU * n + i] = tau_n[i]
+        row[R_W * n + i] = qdd[i] - tmp[i]
+        row[R_RHO * n + i] = vec[V_RHO, i]
     signals_at, state_at = record_columns(n, k)
     for r in range(k):
         for i in range(n):
-            rows[rec_k, signals_at + r * n + i] = law_signals[r, i]
+            row[signals_at + r * n + i] = law_signals[r, i]
     for i in range(s.size):
-        rows[rec_k, state_at + i] = s[i]
+        row[state_at + i] = s[i]
 
 
 def sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
@@ -404,8 +416,11 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
                 if ctrl.uses_funnel:
                     event(counters, fcarry, LEFT_FUNNEL, k, bad, x1, rho[bad])
                     return
-            if recording and st == 0:
-                record(plants, rec.rows, rec_k, yq, yv, ys, sampled, held, work)
+            if st == 0:
+                record(plants, rec.row, yq, yv, ys, sampled, held, work)
+                if recording:
+                    for i in range(rec.row.size):
+                        rec.rows[rec_k, i] = rec.row[i]
         blown = -1
         for i in range(size):
             y[i] = rk4_update(y[i], hk, stages[0, i], stages[1, i], stages[2, i], stages[3, i])
@@ -416,3 +431,4 @@ def advance(plants, ctrl, sig, sched, carry, rec, work, k_begin, k_end):
             event(counters, fcarry, DIVERGED, k, divergence_joint(blown, vec[V_TAU]), np.nan,
                   np.nan)
             return
+        online.commit(rec.metrics, rec.constants, rec.row, n, k, t0, hk)   # the step counts

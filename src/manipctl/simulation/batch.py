@@ -44,7 +44,7 @@ import numpy as np
 from .. import engine
 from ..errors import ConfigError
 from ..kernels import batch_loop as kbatch
-from ..kernels import bundles, signals
+from ..kernels import bundles, online, signals
 from ..kernels import loop as kloop
 from ..kernels import step as kstep
 from ..kernels.signals import CHANNEL, KIND
@@ -117,12 +117,14 @@ def _stack(columns: list[np.ndarray], dtype=np.float64) -> np.ndarray:
 
 @dataclass
 class Lane:
-    """What a finished lane leaves: its carry (status, events, final state) and record."""
+    """What a finished lane leaves: its carry (status, events, final state), record and
+    metric accumulator."""
 
     counters: np.ndarray
     fcarry: np.ndarray
     y: np.ndarray
     rows: np.ndarray
+    metrics: np.ndarray
 
 
 class Batch:
@@ -175,6 +177,9 @@ class Batch:
             "counters": np.zeros((kstep.N_COUNTERS, lanes), np.int64),
             "fcarry": np.full((kstep.N_FCARRY, lanes), np.nan),
             "rows": np.zeros((-(-k_max // every) * self.width, lanes)),
+            "row": np.zeros((self.width, lanes)),
+            "metrics": _stack([online.blank(n) for _ in src]),
+            "metric_constants": _stack([x.metric_constants for x in src]),
         }
         for name in TABLES:
             a[name] = _stack([x.signals[name] for x in src])
@@ -198,7 +203,8 @@ class Batch:
         sched = kbatch.Schedule(a["t"], a["steps"], a["flags"], a["sample_period"], a["noise"],
                                 a["quantization"], a["delay"], a["tau_limit"])
         carry = kbatch.Carry(a["y"], a["held"], a["counters"], a["fcarry"])
-        rec = kbatch.Record(a["rows"], np.int64(self.every))
+        rec = kbatch.Record(a["rows"], np.int64(self.every), a["row"], a["metrics"],
+                            a["metric_constants"])
         work = kbatch.Work(**{f: a[f"work_{f}"] for f in kbatch.Work._fields if f != "trig"},
                            trig=tuple(a[f"trig_{t}"] for t in TABLES))
         return plants, kbatch.Law(a["gains"]), sig, sched, carry, rec, work
@@ -221,14 +227,17 @@ class Batch:
         a = self.arrays
         rows_shape = (-1, self.width)
         return [Lane(a["counters"][:, b].copy(), a["fcarry"][:, b].copy(), a["y"][:, b].copy(),
-                     a["rows"][:, b].reshape(rows_shape)) for b in range(len(self.inputs))], wall
+                     a["rows"][:, b].reshape(rows_shape), a["metrics"][:, b].copy())
+                for b in range(len(self.inputs))], wall
 
     def results(self, scenarios, on_compile=None) -> list:
         """The runs' ``SimulationResult``s (``scenarios[i]`` is the scenario of run i)."""
         lanes, wall = self.run(on_compile)
         share = wall / len(self.inputs)
         return [result_of(scenario, inputs, bundles.Carry(lane.y, None, lane.counters,
-                                                          lane.fcarry), lane.rows, share)
+                                                          lane.fcarry),
+                          bundles.Record(lane.rows, self.every, None, lane.metrics,
+                                         inputs.metric_constants), share)
                 for scenario, inputs, lane in zip(scenarios, self.inputs, lanes, strict=True)]
 
 

@@ -6,8 +6,8 @@ noise as arrays (``KernelInputs``): each driver (the compiled and interpreted lo
 policy, the sampled-data plants, the batch) starts from them, and what they hold (the
 models, the law) travels with the run up to its result.
 
-Layer: simulation (imports ``controllers``, ``plants``, ``scenario``, ``errors`` and
-``kernels``). Used by the other drivers of ``simulation``.
+Layer: simulation (imports ``controllers``, ``plants``, ``scenario``, ``errors``,
+``metrics`` and ``kernels``). Used by the other drivers of ``simulation``.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import controllers, plants
+from .. import controllers, metrics, plants
 from ..errors import ConfigError
-from ..kernels import bundles
+from ..kernels import bundles, online
 from ..kernels import step as kstep
 from ..plants import access
 from ..plants.kinds import kind_of
@@ -100,6 +100,7 @@ class KernelInputs:
     tau_limit: np.ndarray
     y0: np.ndarray
     every: int                        # the record interval in steps
+    metric_constants: np.ndarray      # what the metrics count as late, settled, faulted
 
     @property
     def controller(self) -> controllers.Controller:
@@ -205,4 +206,14 @@ def inputs_for(scenario: Scenario, controller=None, *, refine: int = 1,
         funnel=scenario.funnel_table(n), signals=scenario.signal_tables(n),
         grid=grid, step_flags=step_flags, sample_period=sample_period,
         noise=np.ascontiguousarray(noise), quantization=quantization,
-        delay=int(cfg.delay_samples), tau_limit=tau_limit, y0=y0, every=every)
+        delay=int(cfg.delay_samples), tau_limit=tau_limit, y0=y0, every=every,
+        metric_constants=metric_constants(scenario))
+
+
+def metric_constants(scenario: Scenario) -> np.ndarray:
+    """The constants of a run's online metrics (``kernels.online.constants``): T_s, the
+    settling band, the fault window after the last fault's onset, the weights of z."""
+    onsets = metrics.fault_onsets(scenario)
+    return online.constants(scenario.settle_time(), scenario.metrics.settling_band,
+                            onsets[-1] if onsets else None, metrics.FAULT_WINDOW,
+                            scenario.metrics.performance_weights)

@@ -23,7 +23,7 @@ import numpy as np
 from .. import engine
 from ..controllers import BUILTIN
 from ..errors import ConfigError, ManipctlError
-from ..kernels import bundles, funnel, signals
+from ..kernels import bundles, funnel, online, signals
 from ..kernels import loop as kloop
 from ..kernels import step as kstep
 from ..plants.kinds import kind_of
@@ -143,7 +143,6 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
     ctrl = inputs.controller
     n_steps = inputs.grid.size - 1
     _, _, _, _, carry, record, work = buffers = loop_arguments(inputs, 0)
-    rows = record.rows
 
     checking = ctrl.compiled and lawcheck.unchecked(ctrl)
     if ctrl.compiled:
@@ -197,7 +196,7 @@ def run(scenario: Scenario, inputs: KernelInputs, *,
     wall = time.perf_counter() - start
     if checking:
         lawcheck.passed(ctrl)
-    return result_of(scenario, inputs, carry, rows, wall)
+    return result_of(scenario, inputs, carry, record, wall)
 
 
 def out_of_bounds(err: Exception, ctrl, inputs: KernelInputs, carry,
@@ -262,7 +261,14 @@ def loop_arguments(inputs: KernelInputs, address: int) -> tuple:
     width = kloop.record_layout(n, k, inputs.state_size)[2]
     rows = np.empty((max(n_rec, 1), width))      # the kernel writes every row kept
     return (*inputs.bundles(address), new_carry(inputs.y0, n, k),
-            bundles.Record(rows, np.int64(every)), new_workspace(inputs))
+            new_record(inputs, rows), new_workspace(inputs))
+
+
+def new_record(inputs: KernelInputs, rows: np.ndarray) -> bundles.Record:
+    """A fresh ``Record`` for a run of ``inputs`` into ``rows``: the step's row, and the
+    metrics, blank."""
+    return bundles.Record(rows, np.int64(inputs.every), np.zeros(rows.shape[1]),
+                          online.blank(inputs.actual.dof), inputs.metric_constants)
 
 
 def loop_parts(scenarios, laws) -> list:
@@ -286,11 +292,12 @@ def loop_parts(scenarios, laws) -> list:
     return parts
 
 
-def result_of(scenario, inputs: KernelInputs, carry, rows, wall: float,
+def result_of(scenario, inputs: KernelInputs, carry, record: bundles.Record, wall: float,
               loop: str | None = None) -> SimulationResult:
     """The ``SimulationResult`` of a run from what its loop left: the ``Carry`` (status,
-    events, final state) and the record rows; ``loop`` names the loop (default: compiled
-    or python, by the law)."""
+    events, final state) and the ``Record`` (its rows and metrics); ``loop`` names the
+    loop (default: compiled or python, by the law)."""
+    rows = record.rows
     counters, fcarry = carry.counters, carry.fcarry
     ctrl = inputs.controller
     n = inputs.actual.dof
@@ -339,6 +346,7 @@ def result_of(scenario, inputs: KernelInputs, carry, rows, wall: float,
         event=(first if status == "left_funnel" and stop is None else stop),
         stopped_at=stop, first_violation=first,
         steps=n_steps, steps_done=done, dt=float(np.max(np.diff(inputs.grid))),
+        online=online.decode(record.metrics, n, inputs.grid),
         wall_time=wall, loop=loop or ("compiled" if ctrl.compiled else "python"),
         models=(inputs.actual, inputs.nominal))
 

@@ -22,7 +22,9 @@ w = q''_mujoco - H0^-1 (tau_n - C0 q' - G0) (q'' of the step from ``data.qacc``:
 start-of-step acceleration for Euler), rho, the law's signals and state. A run stops where
 the compiled loop stops it: a barrier law with its measured error outside the funnel at
 a sample, or the arm outside it at a step start ("left_funnel"); a state beyond 1e8 or
-MuJoCo's own bad-acceleration reset ("diverged"). ``result.loop`` is "mujoco".
+MuJoCo's own bad-acceleration reset ("diverged"). ``result.loop`` is "mujoco". As in the
+compiled loop, the row is built at every step and, once the step is taken, counted in the
+run's metrics (``kernels.online.commit``), whatever the record keeps.
 
 Layer: simulation (imports ``plants``, ``extras``, ``errors``, ``kernels`` and the drivers
 ``inputs``, ``policy`` and ``sampled`` beside it). Used by ``simulation.runs`` (when a
@@ -40,6 +42,7 @@ from ..errors import ConfigError
 from ..extras import require
 from ..kernels import funnel as kfunnel
 from ..kernels import loop as kloop
+from ..kernels import online
 from ..kernels import signals as ksignals
 from ..kernels import step as kstep
 from ..plants import mujoco_plant
@@ -161,8 +164,7 @@ class MujocoPlant(SampledPlant):
                 return
             d.qfrc_applied[dof] = force
             mujoco.mj_step(m, d)
-            if k % self.every == 0:
-                self._record(k // self.every, y, q, v, d.qacc[dof], command)
+            self._row(y, q, v, d.qacc[dof], command)
             # MuJoCo resets the data on a bad position, velocity or acceleration (and steps
             # on from the reset: the clock can still match): its warning counts survive it
             now = sum(int(d.warning[w].number) for w in bad_state)
@@ -172,12 +174,16 @@ class MujocoPlant(SampledPlant):
                 kstep.event.py_func(c.counters, c.fcarry, kstep.DIVERGED, k,
                                      int(np.argmax(np.abs(v))), np.nan, np.nan)
                 return
+            rec = self.record                  # the step is taken: it counts, and is kept
+            online.commit(rec.metrics, rec.constants, rec.row, n, k, t, h)
+            if k % self.every == 0:
+                rec.rows[k // self.every] = rec.row
         y[:n], y[n:2 * n] = d.qpos[qpos], d.qvel[dof]
 
-    def _record(self, r, y, q, v, qacc, command):
-        """Row r of the record: the step start's state, the step's q'' (see the module
+    def _row(self, y, q, v, qacc, command):
+        """The step's record row: the step start's state, the step's q'' (see the module
         docstring)."""
-        n, row = self.n, self.rows[r]
+        n, row = self.n, self.record.row
         b0 = np.zeros(n)
         self._dynamics(self._nominal, q, v, self._h0, b0)
         w = qacc - np.linalg.solve(self._h0, command - b0)

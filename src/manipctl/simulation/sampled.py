@@ -33,11 +33,10 @@ from dataclasses import replace
 import numpy as np
 
 from .. import engine
-from ..kernels import bundles
 from ..kernels import loop as kloop
 from ..kernels import step as kstep
 from .inputs import prepare
-from .loop import new_carry, new_workspace, result_of
+from .loop import new_carry, new_record, new_workspace, result_of
 from .policy import LeftFunnel, funnel_at, reference_at
 
 
@@ -67,6 +66,7 @@ class SampledPlant:
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         self.carry = new_carry(self.inputs.y0, self.n, self.k)
+        self.record = new_record(self.inputs, self.rows)
         self.samples_done = 0
         self.wall = 0.0
 
@@ -148,7 +148,7 @@ class SampledPlant:
 
     def result(self, loop: str):
         """The run so far as a ``SimulationResult`` (``loop`` names the engine)."""
-        return result_of(self.scenario, self.inputs, self.carry, self.rows, self.wall, loop)
+        return result_of(self.scenario, self.inputs, self.carry, self.record, self.wall, loop)
 
 
 class CompiledPlant(SampledPlant):
@@ -179,14 +179,13 @@ class CompiledPlant(SampledPlant):
     def reset(self) -> None:
         super().reset()
         self._work = new_workspace(self.inputs)
-        self._record = bundles.Record(self.rows, np.int64(self.every))
 
     def _integrate(self, k0, k1):
         if not self._bundles:           # the stand-in's address: compiled by now
             plants_b, ctrl_b, sig_b, sched_b = self.inputs.bundles(engine.stand_in_address())
             self._bundles = (plants_b, ctrl_b._replace(uses_funnel=self.stops), sig_b, sched_b)
         plants_b, ctrl_b, sig_b, sched_b = self._bundles
-        self._engine.run(plants_b, ctrl_b, sig_b, sched_b, self.carry, self._record,
+        self._engine.run(plants_b, ctrl_b, sig_b, sched_b, self.carry, self.record,
                          self._work, np.int64(k0), np.int64(k1))
 
 
