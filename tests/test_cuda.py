@@ -260,9 +260,9 @@ def test_cuda_math_fills_numba_cudas_gaps():
 
 
 def test_cuda_math_keeps_numpys_semantics():
-    """Each device implementation, run on the host, is NumPy's function on floats:
-    NaN, infinities and signed zeros included (where Python's math does not raise) (``np.round``'s replacement, libdevice's rint,
-    runs on a device only)."""
+    """Each device implementation, run on the host, is NumPy's function on floats: NaN,
+    infinities and signed zeros included, where Python's math does not raise (``np.round``'s
+    replacement, libdevice's rint, runs on a device only)."""
     from manipctl.kernels import cuda_math
 
     xs = [0.0, -0.0, 1.5, -2.5, 3.0, 1e-300, -1e300, np.inf, -np.inf, np.nan]

@@ -67,7 +67,8 @@ def lane_bundles(plants, ctrl, sig, sched, carry, rec, work, b):
     """Run b's bundles (``loop.advance``'s arguments) from the lane-stacked ones: each
     array's last index b, the scalars that differ per run (sample period, delay) read at
     b, those the runs share (the plants' headers, the law's kind, funnel use and needs, the
-    record interval) as they are."""
+    record interval) as they are. The record's metric accumulator is run b's too: the
+    metrics count every step on the device as on the CPU (``kernels.online``)."""
     pa, pn = plants.actual, plants.nominal
     lp = bundles.Plants(bundles.Plant(pa.header, pa.params[..., b], pa.ws[..., b]),
                         bundles.Plant(pn.header, pn.params[..., b], pn.ws[..., b]))
@@ -79,7 +80,8 @@ def lane_bundles(plants, ctrl, sig, sched, carry, rec, work, b):
                            sched.tau_limit[..., b])
     lca = bundles.Carry(carry.y[..., b], carry.held[..., b], carry.counters[..., b],
                         carry.fcarry[..., b])
-    lr = bundles.Record(rec.rows[..., b], rec.every)
+    lr = bundles.Record(rec.rows[..., b], rec.every, rec.row[..., b], rec.metrics[..., b],
+                        rec.constants[..., b])
     ref, dist, loe, add = work.trig
     lw = loop.Work(stages=work.stages[..., b], yt=work.yt[..., b], slots=work.slots[..., b],
                    vec=work.vec[..., b], mat=work.mat[..., b], scratch=work.scratch[..., b],

@@ -149,7 +149,8 @@ def stack_runs(args: list[tuple]) -> tuple:
     """The bundles of the runs ``args`` (``loop_arguments`` of each, one shape) as one set
     of bundles whose arrays have a last axis of one entry per run (``cuda_loop.lane_bundles``
     reads run b's at index b): the headers, the law's kind, funnel use and needs and the
-    record interval shared, the sample period and the delay one per run."""
+    record interval shared, the sample period and the delay one per run (and the record's
+    row, metric accumulator and metric constants, ``kernels.online``, like every array)."""
     plants = [a[0] for a in args]
     ctrl, sig, sched, carry, rec, work = (
         [a[i] for a in args] for i in range(1, 7))
@@ -176,7 +177,9 @@ def stack_runs(args: list[tuple]) -> tuple:
                                  for f in work[0]._fields})
     return (bundles.Plants(plant("actual"), plant("nominal")), law,
             fields(sig, bundles.Signals), schedule, fields(carry, bundles.Carry),
-            bundles.Record(_stack([r.rows for r in rec]), rec[0].every), workspace)
+            bundles.Record(_stack([r.rows for r in rec]), rec[0].every,
+                           _stack([r.row for r in rec]), _stack([r.metrics for r in rec]),
+                           _stack([r.constants for r in rec])), workspace)
 
 
 def _device(bundle, to_device):
@@ -188,7 +191,7 @@ def _device(bundle, to_device):
 
 def launch(kern, stacked: tuple, steps: np.ndarray) -> tuple[np.ndarray, ...]:
     """Every run of ``stacked`` (``stack_runs``) to its end in one launch of ``kern``:
-    (y, counters, fcarry, rows) of every run, back on the host."""
+    (y, counters, fcarry, rows, metrics) of every run, back on the host."""
     from numba import cuda
 
     *_, carry, rec, _ = stacked
@@ -197,13 +200,14 @@ def launch(kern, stacked: tuple, steps: np.ndarray) -> tuple[np.ndarray, ...]:
     k_end = np.int64(int(steps.max()))
     if simulated():                      # the simulator runs on the host arrays themselves
         kern[blocks, THREADS](*stacked, steps, np.int64(0), k_end)
-        return carry.y, carry.counters, carry.fcarry, rec.rows
+        return carry.y, carry.counters, carry.fcarry, rec.rows, rec.metrics
     on_device = [_device(b, cuda.to_device) for b in stacked]
     kern[blocks, THREADS](*on_device, cuda.to_device(steps), np.int64(0), k_end)
     cuda.synchronize()
     dcarry, drec = on_device[4], on_device[5]
     return (dcarry.y.copy_to_host(), dcarry.counters.copy_to_host(),
-            dcarry.fcarry.copy_to_host(), drec.rows.copy_to_host())
+            dcarry.fcarry.copy_to_host(), drec.rows.copy_to_host(),
+            drec.metrics.copy_to_host())
 
 
 def run_bytes(args: tuple) -> int:
@@ -274,11 +278,13 @@ def simulate_many_cuda(scenarios, controller=None, *, record_every: int | None =
             stacked = stack_runs([args for _, _, args in part])
             steps = np.array([x.grid.size - 1 for _, x, _ in part], np.int64)
             began = time.perf_counter()
-            y, counters, fcarry, rows = launch(kern, stacked, steps)
+            y, counters, fcarry, rows, acc = launch(kern, stacked, steps)
             share = (time.perf_counter() - began) / len(part)
+            every = stacked[5].every
             for b, (i, inputs, _) in enumerate(part):
                 carry = bundles.Carry(y[..., b].copy(), None, counters[..., b].copy(),
                                       fcarry[..., b].copy())
-                results[i] = result_of(scenarios[i], inputs, carry, rows[..., b].copy(),
-                                       share, loop="cuda")
+                record = bundles.Record(rows[..., b].copy(), every, None, acc[..., b].copy(),
+                                        None)
+                results[i] = result_of(scenarios[i], inputs, carry, record, share, loop="cuda")
     return results
