@@ -269,7 +269,8 @@ def test_cuda_math_keeps_numpys_semantics():
     for ufunc, (fn, nin) in cuda_math.SCALAR.items():
         for x in xs:
             args = (x,) if nin == 1 else (x, -1.0)
-            want = ufunc(*args)
+            with np.errstate(invalid="ignore"):
+                want = ufunc(*args)
             try:
                 got = fn(*args)
             except (ValueError, OverflowError):   # Python's math raises where libdevice
