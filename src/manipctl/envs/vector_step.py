@@ -91,15 +91,9 @@ def observe(task, t, q, v, obs):
 def measure(task, y, j, obs):
     """q, q' as measured at sample j into obs[:2n] (noise row j, then the encoder steps),
     or the true state where the task is exact."""
-    n2 = obs.size // 7 * 2
-    for i in range(n2):
-        x = y[i]
-        if not task.exact:
-            x += task.noise[j, i]
-            s = task.quantization[i]
-            if s > 0.0:
-                x = np.round(x / s) * s
-        obs[i] = x
+    for i in range(obs.size // 7 * 2):
+        obs[i] = y[i] if task.exact else kstep.measured(y[i], task.noise[j, i],
+                                                         task.quantization[i])
 
 
 def _unbound(*args):

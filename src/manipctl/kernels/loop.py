@@ -40,8 +40,9 @@ funnel are those of ``kernels.signals`` and ``kernels.funnel``.
 
 Imports: numpy and ``kernels`` (bundles, funnel, jit, linalg, online, signals, step) only.
 Used by the engines ``manipctl.engine`` generates (``bind``), ``kernels.batch_loop``,
-``kernels.policy`` and the drivers (``manipctl.simulation`` and its siblings: the constants, ``workspace``,
-``record_layout``; the template bound in Python for a Python law).
+``kernels.policy`` and the drivers (``manipctl.simulation`` and its siblings: the
+constants, ``workspace``, ``record_layout``; the template bound in Python for a Python
+law).
 """
 
 import types
@@ -57,12 +58,11 @@ from .online import (  # the record's blocks: laid out where the metrics read th
     N_RECORD_BLOCKS,
     R_DQ,
     R_DQD,
+    R_Q,
     R_QD,
     R_RHO,
     R_TAU,
     R_W,
-    RECORD_BLOCKS,
-    R_Q,
 )
 from .step import (  # the carry, the flags and the step's formulas, for the drivers too
     C_SAMPLE,
@@ -78,6 +78,7 @@ from .step import (  # the carry, the flags and the step's formulas, for the dri
     divergence_joint,
     event,
     first_violation,
+    measured,
     next_sync,
     resync,
     rk4_stage,
@@ -323,12 +324,8 @@ def sample(plants, ctrl, t, y, slots, sched, j_noise, held, work, s):
         s[i] += sched.sample_period * work.ds[i]
         work.ds[i] = 0.0                  # taken (a sample that stops takes no other)
     for i in range(n):
-        qm[i] = y[i] + noise[j_noise, i]
-        vm[i] = y[n + i] + noise[j_noise, n + i]
-        if quantization[i] > 0.0:
-            qm[i] = np.round(qm[i] / quantization[i]) * quantization[i]
-        if quantization[n + i] > 0.0:
-            vm[i] = np.round(vm[i] / quantization[n + i]) * quantization[n + i]
+        qm[i] = measured(y[i], noise[j_noise, i], quantization[i])
+        vm[i] = measured(y[n + i], noise[j_noise, n + i], quantization[n + i])
     _load_slot(slots, 0, vec)
     if ctrl.uses_funnel:
         for i in range(n):

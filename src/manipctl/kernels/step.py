@@ -6,10 +6,12 @@ violation, the sample count, the rotation length of the trig tables; the held co
 step flags of a ``Schedule``, and the step's formulas as scalar kernels: the
 re-synchronisation of the trig tables (``resync``, ``next_sync``, ``sync_length``), the RK4
 stages and update (``rk4_stage``, ``rk4_update``), the divergence test (``diverged``,
-``divergence_joint``) and the events (``event``, ``first_violation``).
+``divergence_joint``), the events (``event``, ``first_violation``) and a sample's measurement
+(``measured``).
 
 Imports: numpy and ``kernels.jit`` only. Used by ``kernels.loop`` (which re-exports the
-names for the drivers), ``kernels.batch_loop`` and ``kernels.batch_signals``.
+names for the drivers), ``kernels.batch_loop``, ``kernels.batch_signals``, the
+Python-driven plants (``simulation.sampled``) and the vector environment.
 """
 
 import numpy as np
@@ -108,6 +110,15 @@ def divergence_joint(blown, tau):
         if not np.isfinite(tau[i]):
             joint = i
     return joint
+
+
+@kernel
+def measured(x, noise, step):
+    """A state value as the controller measures it: plus its noise, then rounded to the
+    encoder's step (none where the step is 0). The compiled sample, the Python-driven
+    plants and the vector environment all measure with it."""
+    x += noise
+    return np.round(x / step) * step if step > 0.0 else x
 
 
 @kernel

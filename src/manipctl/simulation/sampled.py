@@ -104,14 +104,10 @@ class SampledPlant:
 
     def measure(self, j: int) -> tuple[np.ndarray, np.ndarray]:
         """(q, q') at sample j as measured: noise row j, then the encoder steps."""
-        q, v = self.true_state()
-        noise, step = self.inputs.noise[j], self.inputs.quantization
-        n = self.n
-        measured = [q + noise[:n], v + noise[n:2 * n]]
-        for i, x in enumerate(measured):
-            s = step[i * n:(i + 1) * n]
-            np.copyto(x, np.round(x / np.where(s > 0, s, 1.0)) * s, where=s > 0)
-        return measured[0], measured[1]
+        y, noise, step = self.carry.y, self.inputs.noise[j], self.inputs.quantization
+        x = np.array([kstep.measured.py_func(float(y[i]), noise[i], step[i])
+                      for i in range(2 * self.n)])
+        return x[:self.n], x[self.n:]
 
     def hold(self, command, signals=None, state=None) -> None:
         """Apply ``command`` from the current sample on (one sample late with a delay),
