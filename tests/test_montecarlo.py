@@ -162,8 +162,10 @@ def group_members(pgid: int) -> list[str]:
     return found
 
 
+# one run at a time, as the uninterrupted study it is compared with (the default choice
+# depends on which batch engines the cache holds)
 KILLED = ["study", "montecarlo", "paper", "--runs", "30", "--seed", "9", "--set",
-          "sim.horizon=5", "--jobs", "2", "--chunk", "1", "--no-figures"]
+          "sim.horizon=5", "--jobs", "2", "--chunk", "1", "--no-figures", "--batch", "1"]
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")

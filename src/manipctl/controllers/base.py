@@ -75,9 +75,15 @@ class Gains:
         names = [f.name for f in dataclasses.fields(cls)]
         return namedtuple(f"{cls.__name__}Layout", names)(*range(len(names)))
 
+    @classmethod
+    @functools.cache
+    def hints(cls) -> dict:
+        """The fields' type hints, resolved once per class (``pack`` runs once per run)."""
+        return typing.get_type_hints(cls)
+
     def pack(self, n: int, where: str = "controllers") -> np.ndarray:
         """The gains as the kernel reads them: float64 (n_fields x n), row i = field i."""
-        hints = typing.get_type_hints(type(self))
+        hints = type(self).hints()
         fields = dataclasses.fields(self)
         out = np.zeros((len(fields), n))
         for row, f in enumerate(fields):

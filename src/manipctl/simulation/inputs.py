@@ -12,6 +12,7 @@ Layer: simulation (imports ``controllers``, ``plants``, ``scenario``, ``errors``
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 from dataclasses import dataclass
@@ -34,8 +35,15 @@ def time_grid(horizon: float, dt: float, breakpoints, refine: int = 1) -> np.nda
 
     Each interval between breakpoints gets ceil(length/dt) equal steps (so no step exceeds
     dt), times ``refine``: grids for ``refine = 1, 2, 4 ...`` are nested, which is what a
-    step-halving convergence check needs.
+    step-halving convergence check needs. Each caller gets its own copy of a grid made
+    once (the runs of a study share their grids).
     """
+    key = tuple(float(b) for b in np.asarray(breakpoints, float).ravel())
+    return _grid(float(horizon), float(dt), key, int(refine)).copy()
+
+
+@functools.lru_cache(maxsize=4)        # a long horizon's grid is megabytes: a few kept
+def _grid(horizon: float, dt: float, breakpoints: tuple, refine: int) -> np.ndarray:
     edges = np.unique(np.concatenate([[0.0], np.asarray(breakpoints, float), [horizon]]))
     edges = edges[(edges >= 0.0) & (edges <= horizon)]
     pieces = []

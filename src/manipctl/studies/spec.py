@@ -104,18 +104,21 @@ class StudySpec:
         return np.linspace(0.0, self.horizon(), ENVELOPE_POINTS)
 
     # ------------------------------------------------------------------ one run
-    def point_table(self, point: int) -> dict:
-        """The base table with grid point ``point``'s overrides (a fresh copy)."""
+    def _point(self, point: int) -> tuple:
+        """(table, [montecarlo] distributions) of grid point ``point``, made once."""
         cache = self.__dict__.setdefault("_points", {})
         if point not in cache:
             table = copy.deepcopy(self.scenario)
             keypath.apply(table, self.points[point])
             cache[point] = (table, montecarlo.parse(table.get("montecarlo", {})))
-        return copy.deepcopy(cache[point][0])
+        return cache[point]
+
+    def point_table(self, point: int) -> dict:
+        """The base table with grid point ``point``'s overrides (a fresh copy)."""
+        return copy.deepcopy(self._point(point)[0])
 
     def point_distributions(self, point: int) -> tuple:
-        self.point_table(point)
-        return self.__dict__["_points"][point][1]
+        return self._point(point)[1]
 
     def run_seed(self, draw: int) -> int | None:
         """The seed of draw ``draw`` (stored with its runs); None in an undrawn study."""
