@@ -171,5 +171,4 @@ def decode(acc: np.ndarray, n: int, grid: np.ndarray) -> dict:
         "z_rms": _rms_of_sum(z_sq, scalar["weight"]),
         "z_rms_after_Ts": _rms_of_sum(scalar["z_sq_late"], scalar["weight_late"]),
         "max_abs_error_fault_window": _per_joint(rows[A_FAULT], scalar["steps_fault"] > 0),
-        "steps_committed": steps,
     }
