@@ -76,15 +76,20 @@ def test_the_count_sees_a_second_preparation(counted):
     assert counted["run budget"] == 3 and counted[("resolve", "ctc")] == 1
 
 
-def test_what_a_scenario_made_once_is_each_callers_own():
-    """The tables are made once, but a caller that writes into its copy changes no later
-    run; a scenario that differs in its gains only shares the plant models."""
+def test_what_a_scenario_made_once_is_shared_or_each_callers_own():
+    """The tables are made once: the funnel's (a few rows) is each caller's copy, so a
+    caller that writes into it changes no later run; the signal tables are the same arrays
+    for every caller, never copied (a trajectory table's may be 0.5 GB), and read-only
+    where Python reads them (``signal_table``; tests/test_table_sharing.py shows the
+    kernels do not write them); a scenario that differs in its gains only shares the
+    plant models."""
     sc = scenario.load("paper", ["sim.horizon=0.01"])
     rho0 = sc.rho(0.0).copy()
     sc.funnel_table(2)[:, 1] = 99.0
-    sc.signal_tables(2)["reference"][:] = 0.0
     assert np.array_equal(sc.rho(0.0), rho0)
-    assert sc.signal_tables(2)["reference"].any()
+    assert sc.signal_tables(2)["reference"] is sc.signal_tables(2)["reference"]
+    with pytest.raises(ValueError, match="read-only"):
+        sc.signal_table("reference", 2)[:] = 0.0
     gains = sc.gains("ctc")
     other = sc.with_controllers({**sc.controllers, "ctc": gains.__class__(kp=9.0)})
     assert other.models() is sc.models() and other.gains("ctc").kp == 9.0

@@ -26,8 +26,9 @@ layer.
 
 from __future__ import annotations
 
-import functools
 import math
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
@@ -82,11 +83,6 @@ class Component:
 
     def rows(self, n: int, where: str) -> np.ndarray:
         raise NotImplementedError
-
-    def segment_blocks(self, n: int, where: str) -> list[np.ndarray]:
-        """The segment rows of this component's PPOLY rows, one block per row (whose
-        column A is the block's index here: ``table`` places them)."""
-        return []
 
     def horizon_error(self, horizon: float) -> str | None:
         """Why this component cannot serve a run of ``horizon`` seconds (None: it can)."""
@@ -198,19 +194,15 @@ class Piecewise(Component):
         raise NotImplementedError
 
     def rows(self, n, where):
-        knots, coeff = self.pieces(n, where)
+        return self.rows_of(self.pieces(n, where), n, where)
+
+    def rows_of(self, pieces: tuple[np.ndarray, np.ndarray], n: int, where: str
+                ) -> np.ndarray:
+        """The PPOLY rows of ``pieces`` (``pieces(n, where)``, made once by the caller):
+        row j's column A is its joint's block index here (``table`` places the blocks)."""
+        knots, coeff = pieces
         return self._rows(n, where, k.PPOLY, np.arange(coeff.shape[0], dtype=float),
                           float(knots.size))
-
-    def segment_blocks(self, n, where):
-        knots, coeff = self.pieces(n, where)
-        blocks = []
-        for joint in coeff:
-            block = np.zeros((knots.size, k.ROW_WIDTH))
-            block[:, k.SEG_T] = knots
-            block[:, k.SEG_C:k.SEG_C + k.SEG_COEFFICIENTS] = joint
-            blocks.append(block)
-        return blocks
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -246,8 +238,7 @@ class Table(Piecewise):
         return [data[:, i * count:(i + 1) * count] for i in range(width // count)]
 
     def pieces(self, n, where):
-        self.blocks(n, where)                                # checks the column count
-        return _spline(self.samples, len(self.targets(n, where)))
+        return trajectories.spline(self.samples.t, *self.blocks(n, where))
 
     def horizon_error(self, horizon):
         until = min(self.stop, horizon)
@@ -259,15 +250,6 @@ class Table(Piecewise):
             return (f"{table} ends at t = {self.t[-1]:g} s, before the horizon {until:g} s "
                     "(sim.horizon): it must cover [start, horizon]")
         return None
-
-
-@functools.lru_cache(maxsize=8)
-def _spline(samples: trajectories.Samples, count: int):
-    """The spline of a table's samples for ``count`` joints, made once per process (keyed
-    by the samples' digest: every run of a study shares it)."""
-    data = samples.values
-    blocks = [data[:, i * count:(i + 1) * count] for i in range(data.shape[1] // count)]
-    return trajectories.spline(samples.t, *blocks)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -428,41 +410,75 @@ def parse_components(value, where: str, base: Path | None = None) -> tuple[Compo
     return tuple(out)
 
 
+#: the kernel tables of sums with a trajectory table, shared by the process (``table``):
+#: at most SHARED_TABLES of them, and beyond the newest at most SHARED_BYTES (a 150 MB
+#: CSV of two joints is a 0.3 GB table), least recently used first out
+SHARED_TABLES = 4
+SHARED_BYTES = 1 << 30
+_SHARED: OrderedDict[tuple, np.ndarray] = OrderedDict()
+_SHARED_LOCK = threading.Lock()
+
+
 def table(components: tuple[Component, ...], n: int, where: str) -> np.ndarray:
     """The kernel signal table of a sum of components: their term rows, then (when a
-    component is piecewise) an END row and the segment blocks its PPOLY rows point to. One
-    with a trajectory table is made once per process (read-only: every run of a study has
-    the same, and it may hold millions of rows)."""
+    component is piecewise) an END row and the segment blocks its PPOLY rows point to.
+
+    One with a trajectory table is made once per process and the same array is returned
+    to every caller, every run of a study (keyed by the components, the samples by their
+    digest, and n: all its content depends on; a bounded cache, ``SHARED_TABLES``): read
+    it, never write it. It is not flagged read-only because numba types a read-only array
+    apart, which would compile the closed loop a second time; the kernels that read it
+    are tested not to write it (tests/test_table_sharing.py)."""
     components = tuple(components)
-    if any(isinstance(c, Table) for c in components):
-        return _table_once(components, n, where)
-    return _table(components, n, where)
+    if not any(isinstance(c, Table) for c in components):
+        return _table(components, n, where)
+    key = (components, n)
+    with _SHARED_LOCK:          # one build at a time: a second caller waits for the first
+        if key in _SHARED:
+            _SHARED.move_to_end(key)
+            return _SHARED[key]
+        made = _table(components, n, where)
+        _SHARED[key] = made
+        while len(_SHARED) > 1 and (len(_SHARED) > SHARED_TABLES or sum(
+                a.nbytes for a in _SHARED.values()) > SHARED_BYTES + made.nbytes):
+            _SHARED.popitem(last=False)
+        return made
 
 
-@functools.lru_cache(maxsize=2)
-def _table_once(components: tuple[Component, ...], n: int, where: str) -> np.ndarray:
-    out = _table(components, n, where)
-    out.flags.writeable = False
-    return out
+def shared_tables() -> int:
+    """How many kernel tables ``table`` holds now (for tests and benchmarks)."""
+    return len(_SHARED)
 
 
 def _table(components: tuple[Component, ...], n: int, where: str) -> np.ndarray:
-    parts, blocks = [], []
+    """The table made: the segment blocks written in place into the one array (a large
+    trajectory's blocks are not made apart and stacked: that held it twice)."""
+    parts, blocks = [], []          # blocks: (knots, coefficients) of one PPOLY row
     for i, c in enumerate(components):
         here = f"{where}.{i}"
-        rows = c.rows(n, here)
-        rows[rows[:, k.KIND] == k.PPOLY, k.A] += len(blocks)    # this table's block index
-        blocks += c.segment_blocks(n, here)
+        if isinstance(c, Piecewise):
+            knots, coeff = c.pieces(n, here)
+            rows = c.rows_of((knots, coeff), n, here)
+            rows[:, k.A] += len(blocks)                # this table's block index
+            blocks += [(knots, joint) for joint in coeff]
+        else:
+            rows = c.rows(n, here)
         parts.append(rows)
     terms = np.vstack(parts) if parts else k.EMPTY.copy()
     if not blocks:
         return np.ascontiguousarray(terms)
-    end = np.zeros((1, k.ROW_WIDTH))
-    end[0, k.KIND] = k.END
-    offsets = terms.shape[0] + 1 + np.cumsum([0] + [b.shape[0] for b in blocks[:-1]])
+    sizes = [knots.size for knots, _ in blocks]
+    first = terms.shape[0] + 1                          # after the terms and END
+    starts = first + np.concatenate([[0], np.cumsum(sizes[:-1])]).astype(int)
     ppoly = terms[:, k.KIND] == k.PPOLY
-    terms[ppoly, k.A] = offsets[terms[ppoly, k.A].astype(int)]
-    return np.ascontiguousarray(np.vstack([terms, end, *blocks]))
+    terms[ppoly, k.A] = starts[terms[ppoly, k.A].astype(int)]
+    out = np.zeros((first + sum(sizes), k.ROW_WIDTH))
+    out[:terms.shape[0]] = terms
+    out[terms.shape[0], k.KIND] = k.END
+    for start, (knots, coeff) in zip(starts, blocks, strict=True):
+        out[start:start + knots.size, k.SEG_T] = knots
+        out[start:start + knots.size, k.SEG_C:k.SEG_C + k.SEG_COEFFICIENTS] = coeff
+    return out
 
 
 def horizon_errors(components: tuple[Component, ...], horizon: float, where: str) -> None:

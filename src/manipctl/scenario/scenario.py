@@ -68,7 +68,7 @@ class Scenario:
     montecarlo: tuple = ()           # montecarlo.Distribution, in declared order
     #: what is derived from the (immutable) scenario, made once: its plant models and
     #: kernel tables (``models``, ``signal_tables``, ``funnel_table``); shared by every
-    #: caller, read-only by contract
+    #: caller, read-only by contract (``signal_tables``)
     _derived: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __getstate__(self):
@@ -127,15 +127,19 @@ class Scenario:
         return float(np.max(comp.per_joint(self.ppf.T_s, len(self.initial.q), "ppf.T_s")))
 
     def signal_tables(self, n: int) -> dict[str, np.ndarray]:
-        """Kernel tables of the reference, disturbance, L(t) and tau_bar(t): made once, each
-        caller given its own copies (``funnel_table``)."""
-        made = self._once(("signals", n), lambda: self._signal_tables(n))
-        return {key: table.copy() for key, table in made.items()}
+        """Kernel tables of the reference, disturbance, L(t) and tau_bar(t), made once and
+        not copied: every caller (every run, the kernels) reads the same arrays, and a
+        trajectory table's is shared by every scenario of the process that has it
+        (``components.table``). Read them, never write them: they are not flagged
+        read-only because numba types a read-only array apart (a second compilation of
+        the loop); the loop, the batch engine and the policy are tested not to write them
+        (tests/test_table_sharing.py). ``signal_table`` gives one read-only."""
+        return dict(self._once(("signals", n), lambda: self._signal_tables(n)))
 
     def signal_table(self, key: str, n: int) -> np.ndarray:
-        """One of ``signal_tables``, read-only and not copied (to read it: a trajectory
-        table's may hold millions of rows)."""
-        view = self._once(("signals", n), lambda: self._signal_tables(n))[key].view()
+        """One of ``signal_tables``, as a read-only view (for Python that only reads it: a
+        trajectory table's may hold millions of rows)."""
+        view = self.signal_tables(n)[key].view()
         view.flags.writeable = False
         return view
 

@@ -188,19 +188,21 @@ def spline(t, q, dq=None, ddq=None) -> tuple[np.ndarray, np.ndarray]:
     t = np.asarray(t, float)
     q = np.asarray(q, float)
     h = np.diff(t)[:, None]
+    # each coefficient computed samples x joints and written joints first: no transposed
+    # copy of the whole (a large table's coefficients are hundreds of MB)
     if dq is None:
         s = _not_a_knot_slopes(t, q)
         m = np.diff(q, axis=0) / h
-        coeff = np.zeros((t.size - 1, q.shape[1], 6))
-        coeff[..., 0] = q[:-1]
-        coeff[..., 1] = s[:-1]
-        coeff[..., 2] = (3.0 * m - 2.0 * s[:-1] - s[1:]) / h
-        coeff[..., 3] = (s[:-1] + s[1:] - 2.0 * m) / h**2
-    else:
-        dq = np.asarray(dq, float)
-        ddq = _not_a_knot_slopes(t, dq) if ddq is None else np.asarray(ddq, float)
-        coeff = _quintic(h, q[:-1], dq[:-1], ddq[:-1], q[1:], dq[1:], ddq[1:])
-    return t[:-1].copy(), np.ascontiguousarray(coeff.transpose(1, 0, 2))
+        coeff = np.zeros((q.shape[1], t.size - 1, 6))
+        coeff[..., 0] = q[:-1].T
+        coeff[..., 1] = s[:-1].T
+        coeff[..., 2] = ((3.0 * m - 2.0 * s[:-1] - s[1:]) / h).T
+        coeff[..., 3] = ((s[:-1] + s[1:] - 2.0 * m) / h**2).T
+        return t[:-1].copy(), coeff
+    dq = np.asarray(dq, float)
+    ddq = _not_a_knot_slopes(t, dq) if ddq is None else np.asarray(ddq, float)
+    coeff = _quintic(h.T, q[:-1].T, dq[:-1].T, ddq[:-1].T, q[1:].T, dq[1:].T, ddq[1:].T)
+    return t[:-1].copy(), coeff
 
 
 def min_jerk(times, points) -> tuple[np.ndarray, np.ndarray]:
