@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import collections
 import hashlib
+import json
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
 import manipctl
 from manipctl import simulate
+from manipctl.cli import main
 from manipctl.kernels import signals as ks
 from manipctl.scenario import components, load, scenario, trajectories
 from manipctl.simulation import batch
@@ -100,6 +103,28 @@ def test_the_runs_of_a_study_share_one_table_made_once(folder, monkeypatch):
     simulate_runs(other, range(2))
     assert made == {"reference": 1}, made
     assert handed[-1] is not shared and handed[-1].shape[0] < shared.shape[0]
+
+
+def test_storing_a_run_does_not_read_the_study_s_spec_again(folder, monkeypatch):
+    """A study stores each run under its study id without parsing the rest of its meta
+    (the spec, with the table's samples as base64: 60 MB of JSON for a 150 MB CSV, parsed
+    again at every run stored, 0.3-0.5 s a run): the spec's JSON is parsed as often for a
+    study of five runs as for one of one."""
+    parsed = collections.Counter()
+    real = json.loads
+
+    def loads(text, *args, **kwargs):
+        if len(text) > 100_000:                     # the spec (640 kB of table here)
+            parsed[runs] += 1
+        return real(text, *args, **kwargs)
+
+    monkeypatch.setattr(json, "loads", loads)
+    for runs in (1, 5):
+        res = CliRunner().invoke(main, ["study", "montecarlo", "s.toml", "--runs", str(runs),
+                                        "-j", "1", "--batch", "1", "--no-figures", "--out",
+                                        f"st{runs}"])
+        assert res.exit_code == 0, res.output
+    assert parsed[1] == parsed[5] > 0, parsed
 
 
 def test_the_shared_tables_are_bounded(monkeypatch):

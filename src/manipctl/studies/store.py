@@ -282,9 +282,16 @@ class Store:
     def meta(self) -> dict:
         return {k: json.loads(v) for k, v in self.db.execute("SELECT key, value FROM meta")}
 
+    @_reported
+    def meta_value(self, key: str):
+        """One entry of ``meta`` (None when absent), the others not read: the spec, with a
+        trajectory table's samples, may be tens of MB of JSON."""
+        row = self.db.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+        return None if row is None else json.loads(row[0])
+
     @property
     def study(self) -> str:
-        value = self.meta().get("study")
+        value = self.meta_value("study")        # read at every run stored
         if value is None:
             raise StoreError(f"{self.path}: not a study store (no study id)")
         return value
