@@ -107,7 +107,7 @@ def test_the_runs_of_a_study_share_one_table_made_once(folder, monkeypatch):
 
 def test_storing_a_run_does_not_read_the_study_s_spec_again(folder, monkeypatch):
     """A study stores each run under its study id without parsing the rest of its meta
-    (the spec, with the table's samples as base64: 60 MB of JSON for a 150 MB CSV, parsed
+    (the spec, with the table's samples as base64: 80 MB of JSON for a 150 MB CSV, parsed
     again at every run stored, 0.3-0.5 s a run): the spec's JSON is parsed as often for a
     study of five runs as for one of one."""
     parsed = collections.Counter()

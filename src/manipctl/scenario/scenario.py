@@ -134,12 +134,12 @@ class Scenario:
         read-only because numba types a read-only array apart (a second compilation of
         the loop); the loop, the batch engine and the policy are tested not to write them
         (tests/test_table_sharing.py). ``signal_table`` gives one read-only."""
-        return dict(self._once(("signals", n), lambda: self._signal_tables(n)))
+        return dict(self._tables(n))
 
     def signal_table(self, key: str, n: int) -> np.ndarray:
         """One of ``signal_tables``, as a read-only view (for Python that only reads it: a
         trajectory table's may hold millions of rows)."""
-        view = self.signal_tables(n)[key].view()
+        view = self._tables(n)[key].view()
         view.flags.writeable = False
         return view
 
@@ -151,6 +151,9 @@ class Scenario:
         other._derived.update({k: v for k, v in self._derived.items()
                                if not (isinstance(k, tuple) and k[0] == "configured")})
         return other
+
+    def _tables(self, n: int) -> dict[str, np.ndarray]:
+        return self._once(("signals", n), lambda: self._signal_tables(n))
 
     def _signal_tables(self, n: int) -> dict[str, np.ndarray]:
         one = comp.Constant(value=1.0).rows(n, "faults.effectiveness")     # L = 1 + ...
