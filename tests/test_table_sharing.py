@@ -10,6 +10,7 @@ import collections
 import hashlib
 import json
 
+import numba
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -178,7 +179,11 @@ def test_the_compiled_loop_does_not_write_the_signal_tables():
     for rate in (None, 1000):
         sc = _table_scenario(rate)
         tables = sc.signal_tables(2)
-        assert all(a.flags.writeable for a in tables.values())    # the kernels' type
+        # typed as the loop was compiled for: numba types a read-only array apart (a
+        # second compilation of the whole loop)
+        plain = numba.typeof(np.zeros((1, ks.ROW_WIDTH)))
+        assert all(numba.typeof(a) == plain for a in tables.values())
+        assert numba.typeof(sc.signal_table("reference", 2)) != plain
         before = fingerprint(tables)
         result = simulate(sc)
         assert result.status == "ok" and result.steps == 12000        # dt = 1e-4
