@@ -168,7 +168,10 @@ def test_theta_hat_is_shown_everywhere(slotine_li):
     # the time series' last row is the state at the horizon, the whole block
     last = r.to_pandas().iloc[-1]
     assert [last[f"theta_hat_{j}"] for j in range(1, 5)] == r.final_state[4:8].tolist()
-    assert r.metrics["law_state_at_end"]["theta_hat"] == block[-1].tolist()
+    # the metrics' state at the end is that at the horizon too (the loop's final state),
+    # not the last record row
+    assert r.metrics["law_state_at_end"]["theta_hat"] == r.final_state[4:8].tolist()
+    assert r.metrics["law_state_at_end"]["theta_hat"] != block[-1].tolist()
     fig = figures.law_series([r], "state", "theta_hat")
     shown = [ax for ax in fig.axes if ax.axison]
     assert [ax.get_ylabel().split(" ")[-1] for ax in shown] == ["(J1)", "(J2)", "(m1)", "(m2)"]
