@@ -40,7 +40,7 @@ class SimulationResult:
     dt: float
     wall_time: float
     online: dict                     # the metrics counted at every step (kernels.online)
-    loop: str = "compiled"           # "compiled" | "python"
+    loop: str = "compiled"           # "compiled" | "python" | "mujoco" | "cuda"
     models: tuple = ()               # the (actual, nominal) PlantModels that ran
 
     @property

@@ -18,12 +18,15 @@ blocks    the building blocks of control laws (sig, powers, switching, computed 
 step      what a run carries from step to step and the step's formulas (re-synchronisation,
           RK4 update, divergence, events)
 loop      the fixed-step RK4 closed loop (continuous or sampled-data control), a template
+online    the metrics counted at every step, and the record row they read
 law_abi   how the loop calls a law compiled on its own: its bundles as data pointers
 policy    one controller sample outside the loop (the engines' ``policy_step``)
 vmath     branch-free exp, log, sin, cos, atan that LLVM vectorizes
 lanes     lane views: one run of a batch's structure-of-arrays buffers
 batch_signals  the time signals of a lock-step batch, lane by lane
 batch_loop     the lock-step batch of closed loops, a template
+cuda_loop      the per-run loop as one CUDA thread per run (numba-cuda, the ``gpu`` extra)
+cuda_math      the scalar numpy functions the kernels use, as device code for numba-cuda
 
 A formula is written once, as a scalar kernel, and called by the single-run loop and the
 batch alike (the signal terms in ``signals``, the funnels in ``funnel``, the step in
@@ -33,7 +36,8 @@ the caller applies or passes in.
 The plant kinds' compiled dynamics live with the plants (``manipctl.plants.kernels``), which
 import the decorators and building blocks here; ``purge_stale_cache`` serves both packages.
 
-Imports: numpy, numba and llvmlite only: nothing of manipctl outside this package. Used by
+Imports: numpy, numba and llvmlite only (``cuda_loop`` and ``cuda_math`` numba-cuda too:
+imported only once it is known installed): nothing of manipctl outside this package. Used by
 every layer above (plants, controllers, engines, drivers).
 """
 
