@@ -151,6 +151,79 @@ def test_the_constraints_of_a_trial():
     assert not tuning.judge(0, {}, _metrics(peak=(250.0, 1.0)), cap, front, 10.0).feasible
 
 
+def _run(status="left_funnel", reached=True, errors=(0.5, 0.2), rho=(0.4, 0.4),
+         final=10.0, first=None):
+    """A stand-in for a run's result: two record instants of one joint."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    return SimpleNamespace(status=status, horizon_reached=reached, final_time=final,
+                           first_violation=first, t=np.array([0.0, 1.0]),
+                           e=np.array(errors, float)[:, None], rho=np.array(rho, float)[:, None])
+
+
+def test_the_funnel_violation_is_graded_by_how_far_outside():
+    """A law that runs on outside the funnel: the violation grows with how far outside the
+    error went relative to rho (log scale, in (0, 1]); kept: None; diverged: 1. The
+    share of the horizon after the exit (the old violation) is the same 0.956 for both
+    runs, which left at 0.44 s: it gave the sampler nothing to climb."""
+    sc = load("paper")
+    at = {"time": 0.44, "joint": 1, "rho": 0.4}
+    near = tuning.funnel_grade(sc, _run(errors=(0.41, 0.1), first=at))
+    far = tuning.funnel_grade(sc, _run(errors=(4.0, 0.1), first=at))
+    assert 0.0 < near < far < 1.0
+    assert near == pytest.approx(math.log1p(0.41 / 0.4 - 1.0) / math.log(tuning.EXCESS_FULL))
+    assert tuning.funnel_grade(sc, _run(status="ok", errors=(0.1, 0.1))) is None
+    assert tuning.funnel_grade(sc, _run(status="diverged", first=at)) == 1.0
+    assert tuning.funnel_grade(sc, _run(errors=(1e9, 0.1), first=at)) == 1.0
+
+
+def test_a_stopped_run_is_graded_by_the_funnel_still_ahead():
+    """A law undefined outside the funnel stops at its boundary: the later (the narrower
+    the funnel) it left, the smaller the violation, down to the horizon's share after T_s."""
+    sc = load("paper")             # rho0 = 1.5, rho_T = 1e-3, T_s = 1 s, horizon 10 s
+
+    def stopped(t, rho):
+        return tuning.funnel_grade(sc, _run(reached=False, final=t,
+                                            first={"time": t, "joint": 2, "rho": rho}))
+    early, late, after = stopped(0.42, 0.5), stopped(0.9, 0.01), stopped(3.0, 1e-3)
+    assert 1.0 > early > late > after > 0.0
+    share = math.log(0.5 / 1e-3) / math.log(1.5 / 1e-3)
+    assert early == pytest.approx(0.5 * share + 0.5 * (1.0 - 0.042))
+    assert after == pytest.approx(0.5 * 0.7)
+
+
+def test_judge_uses_the_graded_funnel_and_chattering():
+    """The funnel's violation is the run's funnel_grade (the constrained samplers climb
+    it); chattering is log10 of the worst TV rate over the threshold; both stay > 0."""
+    cap, one = [80.0, 70.0], tuning.Objective(("max_abs_error_after_Ts",))
+    graded = {**_metrics(status="left_funnel", exit_time=0.44), "funnel_grade": 0.05}
+    assert tuning.judge(0, {}, graded, cap, one, 10.0).violations["funnel"] == 0.05
+    loud = {**_metrics(chattering=True), "torque_tv_rate": [2e5, 5e3]}
+    trial = tuning.judge(0, {}, loud, cap, one, 10.0, chatter=1e4)
+    assert trial.violations["chattering"] == pytest.approx(math.log10(20.0))
+    assert not trial.feasible
+    edge = {**_metrics(chattering=True), "torque_tv_rate": [1e4, 5e3]}
+    assert tuning.judge(0, {}, edge, cap, one, 10.0, chatter=1e4).violations[
+        "chattering"] > 0.0
+    quiet = {**_metrics(), "torque_tv_rate": [5e3, 5e3]}
+    assert tuning.judge(0, {}, quiet, cap, one, 10.0, chatter=1e4).feasible
+
+
+def test_evaluate_grades_the_funnel_of_each_run(paper):
+    """The metrics of a trial carry its funnel_grade: a law that ran on outside the funnel
+    (fast-tsm-yu2005 with the design rule's exponents and weak gains) is graded by how far
+    outside it went; a kept run has None."""
+    sc = paper.with_overrides(["sim.horizon=1.2"])
+    weak = {"C1": 0.5, "C2": 0.5, "r": 0.5, "mu": 0.01, "K1": 0.5, "K2": 0.5, "rho": 0.5}
+    (m,) = tuning.evaluate(sc, "fast-tsm-yu2005", [weak])
+    assert m["status"] == "left_funnel" and m["horizon_reached"]
+    assert 0.0 < m["funnel_grade"] <= 1.0
+    (printed,) = tuning.evaluate(sc, "ftnhc-ppc", [sc.gains("ftnhc-ppc").values()])
+    assert printed["status"] == "ok" and printed["funnel_grade"] is None
+
+
 def test_the_tuned_point_is_feasible_within_the_cap_and_the_least_error():
     cap, front = [80.0, 70.0], tuning.Objective()
     trials = [tuning.judge(i, {"i": i}, m, cap, front, 10.0) for i, m in enumerate([
@@ -321,6 +394,20 @@ def test_hypervolume_and_front():
     curve = fronts.best_so_far([{**t, "within_cap": t["peak"][0] <= 80} for t in trials])
     assert curve == [1e-4, 1e-5, 1e-5, 1e-5, 1e-5, 1e-5]
     assert math.isclose(fronts.best_so_far([{"feasible": False}])[0] or 0, 0)
+
+
+def test_the_best_so_far_curve_marks_what_is_shipped():
+    """The curve leaves out a trial the step check refused; the shipped trial is marked at
+    the evaluation that found it (the old curve showed the refused one as the best, and
+    nothing said which point was shipped); a law that keeps its gains ships nothing."""
+    def t(number, error, feasible=True, step=False):
+        return {"number": number, "error": error, "feasible": feasible and not step,
+                "within_cap": True, "violations": {"step": 1.0 if step else 0.0}}
+    trials = [t(0, 5e-4), t(1, 1e-4, step=True), t(2, 3e-4), t(3, 2e-4, feasible=False)]
+    law = {"trials": trials, "best": 2}
+    assert fronts.best_so_far(trials) == [5e-4, 5e-4, 3e-4, 3e-4]
+    assert fronts.shipped(law) == {"evaluation": 3, "error": 3e-4}
+    assert fronts.shipped({**law, "best": None}) is None
 
 
 # ------------------------------------------------------------------ labels

@@ -238,3 +238,52 @@ def test_make_run_shows_the_shipped_tuning_run_of_the_shipped_gains(paper):
     stepped = [n for n, law in doc["laws"].items()
                if "not converged at the step" in law.get("origin", "")]
     assert stepped and all(rows[n][4] == "none converged at the step" for n in stepped)
+
+
+def test_a_resumed_tune_reports_the_search_time_not_the_resume(tmp_path, monkeypatch):
+    """The store keeps the search's own wall time: a resume that runs nothing reports the
+    first session's time (the old code wrote the resume's few seconds); one that runs
+    the missing trials adds its own to the stored time."""
+    import json
+
+    folder = tmp_path / "store"
+    args = ["tune", "paper", "-c", "ctc", "--set", "sim.horizon=0.3", "--budget", "4",
+            "--seed", "2", "--no-batch", "--jobs", "1", "--store", str(folder)]
+    first = CliRunner().invoke(main, [*args, "--fronts", str(tmp_path / "a.json")])
+    assert first.exit_code == 0, first.stderr
+    searched = json.loads((tmp_path / "a.json").read_text())["wall_time_s"]
+    clock = iter(range(10**6, 10**7, 1000))          # a resume that "takes" 1000 s a call
+    monkeypatch.setattr(trials, "clock", lambda: float(next(clock)))
+    again = CliRunner().invoke(main, [*args, "--fronts", str(tmp_path / "b.json")])
+    assert again.exit_code == 0, again.stderr
+    assert json.loads((tmp_path / "b.json").read_text())["wall_time_s"] == searched
+    with trials.TrialStore(folder, trials.spec_of(load("paper", ["sim.horizon=0.3"]),
+                                                  ["ctc"], 4, 2, tuning.Objective().text,
+                                                  None)) as store:
+        assert store.earlier == searched and store.finish() == searched
+
+
+def test_the_store_adds_the_time_of_a_session_that_ran_trials(short, tmp_path, monkeypatch):
+    """An interrupted session's time is kept up to its last stored trial, and the session
+    that runs the rest adds its own."""
+    spec = trials.spec_of(short, ["ctc"], 8, 3, "default", None)
+    ticks = iter(float(k) for k in range(0, 10**6, 10))
+    monkeypatch.setattr(trials, "clock", lambda: next(ticks))
+
+    class Stop(Exception):
+        pass
+
+    with trials.TrialStore(tmp_path / "t", spec) as store:
+        def stopping(name, number, trial, metrics):
+            store.record(name, number, trial, metrics)
+            if number == 2:
+                raise Stop
+        with pytest.raises(Stop):
+            _tune(short, record=stopping)
+        kept = store.search_seconds
+    assert kept > 0
+    with trials.TrialStore(tmp_path / "t", spec) as store:
+        assert store.earlier == pytest.approx(kept - 10.0)   # the last record's clock
+        _tune(short, store)
+        total = store.finish()
+    assert total > kept - 10.0

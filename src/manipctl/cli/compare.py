@@ -299,7 +299,8 @@ def tune_command(scenario, names, laws, overrides, budget, seed, objective, writ
                                 jobs=jobs, progress=_Count(shown).study,
                                 on_compile=compile_status, lanes=lanes, stored=stored,
                                 record=store.record if store else None)
-        seconds = time.perf_counter() - start
+        # a resumed store: the search's own time, not the resume's
+        seconds = store.finish() if store else time.perf_counter() - start
     finally:
         if store:
             store.close()

@@ -12,8 +12,11 @@ point (0, FRONT_CAP): e = rho_T (the funnel's width) and three times the cap. Er
 rho_T / 10^4 count as rho_T / 10^4 (u >= -4), so the largest value is 4 x FRONT_CAP = 12.
 
 BEST SO FAR: after each evaluation, the smallest error after T_s among the trials so far
-that are feasible within the cap (the tuned point's criterion): flat at the end means the
-budget was enough for that criterion.
+that are feasible within the cap and not refused by the step check (``tuning.choose``): the
+tuned point's criterion before its step check, which is run only on the candidates tried
+at the end (an unchecked trial may not converge at the step). What is shipped is marked
+apart (``shipped``: the evaluation that found the tuned trial and its error; None when
+the law keeps its gains): flat at the end means the budget was enough for that criterion.
 
 Layer: ``manipctl.paper``, above ``tuning`` (its trials) and ``plots``'s siblings; imports
 ``style``, ``io`` and ``figures`` for the figure. Used by the ``tune`` command (its JSON) and
@@ -72,6 +75,17 @@ def best_so_far(trials: list[dict]) -> list[float | None]:
     return out
 
 
+def shipped(law: dict) -> dict | None:
+    """The tuned trial as the best-so-far figure marks it: the evaluation (1-based) that
+    found it and its error; None when the law keeps its gains."""
+    numbers = [t["number"] for t in law["trials"]]
+    best = law.get("best")
+    if best is None or best not in numbers:
+        return None
+    trial = law["trials"][numbers.index(best)]
+    return {"evaluation": numbers.index(best) + 1, "error": trial["error"]}
+
+
 def summary(law: dict, rho_T: float) -> dict:
     """A law's front, hypervolume and best-so-far curve from its tuning document."""
     cap = max(law["cap"]) if law.get("cap") else math.nan
@@ -81,6 +95,7 @@ def summary(law: dict, rho_T: float) -> dict:
                        "values": t["values"]} for t in fr],
             "hypervolume": hypervolume(pts) if law["trials"] else None,
             "best_so_far": best_so_far(law["trials"]),
+            "shipped": shipped(law),
             "evaluations": len(law["trials"]),
             "feasible": sum(bool(t.get("feasible")) for t in law["trials"]),
             "infeasible": {k: sum(t["violations"].get(k, 0) > 0 for t in law["trials"])
@@ -143,7 +158,10 @@ def figure(doc: dict):
         xs = [i + 1 for i, v in enumerate(curve) if v is not None]
         if xs:
             bx.step(xs, [v for v in curve if v is not None], where="post", color=colour,
-                    lw=1.0, label=name)
+                    lw=1.0, label=name if law.get("shipped") else f"{name} (kept)")
+        if law.get("shipped"):
+            bx.plot([law["shipped"]["evaluation"]], [law["shipped"]["error"]], "*",
+                    color=colour, ms=8, mec="black", mew=0.5)
     caps = [max(law["cap"]) for law in doc["laws"].values() if law.get("cap")]
     if caps:
         ax.axvline(caps[0], color=style.REFERENCE, ls="--", lw=0.8)
@@ -160,7 +178,9 @@ def figure(doc: dict):
     bx.set_yscale("log")
     bx.set_xlabel("evaluations")
     bx.set_ylabel(r"best max $|x_{1,i}|$ after $T_s$ within the cap (rad)")
-    bx.set_title("best so far", fontsize=9)
+    bx.set_title("best so far, before the step check (* shipped)", fontsize=9)
+    if bx.get_legend_handles_labels()[0]:
+        bx.legend(fontsize=7, loc="best")
     fig.suptitle(f"Tuning on {doc['scenario']} ({doc['model']} plant): {doc['budget']} "
                  f"evaluations per law, seed {doc['seed']}; HV reference point "
                  f"(e = rho_T, {doc['front_cap']:g} x cap)"
@@ -238,6 +258,10 @@ def section(doc: dict, image: str | None) -> list:
                      "tuned point: max|x1| after T_s, peak", "origin"), tuple(rows))]
     if image:
         blocks.append(Image(image, "Each law's front (feasible trials: error after T_s "
-                            "against peak torque) and its best-so-far curve: flat at the end "
-                            "means the budget sufficed for the tuned point."))
+                            "against peak torque) and its best-so-far curve: the least error "
+                            "of the feasible trials within the cap so far, before the step "
+                            "check (run on the final candidates only; those it refused are "
+                            "left out); the star is the shipped tuned trial, at the "
+                            "evaluation that found it (none: the law keeps its gains). Flat "
+                            "at the end means the budget sufficed for that criterion."))
     return blocks

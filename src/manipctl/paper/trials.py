@@ -13,7 +13,10 @@ metrics: the run's metrics dictionary with the trial's verdict under ``tuning``
 
 The store's meta holds the tune's spec (the scenario's table, the laws, budget, seed,
 objective, the batch engine's width or None): a store is resumed only by the tune it
-holds, anything else is one line naming what differs.
+holds, anything else is one line naming what differs. It also holds ``search_seconds``:
+the wall time of the sessions that ran the stored trials (each session's, up to its last
+stored trial, or to its end, ``finish``), so a resumed tune reports the search's own time,
+not the resume's (which runs only what was missing).
 
 Layer: ``manipctl.paper``, above ``tuning`` (its evaluation, for the replay); imports
 ``studies.store`` and the ``scenario``. Used by the ``tune`` command.
@@ -24,6 +27,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import time
 from pathlib import Path
 
 from ..errors import ConfigError
@@ -35,6 +39,8 @@ from . import tuning
 KIND = "tune"
 #: metrics that depend on where and when a run executed, not on what it computed
 VOLATILE = ("sim_wall_time_s",)
+#: the clock of the search's wall time (``TrialStore.search_seconds``)
+clock = time.perf_counter
 
 
 def spec_of(scenario: Scenario, names, budget: int, seed: int, objective: str,
@@ -76,7 +82,24 @@ class TrialStore:
             self.store = Store(path, write=True, accept=self._accept)
         else:
             self.store = Store(path, create=True)
-            self.store.set_meta(study=study_id(spec), kind=KIND, spec=spec)
+            self.store.set_meta(study=study_id(spec), kind=KIND, spec=spec, search_seconds=0.0)
+        #: the earlier sessions' search time; this session's runs from its start
+        self.earlier = float(self.store.meta().get("search_seconds") or 0.0)
+        self.started = clock()
+        self.ran = False
+
+    @property
+    def search_seconds(self) -> float:
+        """The search's own wall time: the earlier sessions' and, where it stored a trial,
+        this one's so far."""
+        return self.earlier + (clock() - self.started if self.ran else 0.0)
+
+    def finish(self) -> float:
+        """This session's end: its time counted where it stored a trial; the search's
+        time (``search_seconds``)."""
+        seconds = self.search_seconds
+        self.store.set_meta(search_seconds=seconds)
+        return seconds
 
     def _accept(self, meta: dict) -> None:
         if meta.get("kind") != KIND:
@@ -111,6 +134,8 @@ class TrialStore:
                 "feasible": trial.feasible, "within_cap": trial.within_cap,
                 "phase": trial.phase}}),
             "error": trial.message or None})
+        self.ran = True
+        self.store.set_meta(search_seconds=self.search_seconds)
 
     def close(self) -> None:
         self.store.close()

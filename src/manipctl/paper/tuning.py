@@ -17,13 +17,23 @@ or ``FILE.py:function`` of the metrics dict returning a number.
 
 CONSTRAINTS (a trial is feasible when all hold; infeasible trials are kept and counted):
 the law's own conditions (its gains dataclass and its scenario conditions,
-``compare.check_conditions``: the theorem's), the funnel kept for the whole run (violation:
-the share of the horizon left after the exit), no chattering, and -- for a single objective
+``compare.check_conditions``: the theorem's), the funnel kept for the whole run, no
+chattering, and -- for a single objective
 and the point phase, where the peak is not an objective -- the peak |tau_i| at most the cap
 on every joint (in the front phase: at most ``FRONT_CAP`` times the cap, the region the front
 is drawn in). The
 cap is the peak of the letter's law with its printed gains on the same scenario. A run
 that diverges or raises is an infeasible trial.
+
+GRADED VIOLATIONS: Optuna's constrained samplers rank infeasible trials by their summed
+violation, so each says how far a trial is from feasible, not only whether it is (with
+0/1 values, or the share of the horizon after an early exit, nearly flat, a law whose
+feasible region is small was never found at 200 evaluations): the funnel (``funnel_grade``,
+in (0, 1]): for a law that runs on outside the funnel, how far outside the error went,
+log(1 + max_t max_i |x1_i| / rho_i - 1) / log(1e4); for one that stops at its boundary, the
+share of the funnel's narrowing (in log rho) and of the horizon still ahead at the exit;
+chattering: log10 of the worst TV rate over the threshold; the cap: the worst peak over the
+limit, minus 1; a run that diverged, raised or was not run: 1.
 
 THE TUNED POINT: the feasible trial within the cap with the smallest first objective (ties:
 the trial's number) that is also converged at the scenario's step (``step_converged``:
@@ -63,11 +73,14 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+import numpy as np
+
 from .. import controllers
 from ..config import as_table
 from ..controllers.base import Configured
 from ..controllers.design import round_sig
 from ..errors import ConfigError
+from ..kernels import funnel as kfunnel
 from ..metrics import worst_joint
 from ..scenario import Scenario
 from ..simulation import compile_all, convergence_check, simulate
@@ -211,20 +224,64 @@ class Trial:
         return {**self.__dict__, "feasible": self.feasible}
 
 
+#: the relative excess |x1| / rho - 1 at which the funnel's graded violation reaches 1
+EXCESS_FULL = 1e4
+#: the smallest violation of a broken constraint (a graded amount never rounds to "kept")
+TINY = 1e-9
+
+
+def funnel_grade(scenario: Scenario, result) -> float | None:
+    """How far a run is from keeping the funnel, in (0, 1] (module docstring: GRADED
+    VIOLATIONS); None where it kept it."""
+    first = result.first_violation
+    if result.status == "ok" and first is None:
+        return None
+    if result.status == "diverged":
+        return 1.0
+    if result.horizon_reached and result.t.size:
+        # ran on outside the funnel: how far outside, relative to the funnel's width
+        excess = float(np.max(np.abs(result.e) / result.rho)) - 1.0
+        return min(1.0, max(TINY, math.log1p(max(excess, 0.0)) / math.log(EXCESS_FULL)))
+    # stopped at the boundary: how much of the narrowing and of the horizon was still ahead
+    table = scenario.funnel_table(len(scenario.initial.q))
+    joint = (first or {}).get("joint") or 1
+    rho0, rho_t = table[joint - 1, kfunnel.RHO0], table[joint - 1, kfunnel.RHO_T]
+    at = (first or {}).get("rho") or rho0
+    share = (math.log(max(at, rho_t) / rho_t) / math.log(rho0 / rho_t)
+             if rho0 > rho_t else 0.0)
+    ahead = 1.0 - float(result.final_time) / scenario.sim.horizon
+    return min(1.0, max(TINY, 0.5 * min(share, 1.0) + 0.5 * max(ahead, 0.0)))
+
+
+def _chattering(metrics: dict, threshold: float | None) -> float:
+    """The chattering violation: log10 of the worst TV rate over ``threshold`` (None, or
+    no rates: 1 for a chattering run)."""
+    if not metrics.get("chattering"):
+        return 0.0
+    rates = [r for r in (metrics.get("torque_tv_rate") or []) if r is not None]
+    if threshold is None or not rates:
+        return 1.0
+    return max(TINY, math.log10(max(rates) / threshold))
+
+
 def judge(number: int, values: dict, metrics: dict, cap, objective: Objective,
-          horizon: float, phase: str = "") -> Trial:
+          horizon: float, phase: str = "", chatter: float | None = None) -> Trial:
     """A trial from its run's metrics (``status`` "invalid": its gains broke the law's own
-    conditions and it was not run), against the constraints (module docstring)."""
+    conditions and it was not run), against the constraints, graded (module docstring;
+    ``chatter``: the scenario's chattering threshold; the funnel's grade is the metrics'
+    ``funnel_grade``, from ``evaluate``, else the share of the horizon after the exit)."""
     status = metrics.get("status", "error")
     peak = list(metrics.get("max_abs_torque") or [None] * len(cap))
     within = all(p is not None and p <= c * (1 + 1e-9) for p, c in zip(peak, cap, strict=True))
     kept = status == "ok" and bool(metrics.get("horizon_reached"))
     exit_time = metrics.get("first_violation_time", metrics.get("final_time")) or 0.0
+    grade = metrics.get("funnel_grade")
     violations = {
         "conditions": 1.0 if status == "invalid" else 0.0,
         "funnel": 0.0 if kept else (1.0 if status in ("invalid", "error", "diverged")
+                                    else float(grade) if grade is not None
                                     else max(1e-6, 1.0 - float(exit_time) / horizon)),
-        "chattering": 1.0 if metrics.get("chattering") else 0.0,
+        "chattering": _chattering(metrics, chatter),
     }
     limit = 1.0 if objective.capped else FRONT_CAP
     worst = max((p / c for p, c in zip(peak, cap, strict=True) if p is not None),
@@ -266,14 +323,19 @@ def evaluate(scenario: Scenario, name: str, points: list[dict], *,
             done = None
         if done is not None:
             for (i, _), result in zip(runs, done, strict=True):
-                out[i] = result.metrics
+                out[i] = graded(scenario, result)
             return out
     for i, law in runs:
         try:
-            out[i] = simulate(scenario, law).metrics
+            out[i] = graded(scenario, simulate(scenario, law))
         except Exception as err:  # noqa: BLE001 - a trial that fails is counted, not fatal
             out[i] = {"status": "error", "message": f"{type(err).__name__}: {err}"}
     return out
+
+
+def graded(scenario: Scenario, result) -> dict:
+    """A run's metrics with its ``funnel_grade`` (``judge``'s funnel violation)."""
+    return {**result.metrics, "funnel_grade": funnel_grade(scenario, result)}
 
 
 def evaluator_for(lanes: int | None) -> Callable:
@@ -440,7 +502,8 @@ def _run_phase(study, scenario, name, space, base, cap, objective, phase, n, tri
     log = log or Log()
 
     def tell(t, number, values, metrics) -> Trial:
-        trial = judge(number, values, metrics, cap, objective, horizon, phase)
+        trial = judge(number, values, metrics, cap, objective, horizon, phase,
+                      scenario.metrics.chatter_tv_rate)
         t.set_user_attr("violations", [trial.violations[k] for k in CONSTRAINTS
                                        if k in trial.violations])
         study.tell(t, list(trial.objectives))
