@@ -62,10 +62,22 @@ DIGESTS = {
 }
 
 
-#: the gains of the digests' commit, for the laws that ship tuned gains since
+#: the gains of the digests' commit, for every law the tuning may change (the digest checks
+#: the engine's bits, not the shipped gains: a re-tune moves nothing here)
 _SURFACE = {"p": 5, "q": 3, "b": 8.0, "k": 5.0, "b0": 6.749, "b1": 0.0, "b2": 0.08494}
+_LETTER = {"alpha": 0.95, "w1": 1.0, "w2": 1.0, "gamma": 0.8, "beta": 0.001, "k0": 3.0,
+           "k1": 0.7, "k2": 0.7}
 DIGEST_GAINS = {"ntsm-feng2002": {**_SURFACE, "phi": 0.0005},
-                "atntsm": {**_SURFACE, "epsilon": 0.0005}}
+                "atntsm": {**_SURFACE, "epsilon": 0.0005},
+                "ftnhc": _LETTER,
+                "hinf-chen1994": {"gamma": 0.8, "r_fraction": 0.02, "q1": 1.0, "q2": 2.0},
+                "nftsm-yang2011": {"k1": 1.0, "k2": 0.1, "g1": 2.0, "g2": 1.5, "K1": 1.0,
+                                   "K2": 20.0, "r": 0.5},
+                "ppc-br2014": {"k1": 0.8, "k2": 100.0, "rho2_0": 1.0, "rho2_inf": 0.01,
+                               "l2": 10.0},
+                "ctc": {"kp": 16.0, "kd": 8.0},
+                "fast-tsm-yu2005": {"C1": 2.0, "C2": 1.0, "r": 0.5, "mu": 0.01, "K1": 3.0,
+                                    "K2": 5.0, "rho": 0.5}}
 
 
 def digest(result) -> str:

@@ -233,11 +233,16 @@ def test_make_run_shows_the_shipped_tuning_run_of_the_shipped_gains(paper):
             assert paper.gains(name).values() == law["gains"], name
             if law["origin"].startswith("tuned"):
                 assert controllers.get(name).gains_origin == law["origin"], name
-    # the report's row of a law kept by the step check says so (not "none within the cap")
-    rows = {r[0]: r for b in fronts.section(doc, None) if hasattr(b, "rows") for r in b.rows}
-    stepped = [n for n, law in doc["laws"].items()
-               if "not converged at the step" in law.get("origin", "")]
-    assert stepped and all(rows[n][4] == "none converged at the step" for n in stepped)
+    # the report's row of a law kept by the step check says so (not "none within the cap");
+    # no law of the shipped run is (atntsm was before the graded violations): one made so
+    kept = {**doc["laws"]["atntsm"], "best": None, "best_trial": None,
+            "origin": "kept: the 8 best feasible trials within the cap are not converged at "
+                      "the step (NSGA-II front + TPE seed 0)"}
+    stepped = {**doc, "laws": {**doc["laws"], "atntsm": kept}}
+    rows = {r[0]: r for b in fronts.section(stepped, None) if hasattr(b, "rows")
+            for r in b.rows}
+    assert rows["atntsm"][4] == "none converged at the step"
+    assert rows["fast-tsm-yu2005"][4] == "none within the cap"
 
 
 def test_a_resumed_tune_reports_the_search_time_not_the_resume(tmp_path, monkeypatch):

@@ -164,5 +164,5 @@ CONTROLLER = Controller(
     space=Space(ranges={**SURFACE_RANGES, "phi": Range(1e-5, 0.05, log=True)},
                 fixed=SURFACE_FIXED, ratios=SURFACE_RATIOS),
     design_rule=design_rule,
-    gains_origin="tuned: NSGA-II front + TPE seed 0, 58 of 200 feasible",
+    gains_origin="tuned: NSGA-II front + TPE seed 0, 51 of 200 feasible",
 )
