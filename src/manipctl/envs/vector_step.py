@@ -91,15 +91,9 @@ def observe(task, t, q, v, obs):
 def measure(task, y, j, obs):
     """q, q' as measured at sample j into obs[:2n] (noise row j, then the encoder steps),
     or the true state where the task is exact."""
-    n2 = obs.size // 7 * 2
-    for i in range(n2):
-        x = y[i]
-        if not task.exact:
-            x += task.noise[j, i]
-            s = task.quantization[i]
-            if s > 0.0:
-                x = np.round(x / s) * s
-        obs[i] = x
+    for i in range(obs.size // 7 * 2):
+        obs[i] = y[i] if task.exact else kstep.measured(y[i], task.noise[j, i],
+                                                         task.quantization[i])
 
 
 def _unbound(*args):
@@ -135,7 +129,7 @@ def base_sample(base, i, t, q, v, sample_step, counters, fcarry):
     return False
 
 
-def step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, end,
+def step(plants, ctrl, sig, sched, carry, work, rec, task, base, begin, end,
          actions, todo, j, ended, last, obs, rewards, terminated, truncated, times, status, tau):
     """Copies [begin, end) one step on, as ``todo`` says of each: STEP it with its
     action, observe it at t = 0 (RESET: the caller reset its buffers), or SKIP it. Per
@@ -192,7 +186,7 @@ def step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, 
             hold(task, base, i, a, held)
             wk = work
             run(plants, ctrl, sig, sched, Carry(y, held, counters, fcarry),
-                Record(rows[i], every),
+                Record(rec.rows[i], rec.every, rec.row[i], rec.metrics[i], rec.constants),
                 Work(wk.stages[i], wk.yt[i], wk.slots[i], wk.vec[i], wk.mat[i],
                      wk.scratch[i], wk.ds[i], wk.law_signals[i],
                      (wk.trig[0][i], wk.trig[1][i], wk.trig[2][i], wk.trig[3][i]),
@@ -263,9 +257,9 @@ def source(loop_module: str, title: str) -> str:
         f"from {loop_module} import run as _run", "",
         "_step = _vector_step.bind(template, run=_run, policy_step=_policy_step).step", "", "",
         '@njit(_nrt=False, nogil=True, cache=True, error_model="numpy")',
-        "def step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, end,",
+        "def step(plants, ctrl, sig, sched, carry, work, rec, task, base, begin, end,",
         "         actions, todo, j, ended, last, obs, rewards, terminated, truncated,",
         "         times, status, tau):",
-        "    _step(plants, ctrl, sig, sched, carry, work, rows, every, task, base, begin, end,",
+        "    _step(plants, ctrl, sig, sched, carry, work, rec, task, base, begin, end,",
         "          actions, todo, j, ended, last, obs, rewards, terminated, truncated,",
         "          times, status, tau)", ""])
