@@ -145,20 +145,23 @@ def figure(doc: dict):
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(figures.WIDTH * 1.6, 3.8),
                                  layout="constrained")
-    for name, law in doc["laws"].items():
+    for index, (name, law) in enumerate(doc["laws"].items()):
         if not _tuned(law):
             continue
         colour = style.colour(name)
+        dashes, marker = style.pattern(name)    # the law's dashes and marker: grey-scale safe
         fr = law.get("front") or []
         if fr:
-            ax.step([p["peak"] for p in fr], [p["error"] for p in fr], "o-", where="post",
-                    color=colour, ms=3, lw=1.0,
+            ax.step([p["peak"] for p in fr], [p["error"] for p in fr], where="post",
+                    color=colour, linestyle=dashes, marker=marker or "o", ms=3.5, lw=1.0,
                     label=f"{name} (HV {law['hypervolume']:.2f})")
         curve = law.get("best_so_far") or []
         xs = [i + 1 for i, v in enumerate(curve) if v is not None]
         if xs:
             bx.step(xs, [v for v in curve if v is not None], where="post", color=colour,
-                    lw=1.0, label=name if law.get("shipped") else f"{name} (kept)")
+                    linestyle=dashes, lw=1.2, marker=marker, ms=3.5,
+                    markevery=style.marker_spacing(index),
+                    label=name if law.get("shipped") else f"{name} (kept)")
         if law.get("shipped"):
             bx.plot([law["shipped"]["evaluation"]], [law["shipped"]["error"]], "*",
                     color=colour, ms=8, mec="black", mew=0.5)
