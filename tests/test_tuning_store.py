@@ -89,6 +89,20 @@ def _counting(monkeypatch) -> list:
     return runs
 
 
+class _Killed(Exception):
+    pass
+
+
+def _killed_after_three(scenario, store) -> None:
+    """A tune into ``store`` killed right after its third trial was stored."""
+    def stopping(name, number, trial, metrics):
+        store.record(name, number, trial, metrics)
+        if number == 2:
+            raise _Killed
+    with pytest.raises(_Killed):
+        _tune(scenario, record=stopping)
+
+
 def _tune(scenario, store=None, record=None, **kwargs):
     return tuning.tune(scenario, ["ctc"], budget=8, seed=3, jobs=1,
                        stored=store.stored() if store else None,
@@ -100,16 +114,8 @@ def test_an_interrupted_tune_resumes_without_a_run_repeated(short, tmp_path, mon
     (whole,) = _tune(short)
     runs = _counting(monkeypatch)
 
-    class Stop(Exception):
-        pass
-
     with trials.TrialStore(tmp_path / "t", spec) as store:
-        def stopping(name, number, trial, metrics):
-            store.record(name, number, trial, metrics)
-            if number == 2:
-                raise Stop             # killed after its third trial was stored
-        with pytest.raises(Stop):
-            _tune(short, record=stopping)
+        _killed_after_three(short, store)
     assert len(runs) == 4            # the first batch of the front (2), then 2 of the next
     runs.clear()
     with trials.TrialStore(tmp_path / "t", spec) as store:
@@ -275,16 +281,8 @@ def test_the_store_adds_the_time_of_a_session_that_ran_trials(short, tmp_path, m
     ticks = iter(float(k) for k in range(0, 10**6, 10))
     monkeypatch.setattr(trials, "clock", lambda: next(ticks))
 
-    class Stop(Exception):
-        pass
-
     with trials.TrialStore(tmp_path / "t", spec) as store:
-        def stopping(name, number, trial, metrics):
-            store.record(name, number, trial, metrics)
-            if number == 2:
-                raise Stop
-        with pytest.raises(Stop):
-            _tune(short, record=stopping)
+        _killed_after_three(short, store)
         kept = store.search_seconds
     assert kept > 0
     with trials.TrialStore(tmp_path / "t", spec) as store:
