@@ -27,8 +27,12 @@ import time
 from pathlib import Path
 
 import manipctl
+from manipctl.engine.vectorize import register_doubles
 from manipctl.simulation import batch
 from manipctl.studies import builders, study
+
+#: the per-core speed-up the batch engine is held to, by doubles per vector register
+TARGETS = {8: 4.0, 4: 2.5}
 
 
 def load() -> str:
@@ -88,10 +92,15 @@ def per_core(args) -> None:
                                       lanes=args.batch)
         lanes.append(sum(r.wall_time for r in results) / len(results))
     a, b = statistics.median(single), statistics.median(lanes)
+    doubles, isa = register_doubles()
+    target = TARGETS.get(doubles)
+    verdict = (f"target at least {target}x for {doubles}-lane double vectors: "
+               f"{'met' if a / b >= target else 'NOT met'}" if target else
+               f"no target for {doubles}-lane double vectors")
     print(f"\n2. per core, the closed loop alone (medians of {args.per_core_repeats} in "
           f"turns): single-run kernel {a * 1e3:.1f} ms per run ({1 / a:.1f} runs/s); "
           f"batch of {args.batch} {b * 1e3:.1f} ms per run ({1 / b:.1f} runs/s): "
-          f"{a / b:.2f}x")
+          f"{a / b:.2f}x\n   vector width: {doubles} doubles ({isa}); {verdict}")
 
 
 def main() -> None:

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from manipctl import engine
-from manipctl.engine.vectorize import VECTOR_WIDTH, vector_width
+from manipctl.engine.vectorize import VECTOR_WIDTH, register_doubles, vector_width
 from manipctl.kernels.jit import BATCH_OPTIONS
 from manipctl.simulation import batch
 from manipctl.simulation.inputs import inputs_for
@@ -30,7 +30,7 @@ def target_features() -> dict:
 
 
 FEATURES = target_features()
-REGISTER = "zmm" if FEATURES.get("avx512f") else "ymm"
+REGISTER = "zmm" if register_doubles()[0] == 8 else "ymm"
 DOUBLE_OPS = r"v(?:fn?m(?:add|sub)\d{3}|mul|add|sub|div|max|min)"
 
 
@@ -79,3 +79,12 @@ def test_the_check_fails_on_a_scalar_loop():
     """The same loop with the vectorizer held to one lane: the check above must fail."""
     fma, share = packed_share(stage_asm(1))
     assert not (fma >= MIN_FMA and share >= MIN_SHARE), (fma, share)
+
+
+def test_the_register_width_follows_the_features_numba_compiles_for(monkeypatch):
+    monkeypatch.setattr(numba.core.config, "CPU_FEATURES", "+avx2,+fma,-avx512f")
+    assert register_doubles() == (4, "AVX2")
+    monkeypatch.setattr(numba.core.config, "CPU_FEATURES", "+avx512f,+avx2")
+    assert register_doubles() == (8, "AVX-512")
+    monkeypatch.setattr(numba.core.config, "CPU_FEATURES", "+sse2,-avx2")
+    assert register_doubles() == (2, "SSE2")

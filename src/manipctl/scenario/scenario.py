@@ -215,39 +215,64 @@ def from_table(table: dict, base: Path | None = None) -> Scenario:
     """Validate a scenario table (as read from TOML) into a ``Scenario``; relative files
     (a table component's ``file``) are looked for in ``base`` (default: the working
     folder)."""
+    scenario = sections_of(table, base)
+    validate(scenario)
+    return scenario
+
+
+def sections_of(table: dict, base: Path | None = None) -> Scenario:
+    """The scenario of ``table`` with each section parsed and validated on its own, the
+    rules that span sections not checked (``from_table`` checks them)."""
     if not isinstance(table, dict):
         raise ConfigError("scenario: expected a table")
     for key in table:
         if key not in TOP_LEVEL:
             raise unknown_key(key, TOP_LEVEL, "")
-    kwargs: dict[str, Any] = {}
-    for key in ("name", "description"):
-        if key in table:
-            if not isinstance(table[key], str):
-                raise ConfigError(f"{key}: expected a string (got {table[key]!r})")
-            kwargs[key] = table[key]
-    for key, cls in SECTIONS.items():
-        if key in table:
-            kwargs[key] = (cls.from_table(table[key], key) if cls is PlantConfig
-                           else parse(cls, table[key], key))
-    for key in SIGNALS:
-        if key in table:
-            kwargs[key] = comp.parse_components(table[key], key, base)
-    if "faults" in table:
-        faults = table["faults"]
-        if not isinstance(faults, dict):
+    return Scenario(**{key: _section(key, table[key], base) for key in TOP_LEVEL
+                       if key in table})
+
+
+def redrawn(scenario: Scenario, table: dict, keys, base: Path | None = None) -> Scenario:
+    """``from_table(table)`` where ``table`` differs from the table of ``scenario`` (made by
+    ``sections_of``) only in its top-level sections ``keys`` (a Monte Carlo draw's): those
+    parsed, every other one kept from ``scenario`` as it is (parsed once for all the
+    draws), and the whole validated. The same scenario as ``from_table`` gives, at a
+    fraction of its cost."""
+    keys = set(keys)
+    for key in keys:
+        if key not in TOP_LEVEL:
+            raise unknown_key(key, TOP_LEVEL, "")
+    fresh = {key: _section(key, table[key], base) for key in TOP_LEVEL
+             if key in keys and key in table}
+    out = replace(scenario, **fresh)
+    validate(out)
+    return out
+
+
+def _section(key: str, value, base: Path | None):
+    """The parsed top-level section ``key`` of a scenario table (``Scenario``'s field)."""
+    if key in ("name", "description"):
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: expected a string (got {value!r})")
+        return value
+    if key in SECTIONS:
+        cls = SECTIONS[key]
+        return cls.from_table(value, key) if cls is PlantConfig else parse(cls, value, key)
+    if key in SIGNALS:
+        return comp.parse_components(value, key, base)
+    if key == "faults":
+        if not isinstance(value, dict):
             raise ConfigError("faults: expected a table")
-        for key in faults:
-            if key not in ("effectiveness", "additive"):
-                raise unknown_key(key, ("effectiveness", "additive"), "faults")
-        kwargs["faults"] = FaultsConfig(**{
-            key: comp.parse_components(faults[key], f"faults.{key}", base) for key in faults})
-    if "controllers" in table:
-        sections = table["controllers"]
-        if not isinstance(sections, dict):
+        for k in value:
+            if k not in ("effectiveness", "additive"):
+                raise unknown_key(k, ("effectiveness", "additive"), "faults")
+        return FaultsConfig(**{k: comp.parse_components(v, f"faults.{k}", base)
+                               for k, v in value.items()})
+    if key == "controllers":
+        if not isinstance(value, dict):
             raise ConfigError("controllers: expected a table of controller sections")
         gains = {}
-        for name, values in sections.items():
+        for name, values in value.items():
             known = controllers.registry()
             if name not in known:
                 raise unknown_key(name, known, "controllers")
@@ -255,12 +280,8 @@ def from_table(table: dict, base: Path | None = None) -> Scenario:
                 raise ConfigError(f"controllers.{name}: expected a table of gains (got "
                                   f"{values!r})")
             gains[name] = known[name].make_gains(values, f"controllers.{name}")
-        kwargs["controllers"] = gains
-    if "montecarlo" in table:
-        kwargs["montecarlo"] = montecarlo.parse(table["montecarlo"])
-    scenario = Scenario(**kwargs)
-    validate(scenario)
-    return scenario
+        return gains
+    return montecarlo.parse(value)
 
 
 def validate(s: Scenario) -> None:

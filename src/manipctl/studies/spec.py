@@ -27,7 +27,7 @@ from .. import controllers as _controllers
 from ..errors import ConfigError, ManipctlError
 from ..io import clean_json
 from ..scenario import keypath, montecarlo, trajectories
-from ..scenario.scenario import from_table
+from ..scenario.scenario import from_table, redrawn, sections_of
 from . import seeds
 
 KINDS = ("montecarlo", "sweep", "sampling")
@@ -128,23 +128,51 @@ class StudySpec:
 
     def build(self, run: int):
         """(scenario, drawn values, seed) of run ``run``; the scenario is validated. Only the
-        gains of the run's controller are kept: the others are never used by the run."""
+        gains of the run's controller are kept: the others are never used by the run. A
+        draw re-parses only the sections its keys are in (``scenario.redrawn``: the rest
+        of the point's scenario, parsed once per point and controller, is kept)."""
         point, draw, controller = self.locate(run)
-        table = self.point_table(point)
-        gains = table.get("controllers")
-        if isinstance(gains, dict):
-            table["controllers"] = {k: v for k, v in gains.items()
-                                    if k == controller}
+        base, table = self._base(point, controller)
+        if not self.draws:
+            return from_table(copy.deepcopy(table)), {}, None
+        drawn = {key: copy.deepcopy(table[key]) for key in self._drawn_sections(point)
+                 if key in table}
+        drawn.setdefault("control", {})
+        table = {**table, **drawn}
         params: dict = {}
         seed = self.run_seed(draw)
-        if self.draws:
-            rng = seeds.generator(self.seed, draw)
-            for dist in self.point_distributions(point):
-                value = dist.draw(rng, keypath.get(table, dist.key))
-                keypath.set(table, dist.key, value)
-                params[dist.key] = value
-            table.setdefault("control", {})["seed"] = seed
-        return from_table(table), params, seed
+        rng = seeds.generator(self.seed, draw)
+        for dist in self.point_distributions(point):
+            value = dist.draw(rng, keypath.get(table, dist.key))
+            keypath.set(table, dist.key, value)
+            params[dist.key] = value
+        table["control"]["seed"] = seed
+        return redrawn(base, table, drawn), params, seed
+
+    def _base(self, point: int, controller: str) -> tuple:
+        """(scenario, table) of grid point ``point`` with the gains of ``controller`` only,
+        made once; the scenario (``sections_of``: the cross-section rules are checked on
+        each draw) is None in an undrawn study, whose runs are built whole."""
+        cache = self.__dict__.setdefault("_bases", {})
+        key = (point, controller)
+        if key not in cache:
+            table = self.point_table(point)
+            gains = table.get("controllers")
+            if isinstance(gains, dict):
+                table["controllers"] = {k: v for k, v in gains.items() if k == controller}
+            cache[key] = table
+        table = cache[key]
+        if not self.draws:
+            return None, table
+        scenarios = self.__dict__.setdefault("_base_scenarios", {})
+        if key not in scenarios:
+            scenarios[key] = sections_of(copy.deepcopy(table))
+        return scenarios[key], table
+
+    def _drawn_sections(self, point: int) -> set:
+        """The top-level sections of ``point``'s table that its draws write (and
+        ``control``, which holds the draw's seed)."""
+        return {keypath.split(d.key)[0] for d in self.point_distributions(point)} | {"control"}
 
     def to_json(self) -> str:
         """The spec as JSON, whole: a trajectory table's samples go with it (``_encode``),
