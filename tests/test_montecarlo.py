@@ -327,3 +327,27 @@ def test_bad_distributions_in_a_scenario_are_bad_input(tmp_path, line, match):
     lines = [ln for ln in res.output.splitlines() if ln.strip()]
     assert res.exit_code == 2 and len(lines) == 1 and match in lines[0], res.output
     assert not out.exists()
+
+
+def test_a_summary_without_figures_reads_the_rows_one_at_a_time(tmp_path, monkeypatch):
+    """A study's summary is one pass over its stored rows (``Store.each_row``): without
+    figures it never holds them all (``Store.rows``), and it says what the rows say."""
+    spec = builders.montecarlo("paper", ["sim.horizon=0.3"], runs=5, seed=2,
+                               controllers=["ftnhc-ppc", "ctc"])
+    directory, out = study.run(spec, tmp_path / "s", jobs=1, figures=False)
+    df = manipctl.load_study(directory)
+    for entry in out["summary"]:
+        mine = df[df.controller == entry["controller"]]
+        assert entry["runs"] == entry["simulated"] == len(mine) == 5
+        assert entry["funnel_kept"] == int(mine["funnel_kept"].sum())
+        worst = mine[["max_abs_torque_1", "max_abs_torque_2"]].max(axis=1)
+        assert entry["max_abs_torque_p50"] == pytest.approx(float(np.percentile(worst, 50)))
+        assert entry["max_abs_torque_max"] == pytest.approx(float(worst.max()))
+
+    def whole(self):
+        raise AssertionError("the summary read every row at once")
+
+    monkeypatch.setattr(Store, "rows", whole)
+    with Store(directory) as store:
+        again = study.finish(spec, directory, store, figures=False)
+    assert again == out["summary"]

@@ -44,6 +44,7 @@ import json
 import os
 import socket
 import sqlite3
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -346,17 +347,29 @@ class Store:
     def rows(self) -> list[dict]:
         return self._select()
 
+    def each_row(self) -> Iterator[dict]:
+        """The stored rows one at a time, in run order (``rows`` without holding them all:
+        a study's summary of 100,000 runs)."""
+        try:
+            yield from self._parsed(self._cursor())
+        except sqlite3.Error as err:
+            raise StoreError(f"{self.path}: {_reason(err)}") from None
+
     def _select(self, where: str = "", args: tuple = ()) -> list[dict]:
-        cur = self.db.execute(f"SELECT * FROM runs WHERE study = ? {where} ORDER BY run",
-                              (self.study, *args))
+        return list(self._parsed(self._cursor(where, args)))
+
+    def _cursor(self, where: str = "", args: tuple = ()):
+        return self.db.execute(f"SELECT * FROM runs WHERE study = ? {where} ORDER BY run",
+                               (self.study, *args))
+
+    @staticmethod
+    def _parsed(cur) -> Iterator[dict]:
         names = [d[0] for d in cur.description]
-        out = []
         for values in cur:
             r = dict(zip(names, values, strict=True))
             r["params"] = json.loads(r["params"])
             r["metrics"] = json.loads(r["metrics"]) if r["metrics"] else None
-            out.append(r)
-        return out
+            yield r
 
     @_reported
     def trajectories(self) -> dict[int, np.ndarray]:

@@ -12,6 +12,7 @@ import hashlib
 import json
 import shutil
 from collections import Counter
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
@@ -206,42 +207,69 @@ def point_labels(spec: StudySpec, point: int) -> dict:
     return labels
 
 
-def summarize(spec: StudySpec, rows: list[dict]) -> list[dict]:
+def summarize(spec: StudySpec, rows: Iterable[dict]) -> list[dict]:
     """One row per (grid point, controller): the funnel-kept rate over the simulated runs,
     the runs without a result counted by status (``NO_RESULT``) with the first one's
-    error, time to failure and percentiles of the error and torque metrics."""
-    out = []
-    for point in range(len(spec.points)):
-        for controller in spec.controllers:
-            mine = [r for r in rows if r["point"] == point and r["controller"] == controller]
-            simulated = [r for r in mine if r["metrics"] is not None]
-            missing = [r for r in mine if r["metrics"] is None]
-            statuses = Counter(r["status"] for r in missing)
-            kept = [r for r in simulated if r["funnel_kept"]]
-            ttf = [r["time_to_failure"] for r in simulated if r["time_to_failure"] is not None]
-            entry = {"point": point, **point_labels(spec, point), "controller": controller,
-                     "runs": len(mine), "simulated": len(simulated),
-                     "not_simulated": len(missing),
-                     **{status: statuses[status] for status in NO_RESULT},
-                     "first_error": next((f"run {r['run']}: {r['error']}" for r in missing),
-                                         None),
-                     "funnel_kept": len(kept),
-                     "funnel_kept_rate": len(kept) / len(simulated) if simulated else None,
-                     "time_to_failure_min": min(ttf) if ttf else None,
-                     "time_to_failure_median": float(np.median(ttf)) if ttf else None}
-            for key in SUMMARY_METRICS:
-                for q, v in percentiles([worst_joint(r["metrics"].get(key), missing="skip")
-                                         for r in simulated]).items():
-                    entry[f"{key}_{q}"] = v
-            out.append(entry)
-    return out
+    error, time to failure and percentiles of the error and torque metrics. One pass over
+    ``rows`` (in run order), keeping a few numbers per run, not the rows."""
+    groups = {(point, c): _Group() for point in range(len(spec.points))
+              for c in spec.controllers}
+    for r in rows:
+        if (group := groups.get((r["point"], r["controller"]))) is not None:
+            group.add(r)
+    return [{"point": point, **point_labels(spec, point), "controller": c,
+             **groups[point, c].entry()}
+            for point in range(len(spec.points)) for c in spec.controllers]
+
+
+class _Group:
+    """What ``summarize`` keeps of the runs of one (grid point, controller)."""
+
+    def __init__(self):
+        self.runs = self.kept = 0
+        self.statuses: Counter = Counter()
+        self.first_error = None
+        self.ttf: list[float] = []
+        self.values: dict[str, list] = {key: [] for key in SUMMARY_METRICS}
+
+    def add(self, r: dict) -> None:
+        self.runs += 1
+        if r["metrics"] is None:
+            self.statuses[r["status"]] += 1
+            if self.first_error is None:
+                self.first_error = f"run {r['run']}: {r['error']}"
+            return
+        self.kept += bool(r["funnel_kept"])
+        if r["time_to_failure"] is not None:
+            self.ttf.append(r["time_to_failure"])
+        for key, values in self.values.items():
+            values.append(worst_joint(r["metrics"].get(key), missing="skip"))
+
+    def entry(self) -> dict:
+        missing = sum(self.statuses.values())
+        simulated = self.runs - missing
+        ttf = self.ttf
+        out = {"runs": self.runs, "simulated": simulated, "not_simulated": missing,
+               **{status: self.statuses[status] for status in NO_RESULT},
+               "first_error": self.first_error,
+               "funnel_kept": self.kept,
+               "funnel_kept_rate": self.kept / simulated if simulated else None,
+               "time_to_failure_min": min(ttf) if ttf else None,
+               "time_to_failure_median": float(np.median(ttf)) if ttf else None}
+        for key, values in self.values.items():
+            for q, v in percentiles(values).items():
+                out[f"{key}_{q}"] = v
+        return out
 
 
 def finish(spec: StudySpec, directory: Path, store: Store, figures=True) -> list[dict] | None:
-    rows = store.rows()
-    if len(rows) < spec.n_runs:
+    """Write the summary of a complete study (and its figures): None while runs are
+    missing. Without figures the rows are read one at a time (``Store.each_row``), so
+    a large study's summary holds a few numbers per run, not its rows."""
+    rows = store.rows() if figures else None
+    summary = summarize(spec, rows if figures else store.each_row())
+    if sum(entry["runs"] for entry in summary) < spec.n_runs:
         return None
-    summary = summarize(spec, rows)
     import pandas as pd
 
     for folder in (directory, directory / "figures"):     # files a killed finish left
