@@ -7,27 +7,21 @@ about 30 s on the 2-core machine."""
 
 import re
 
-import llvmlite.binding as llvm
 import numba
 import numpy as np
 import pytest
 
 from manipctl import engine
-from manipctl.engine.vectorize import VECTOR_WIDTH, register_doubles, vector_width
+from manipctl.engine.vectorize import (
+    VECTOR_WIDTH,
+    register_doubles,
+    target_features,
+    vector_width,
+)
 from manipctl.kernels.jit import BATCH_OPTIONS
 from manipctl.simulation import batch
 from manipctl.simulation.inputs import inputs_for
 from manipctl.studies import builders
-
-
-def target_features() -> dict:
-    """The CPU features numba compiles for: the host's, or NUMBA_CPU_FEATURES where it is set
-    (for example an AVX2 build on an AVX-512 machine, as docs/gpu.md measures)."""
-    text = numba.core.config.CPU_FEATURES
-    if text is None:
-        return dict(llvm.get_host_cpu_features())
-    return {f[1:]: f[0] == "+" for f in text.split(",") if f}
-
 
 FEATURES = target_features()
 REGISTER = "zmm" if register_doubles()[0] == 8 else "ymm"
@@ -62,7 +56,7 @@ def stage_asm(width: int) -> str:
     return loop.inspect_asm(loop.signatures[0])
 
 
-needs_simd = pytest.mark.skipif(not (FEATURES.get("avx2") and FEATURES.get("fma")),
+needs_simd = pytest.mark.skipif(not {"avx2", "fma"} <= FEATURES,
                                 reason="this CPU has no AVX2 with FMA: no packed doubles "
                                        "to look for")
 

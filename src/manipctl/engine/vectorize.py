@@ -118,17 +118,23 @@ def _substitute(value, names):
     return vector_math(value)
 
 
-def register_doubles() -> tuple[int, str]:
-    """(doubles in one vector register of the CPU numba compiles for, its instruction
-    set): 8 with AVX-512, 4 with AVX2, 2 otherwise; the host's features, or
-    ``NUMBA_CPU_FEATURES`` where it is set. The batch engine's speed-up over one run at a
-    time is bounded by it (benchmarks/bench_montecarlo.py states its target per width)."""
+def target_features() -> set[str]:
+    """The CPU features numba compiles for: the host's, or ``NUMBA_CPU_FEATURES`` where it
+    is set (for example an AVX2 build on an AVX-512 machine)."""
     import llvmlite.binding as llvm
     from numba.core import config
 
     text = (config.CPU_FEATURES if config.CPU_FEATURES is not None
             else llvm.get_host_cpu_features().flatten())
-    on = {f[1:] for f in text.split(",") if f.startswith("+")}
+    return {f[1:] for f in text.split(",") if f.startswith("+")}
+
+
+def register_doubles() -> tuple[int, str]:
+    """(doubles in one vector register of the CPU numba compiles for, its instruction
+    set): 8 with AVX-512, 4 with AVX2, 2 otherwise (``target_features``). The batch
+    engine's speed-up over one run at a time is bounded by it
+    (benchmarks/bench_montecarlo.py states its target per width)."""
+    on = target_features()
     if "avx512f" in on:
         return 8, "AVX-512"
     if "avx2" in on:
