@@ -169,7 +169,7 @@ def _table_slot(rows, trig, times, j, sums, slots, at, derivatives, only_refresh
                     sums[dd, b] += accel
     for q in range(3 * n if derivatives else n):
         for b in range(lanes):
-            keep = only_refresh and times[T_REFRESH, b] == 0.0
+            keep = _keeps(times, b, only_refresh)
             slots[at + q, b] = slots[at + q, b] if keep else sums[q, b]
 
 
@@ -184,25 +184,41 @@ def _funnel_slot(table, times, j, slots, at, only_refresh):
         rho0, rho_t = row + funnel.RHO0, row + funnel.RHO_T
         kappa, ts = row + funnel.KAPPA, row + funnel.T_S
         if int(table[row + funnel.KIND, 0]) == funnel.FINITE_TIME:
+            n_before = 0
+            for b in range(lanes):
+                t = signals.stage_time(times[T_T0, b], times[T_H, b], j)
+                n_before += 1 if t < table[ts, b] else 0
+            if n_before == 0:        # every lane past its T_s (most of a run): no exp
+                for b in range(lanes):
+                    rho, rate = funnel.settled(table[rho_t, b])
+                    _put(slots, at, n, i, b, _keeps(times, b, only_refresh), rho, rate)
+                continue
             for b in range(lanes):
                 t = signals.stage_time(times[T_T0, b], times[T_H, b], j)
                 rho, rate = funnel.finite_time(table[rho0, b], table[rho_t, b],
                                                table[kappa, b], table[ts, b], t, vmath.exp)
                 rho_s, rate_s = funnel.settled(table[rho_t, b])
                 before = t < table[ts, b]
-                keep = only_refresh and times[T_REFRESH, b] == 0.0
-                rho = rho if before else rho_s
-                rate = rate if before else rate_s
-                slots[at + i, b] = slots[at + i, b] if keep else rho
-                slots[at + n + i, b] = slots[at + n + i, b] if keep else rate
+                _put(slots, at, n, i, b, _keeps(times, b, only_refresh),
+                     rho if before else rho_s, rate if before else rate_s)
         else:
             for b in range(lanes):
                 t = signals.stage_time(times[T_T0, b], times[T_H, b], j)
                 rho, rate = funnel.exponential(table[rho0, b], table[rho_t, b],
                                                table[kappa, b], t, vmath.exp)
-                keep = only_refresh and times[T_REFRESH, b] == 0.0
-                slots[at + i, b] = slots[at + i, b] if keep else rho
-                slots[at + n + i, b] = slots[at + n + i, b] if keep else rate
+                _put(slots, at, n, i, b, _keeps(times, b, only_refresh), rho, rate)
+
+
+def _keeps(times, b, only_refresh):
+    """Whether lane b keeps its slot (``only_refresh``, and its signals do not switch)."""
+    return only_refresh and times[T_REFRESH, b] == 0.0
+
+
+def _put(slots, at, n, i, b, keep, rho, rate):
+    """Lane b's rho_i and rate into ``slots`` rows ``at + i`` and ``at + n + i`` (unless it
+    keeps them)."""
+    slots[at + i, b] = slots[at + i, b] if keep else rho
+    slots[at + n + i, b] = slots[at + n + i, b] if keep else rate
 
 
 def time_lanes(sig, sched, fcarry, work, k):
@@ -222,19 +238,29 @@ def time_lanes(sig, sched, fcarry, work, k):
     for q in range(block):
         for b in range(lanes):
             slots[q, b] = slots[2 * block + q, b]
-    for j in range(0 if n_refresh else 1, 3):
-        at = j * block
-        only = j == 0
-        _table_slot(sig.reference, ref, times, j, sums, slots, at + S_QR * n, True, only)
-        _table_slot(sig.disturbance, dist, times, j, sums, slots, at + S_D * n, False, only)
-        _table_slot(sig.effectiveness, loe, times, j, sums, slots, at + S_L * n, False, only)
-        _table_slot(sig.additive, add, times, j, sums, slots, at + S_TBAR * n, False, only)
-        _funnel_slot(sig.funnel, times, j, slots, at + S_RHO * n, only)
+    if n_refresh:
+        _signal_slots(sig, work.trig, times, sums, slots, n, 0, True)
+    for j in range(1, 3):
+        _signal_slots(sig, work.trig, times, sums, slots, n, j, False)
+
+
+def _signal_slots(sig, trig, times, sums, slots, n, j, only_refresh):
+    """Every signal and the funnel at stage time j of every lane's step into its slot j
+    (``only_refresh``: of the lanes whose signals switch). Called with ``only_refresh`` a
+    constant: the lane loops that keep the other lanes' slots read them back, and the
+    funnel's loop then stays scalar (measured: 50 against 11 ns a lane-step)."""
+    at, only = j * N_SIGNAL_ROWS * n, only_refresh
+    ref, dist, loe, add = trig
+    _table_slot(sig.reference, ref, times, j, sums, slots, at + S_QR * n, True, only)
+    _table_slot(sig.disturbance, dist, times, j, sums, slots, at + S_D * n, False, only)
+    _table_slot(sig.effectiveness, loe, times, j, sums, slots, at + S_L * n, False, only)
+    _table_slot(sig.additive, add, times, j, sums, slots, at + S_TBAR * n, False, only)
+    _funnel_slot(sig.funnel, times, j, slots, at + S_RHO * n, only)
 
 
 #: the template's functions, rebuilt by ``bind``; its one constant, the engine's lane count
 FUNCTIONS = ("_step_times", "_trig_lanes", "_amplitude", "_table_slot", "_funnel_slot",
-             "time_lanes")
+             "_keeps", "_put", "_signal_slots", "time_lanes")
 LANES = None
 
 

@@ -167,7 +167,11 @@ class Scenario:
 
     def breakpoints(self) -> list[float]:
         """Times where a signal switches or a finite-time funnel reaches rho_T (every
-        joint's own T_s): the step grid is aligned to them."""
+        joint's own T_s): the step grid is aligned to them (found once: the budget check
+        and the grid both ask)."""
+        return list(self._once("breakpoints", self._breakpoints))
+
+    def _breakpoints(self) -> tuple[float, ...]:
         times: set[float] = set()
         if self.ppf.kind == "finite_time":
             times.update(comp.per_joint(self.ppf.T_s, len(self.initial.q), "ppf.T_s").tolist())
@@ -175,7 +179,7 @@ class Scenario:
                       self.faults.additive):
             for c in group:
                 times.update(c.breakpoints())
-        return sorted(t for t in times if 0.0 < t < self.sim.horizon)
+        return tuple(sorted(t for t in times if 0.0 < t < self.sim.horizon))
 
     def with_overrides(self, overrides) -> Scenario:
         table = self.to_table()
