@@ -2,11 +2,14 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import manipctl
 from manipctl.kernels import step as kstep
 from manipctl.scenario import components as comp
 from manipctl.simulation import prepare, time_grid
+from manipctl.simulation.inputs import steps_at
 
 
 def test_ftppf_endpoints_and_monotonicity(paper):
@@ -122,6 +125,17 @@ def test_grid_contains_breakpoints_and_nests():
     assert 0.8 in g1 and 1.0 in g1 and g1[-1] == 2.0
     assert np.max(np.diff(g1)) <= 3e-3 + 1e-15
     assert np.allclose(g2[::2], g1)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1.0, 11.0), max_size=6), st.floats(5e-4, 2e-3),
+       st.lists(st.integers(0, 20000), max_size=3))
+def test_the_steps_at_a_set_of_times_are_those_numpy_isin_finds(times, dt, points):
+    """``steps_at`` (bisection) against the definition it replaces: the grid points but
+    the last that equal one of the times, grid points themselves among the times."""
+    grid = time_grid(10.0, dt, sorted({round(t, 3) for t in times if 0.0 < t < 10.0}))
+    times = times + [float(grid[min(p, grid.size - 1)]) for p in points] + [0.0, 10.0]
+    assert np.array_equal(steps_at(grid, times), np.flatnonzero(np.isin(grid[:-1], times)))
 
 
 def test_grid_flags_refresh_at_switches(paper):

@@ -271,7 +271,9 @@ def batch_engine(controller, kind_index: int, n: int, sampled: bool = False,
     """The batch engine of ``controller`` (a compiled law) on plants of kind ``kind_index``
     (``plants.kinds.KINDS``) with ``n`` joints, for continuous or ``sampled``-data control,
     ``lanes`` runs wide (a multiple of 8): generated and imported once per process, compiled
-    on its first call (cached on disk by content, in the same cache as every engine)."""
+    on its first call (cached on disk by content, in the same cache as every engine). Its
+    time signals are a module of their own per width, shared by every law's engine
+    (``generate.batch_signals``): compiled with the first, loaded by the others."""
     kind = KINDS[kind_index]
     key = (id(controller.law), kind_index, n, sampled, lanes)
     if key not in _BATCH_ENGINES:
@@ -279,7 +281,9 @@ def batch_engine(controller, kind_index: int, n: int, sampled: bool = False,
         title = (f"the lock-step batch of '{controller.name}' ({kind.name}, {n} joints, "
                  f"{mode}, {lanes} lanes)")
         family = f"batch-{controller.name}-{kind.name}-{n}-{mode}"
-        source = generate.batch(controller, kind, n, sampled, lanes, title)
+        signals = load_module("manipctl", f"batch-signals-{lanes}",
+                              generate.batch_signals(lanes, f"{lanes} lanes"))
+        source = generate.batch(controller, kind, n, sampled, lanes, title, signals.__name__)
         depends = [controller.law, *generate.plant_functions(kind)]
         module = load_module("manipctl", f"{family}-{lanes}", source, depends)
         _BATCH_ENGINES[key] = (Engine(family, title, module,

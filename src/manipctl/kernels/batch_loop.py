@@ -15,8 +15,9 @@ the laws' joint loops, so that the lane loop's body is straight-line code it vec
 strides derived from B let it prove that lanes never touch each other's rows.
 
 What does not depend on the law is written with the lanes innermost: the time signals
-(``kernels.batch_signals.time_lanes``, bound per engine like this template) and, here, the
-RK4 update (``update_lanes``, compiled once for every engine: ``jit.batch_routine``).
+(``kernels.batch_signals.time_lanes``, bound per width and shared by the engines of that
+width) and, here, the RK4 update (``update_lanes``, compiled once for every engine:
+``jit.batch_routine``).
 Neither restates a formula: each lane loop calls the scalar kernels of the single-run loop
 (``step.rk4_update``, ``step.diverged``; the signal terms and funnels of ``signals`` and
 ``funnel``), with ``vmath``'s sin, cos and exp in place of libm's so that LLVM can
@@ -70,7 +71,7 @@ import numpy as np
 from . import bundles, loop, online, step
 from .batch_signals import T_ROWS
 from .jit import batch_routine, kernel, rebind
-from .lanes import lane1, lane2, lane3
+from .lanes import fixed, lane1, lane2, lane3
 from .loop import N_MAT, N_SIGNAL_ROWS, N_VEC, V_QM, V_QR, V_RHO, V_TAU
 from .signals import TRIG_WIDTH
 from .step import (
@@ -311,17 +312,17 @@ def stage_lanes(plants, ctrl, sched, carry, work, k, st, check_funnel):
     c, j = step.rk4_stage(st)
     prev = (st - 1 if st > 0 else 0) * SIZE
     n_out = 0
-    # Every access through a lane view (strides from the constant LANES), and the stage's
-    # state in a loop of its own: the stage loop then reads no row that it writes, and
-    # LLVM proves that its lanes are independent without run-time overlap checks (a loop
-    # that would need too many of them stays scalar).
-    for b in range(lanes):
-        tk = lane1(sched.t, k, b, lanes, 2)
-        ch = c * (tk[1] - tk[0])
-        ly, lyt = lane1(y, 0, b, lanes, SIZE), lane1(yt, 0, b, lanes, SIZE)
-        lprev = lane1(stages, prev, b, lanes, SIZE)
-        for i in range(SIZE):
-            lyt[i] = ly[i] if st == 0 else ly[i] + ch * lprev[i]
+    # Every access through a lane view or ``fixed`` (strides from the constant LANES), and
+    # the stage's state in a loop of its own (rows outer, lanes inner: LLVM vectorizes the
+    # innermost loop only): the stage loop then reads no row that it writes, and LLVM
+    # proves that its lanes are independent without run-time overlap checks (a loop that
+    # would need too many of them stays scalar).
+    t, fstages = fixed(sched.t, lanes), fixed(stages, lanes)
+    fy, fyt = fixed(y, lanes), fixed(yt, lanes)
+    for i in range(SIZE):
+        for b in range(lanes):
+            ch = c * (t[k + 1, b] - t[k, b])
+            fyt[i, b] = fy[i, b] if st == 0 else fy[i, b] + ch * fstages[prev + i, b]
     for b in range(lanes):
         tk = lane1(sched.t, k, b, lanes, 2)
         t0 = tk[0]

@@ -6,7 +6,11 @@ The buffers are those of ``kernels.batch_loop`` (structures of arrays, the lane 
 innermost. A template like ``kernels.batch_loop``'s: ``bind`` rebuilds it with the engine's
 lane count B as a constant (the buffers indexed with ``lanes.fixed``: rows a constant
 distance apart, so that LLVM vectorizes the lane loops without run-time overlap checks),
-and the engine compiles ``time_lanes`` as a function of its own. The formulas are
+and ``time_lanes`` is compiled as a function of its own, once per width B: it depends on
+no law, and every batch engine of that width calls it (``engine.generate.batch_signals``).
+Every slot loop writes every lane (no lane kept under a run-time flag inside a lane loop:
+LLVM leaves such a loop scalar); the lanes whose signals do not switch get their slot 0
+back from the last step's slot 2 afterwards (``_last_slot``). The formulas are
 the single-run loop's own scalar kernels, called in the lane loops: ``step.resync`` and its
 two companions (the step times), ``signals.rotate``, ``phase``, ``half_angle`` (the trig
 tables), the terms ``signals.*_term`` and the funnels ``funnel.finite_time``,
@@ -116,12 +120,11 @@ def _amplitude(rows, row, times, b):
     return rows[row + signals.A, b] if active else 0.0
 
 
-def _table_slot(rows, trig, times, j, sums, slots, at, derivatives, only_refresh):
+def _table_slot(rows, trig, times, j, sums, slots, at, derivatives):
     """The signal sums of ``signals.value_at_stage`` (and, when ``derivatives``, the first
     and second derivatives of ``value_and_derivatives_at_stage``) at stage time j of every
-    lane's step into ``slots`` rows ``at`` (and the next two blocks of N rows);
-    ``only_refresh``: only for the lanes whose signals switch. The kind of a term is the same
-    in every lane (``manipctl.simulation.batch.shape_key``): the dispatch is once per term, the lane
+    lane's step into ``slots`` rows ``at`` (and the next two blocks of N rows). The kind
+    of a term is the same in every lane (``manipctl.simulation.batch.shape_key``): the dispatch is once per term, the lane
     loops call the term's formula (``signals``)."""
     lanes = LANES
     rows, trig, times = fixed(rows, lanes), fixed(trig, lanes), fixed(times, lanes)
@@ -169,11 +172,10 @@ def _table_slot(rows, trig, times, j, sums, slots, at, derivatives, only_refresh
                     sums[dd, b] += accel
     for q in range(3 * n if derivatives else n):
         for b in range(lanes):
-            keep = _keeps(times, b, only_refresh)
-            slots[at + q, b] = slots[at + q, b] if keep else sums[q, b]
+            slots[at + q, b] = sums[q, b]
 
 
-def _funnel_slot(table, times, j, slots, at, only_refresh):
+def _funnel_slot(table, times, j, slots, at):
     """``funnel.rho_and_rate`` at stage time j of every lane's step (vmath's exp) into
     ``slots`` rows ``at`` (rho) and ``at + N`` (its rate)."""
     lanes = LANES
@@ -190,8 +192,7 @@ def _funnel_slot(table, times, j, slots, at, only_refresh):
                 n_before += 1 if t < table[ts, b] else 0
             if n_before == 0:        # every lane past its T_s (most of a run): no exp
                 for b in range(lanes):
-                    rho, rate = funnel.settled(table[rho_t, b])
-                    _put(slots, at, n, i, b, _keeps(times, b, only_refresh), rho, rate)
+                    slots[at + i, b], slots[at + n + i, b] = funnel.settled(table[rho_t, b])
                 continue
             for b in range(lanes):
                 t = signals.stage_time(times[T_T0, b], times[T_H, b], j)
@@ -199,34 +200,45 @@ def _funnel_slot(table, times, j, slots, at, only_refresh):
                                                table[kappa, b], table[ts, b], t, vmath.exp)
                 rho_s, rate_s = funnel.settled(table[rho_t, b])
                 before = t < table[ts, b]
-                _put(slots, at, n, i, b, _keeps(times, b, only_refresh),
-                     rho if before else rho_s, rate if before else rate_s)
+                slots[at + i, b] = rho if before else rho_s
+                slots[at + n + i, b] = rate if before else rate_s
         else:
             for b in range(lanes):
                 t = signals.stage_time(times[T_T0, b], times[T_H, b], j)
-                rho, rate = funnel.exponential(table[rho0, b], table[rho_t, b],
-                                               table[kappa, b], t, vmath.exp)
-                _put(slots, at, n, i, b, _keeps(times, b, only_refresh), rho, rate)
+                slots[at + i, b], slots[at + n + i, b] = funnel.exponential(
+                    table[rho0, b], table[rho_t, b], table[kappa, b], t, vmath.exp)
 
 
-def _keeps(times, b, only_refresh):
-    """Whether lane b keeps its slot (``only_refresh``, and its signals do not switch)."""
-    return only_refresh and times[T_REFRESH, b] == 0.0
+def _signal_slots(sig, trig, times, sums, slots, n, j):
+    """Every signal and the funnel at stage time j of every lane's step into its slot j."""
+    at = j * N_SIGNAL_ROWS * n
+    ref, dist, loe, add = trig
+    _table_slot(sig.reference, ref, times, j, sums, slots, at + S_QR * n, True)
+    _table_slot(sig.disturbance, dist, times, j, sums, slots, at + S_D * n, False)
+    _table_slot(sig.effectiveness, loe, times, j, sums, slots, at + S_L * n, False)
+    _table_slot(sig.additive, add, times, j, sums, slots, at + S_TBAR * n, False)
+    _funnel_slot(sig.funnel, times, j, slots, at + S_RHO * n)
 
 
-def _put(slots, at, n, i, b, keep, rho, rate):
-    """Lane b's rho_i and rate into ``slots`` rows ``at + i`` and ``at + n + i`` (unless it
-    keeps them)."""
-    slots[at + i, b] = slots[at + i, b] if keep else rho
-    slots[at + n + i, b] = slots[at + n + i, b] if keep else rate
+def _last_slot(slots, block, switching, times):
+    """Slot 0 of every lane (``switching``: of every lane whose signals do not switch at
+    t0, a switching lane's computed anew) from the last step's slot 2, before it is
+    overwritten. The slot loops write every lane: a lane loop that kept some lanes'
+    values under a run-time flag stayed scalar (the funnel's, with its exp: 50 against
+    11 ns a lane-step)."""
+    lanes = LANES
+    slots, times = fixed(slots, lanes), fixed(times, lanes)
+    for q in range(block):
+        for b in range(lanes):
+            keep = switching and times[T_REFRESH, b] != 0.0
+            slots[q, b] = slots[q, b] if keep else slots[2 * block + q, b]
 
 
 def time_lanes(sig, sched, fcarry, work, k):
     """The time signals of step k of every lane into its slots: ``loop.advance``'s step
     start (the trig tables, the slots at t0, t0 + h/2 and t0 + h: slot 0 is the last step's
     slot 2 unless the lane's signals switch at t0)."""
-    lanes = LANES
-    times, slots, sums = work.times, fixed(work.slots, lanes), work.sums
+    times, slots, sums = work.times, work.slots, work.sums
     n = sums.shape[0] // 3
     n_exact, n_refresh = _step_times(sched, fcarry, times, k)
     ref, dist, loe, add = work.trig
@@ -235,32 +247,17 @@ def time_lanes(sig, sched, fcarry, work, k):
     _trig_lanes(sig.effectiveness, loe, times, fcarry, n_exact)
     _trig_lanes(sig.additive, add, times, fcarry, n_exact)
     block = N_SIGNAL_ROWS * n
-    for q in range(block):
-        for b in range(lanes):
-            slots[q, b] = slots[2 * block + q, b]
-    if n_refresh:
-        _signal_slots(sig, work.trig, times, sums, slots, n, 0, True)
-    for j in range(1, 3):
-        _signal_slots(sig, work.trig, times, sums, slots, n, j, False)
-
-
-def _signal_slots(sig, trig, times, sums, slots, n, j, only_refresh):
-    """Every signal and the funnel at stage time j of every lane's step into its slot j
-    (``only_refresh``: of the lanes whose signals switch). Called with ``only_refresh`` a
-    constant: the lane loops that keep the other lanes' slots read them back, and the
-    funnel's loop then stays scalar (measured: 50 against 11 ns a lane-step)."""
-    at, only = j * N_SIGNAL_ROWS * n, only_refresh
-    ref, dist, loe, add = trig
-    _table_slot(sig.reference, ref, times, j, sums, slots, at + S_QR * n, True, only)
-    _table_slot(sig.disturbance, dist, times, j, sums, slots, at + S_D * n, False, only)
-    _table_slot(sig.effectiveness, loe, times, j, sums, slots, at + S_L * n, False, only)
-    _table_slot(sig.additive, add, times, j, sums, slots, at + S_TBAR * n, False, only)
-    _funnel_slot(sig.funnel, times, j, slots, at + S_RHO * n, only)
+    if n_refresh == 0:
+        _last_slot(slots, block, False, times)
+    for j in range(0 if n_refresh else 1, 3):
+        _signal_slots(sig, work.trig, times, sums, slots, n, j)
+        if j == 0:           # slot 0 of every lane anew: the lanes that do not switch, back
+            _last_slot(slots, block, True, times)
 
 
 #: the template's functions, rebuilt by ``bind``; its one constant, the engine's lane count
 FUNCTIONS = ("_step_times", "_trig_lanes", "_amplitude", "_table_slot", "_funnel_slot",
-             "_keeps", "_put", "_signal_slots", "time_lanes")
+             "_signal_slots", "_last_slot", "time_lanes")
 LANES = None
 
 

@@ -54,6 +54,18 @@ def _grid(horizon: float, dt: float, breakpoints: tuple, refine: int) -> np.ndar
     return np.concatenate(pieces)
 
 
+def steps_at(grid: np.ndarray, times) -> np.ndarray:
+    """The steps of ``grid`` (its points but the last) that start at one of ``times``
+    exactly, in order: ``np.flatnonzero(np.isin(grid[:-1], times))`` for distinct times,
+    found by bisection (a run's grid has 10^5 points, its breakpoints a handful)."""
+    times = np.unique(np.asarray(times, float))
+    starts = grid[:-1]
+    idx = np.searchsorted(starts, times)
+    inside = idx < starts.size
+    idx, times = idx[inside], times[inside]
+    return idx[starts[idx] == times]
+
+
 def _integer(value) -> bool:
     return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
@@ -183,13 +195,14 @@ def inputs_for(scenario: Scenario, controller=None, *, refine: int = 1,
         samples = samples[samples < scenario.sim.horizon]
     grid = time_grid(scenario.sim.horizon, step, sorted(set(switches) | set(samples[1:])),
                      refine)
-    step_flags = np.where(np.isin(grid[:-1], switches), kstep.REFRESH, 0).astype(np.int64)
+    step_flags = np.zeros(grid.size - 1, np.int64)
+    step_flags[steps_at(grid, switches)] = kstep.REFRESH
     if sample_period > 0:
-        sample_flag = np.isin(grid[:-1], samples)       # the sample instants are grid points
-        step_flags |= np.where(sample_flag, kstep.SAMPLE, 0)
+        sampled = steps_at(grid, samples)               # the sample instants are grid points
+        step_flags[sampled] |= kstep.SAMPLE
         rng = np.random.default_rng(cfg.seed)
         scale = np.concatenate([np.full(n, cfg.noise_q_std), np.full(n, cfg.noise_dq_std)])
-        noise = rng.standard_normal((int(sample_flag.sum()), 2 * n)) * scale
+        noise = rng.standard_normal((sampled.size, 2 * n)) * scale
     else:
         noise = np.zeros((1, 2 * n))
     quantization = np.concatenate([np.full(n, cfg.quantization_q),
