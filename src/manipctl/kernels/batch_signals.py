@@ -124,8 +124,8 @@ def _table_slot(rows, trig, times, j, sums, slots, at, derivatives):
     """The signal sums of ``signals.value_at_stage`` (and, when ``derivatives``, the first
     and second derivatives of ``value_and_derivatives_at_stage``) at stage time j of every
     lane's step into ``slots`` rows ``at`` (and the next two blocks of N rows). The kind
-    of a term is the same in every lane (``manipctl.simulation.batch.shape_key``): the dispatch is once per term, the lane
-    loops call the term's formula (``signals``)."""
+    of a term is the same in every lane (``manipctl.simulation.batch.shape_key``): the
+    dispatch is once per term, the lane loops call the term's formula (``signals``)."""
     lanes = LANES
     rows, trig, times = fixed(rows, lanes), fixed(trig, lanes), fixed(times, lanes)
     sums, slots = fixed(sums, lanes), fixed(slots, lanes)
