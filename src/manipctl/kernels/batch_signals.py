@@ -221,11 +221,11 @@ def _signal_slots(sig, trig, times, sums, slots, n, j):
 
 
 def _last_slot(slots, block, switching, times):
-    """Slot 0 of every lane (``switching``: of every lane whose signals do not switch at
-    t0, a switching lane's computed anew) from the last step's slot 2, before it is
-    overwritten. The slot loops write every lane: a lane loop that kept some lanes'
-    values under a run-time flag stayed scalar (the funnel's, with its exp: 50 against
-    11 ns a lane-step)."""
+    """Slot 0 from the last step's slot 2, before that is overwritten: for every lane, or
+    (``switching``) for the lanes whose signals do not switch at t0, a switching lane's
+    slot 0 having just been computed anew. The slot loops write every lane: one that kept
+    some lanes' values under a run-time flag stayed scalar (the funnel's, with its exp:
+    50 against 11 ns a lane-step)."""
     lanes = LANES
     slots, times = fixed(slots, lanes), fixed(times, lanes)
     for q in range(block):

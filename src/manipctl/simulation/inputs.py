@@ -56,8 +56,8 @@ def _grid(horizon: float, dt: float, breakpoints: tuple, refine: int) -> np.ndar
 
 def steps_at(grid: np.ndarray, times) -> np.ndarray:
     """The steps of ``grid`` (its points but the last) that start at one of ``times``
-    exactly, in order: ``np.flatnonzero(np.isin(grid[:-1], times))`` for distinct times,
-    found by bisection (a run's grid has 10^5 points, its breakpoints a handful)."""
+    exactly, in order: ``np.flatnonzero(np.isin(grid[:-1], times))``, found by bisection
+    (a run's grid has 10^5 points, its breakpoints a handful)."""
     times = np.unique(np.asarray(times, float))
     starts = grid[:-1]
     idx = np.searchsorted(starts, times)
