@@ -85,12 +85,12 @@ def main() -> None:
     runs.run()                                 # compiled, and every lane checked once
     runs = batch.Batch(eng, inputs, 20)
     k0, k1 = args.start, args.start + args.steps
-    runs._call(0, k0, -1)
+    runs.advance(0, k0)
     bundles = runs.bundles()
     n = first.actual.dof
     parts = {name: (lambda f=f: f(*bundles, k0, k1, n))
              for name, f in drivers(eng.module).items()}
-    parts["the whole step"] = lambda: runs._call(k0, k1, -1)
+    parts["the whole step"] = lambda: runs.advance(k0, k1)
     for f in parts.values():
         f()
     times: dict[str, list[float]] = {name: [] for name in parts}

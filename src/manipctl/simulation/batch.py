@@ -209,7 +209,9 @@ class Batch:
                            trig=tuple(a[f"trig_{t}"] for t in TABLES))
         return plants, kbatch.Law(a["gains"]), sig, sched, carry, rec, work
 
-    def _call(self, k_begin: int, k_end: int, stop_below: int) -> int:
+    def advance(self, k_begin: int, k_end: int, stop_below: int = -1) -> int:
+        """Steps [k_begin, k_end) of every lane (``kernels.batch_loop.advance``); returns the
+        step to continue from (earlier once at most ``stop_below`` lanes run)."""
         return int(self.eng.run(*self.bundles(), np.int64(k_begin), np.int64(k_end),
                                 np.int64(stop_below)))
 
@@ -218,11 +220,11 @@ class Batch:
         The engine returns early once no lane runs (they all stopped). ``on_compile``: see
         ``engine.first_call``."""
         first = self.inputs[0]               # a user's law tried on its own first
-        engine.first_call(self.eng, lambda: self._call(0, 0, -1), law=first.controller,
+        engine.first_call(self.eng, lambda: self.advance(0, 0, -1), law=first.controller,
                           law_args=lambda: law_arguments(first, new_workspace(first)),
                           on_compile=on_compile)
         start = time.perf_counter()
-        self._call(0, self.steps, 0)
+        self.advance(0, self.steps, 0)
         wall = time.perf_counter() - start
         a = self.arrays
         rows_shape = (-1, self.width)
