@@ -307,7 +307,7 @@ def test_controllers_command_lists_sources_and_gains():
     assert res.exit_code == 0
     for name in controllers.names():
         assert name in res.output
-    for text in ("Feng", "Chen", "Bechlioulis", "Spong", "stand-in", "phi=0.000428"):
+    for text in ("Feng", "Chen", "Bechlioulis", "Spong", "stand-in", "phi=0.000325"):
         assert text in res.output
 
 

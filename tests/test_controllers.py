@@ -144,8 +144,11 @@ def test_nftsm_reaching_identity(nominal_runs):
     ds = central(s, r.t)
     sm = s[1:-1]
     pred = -g.k2 * g.g2 * np.abs(r.de[1:-1]) ** (g.g2 - 1) * (g.K1 * sm + g.K2 * sig(sm, g.r))
-    ok = np.abs(r.de[1:-1]) > 1e-3
+    # away from s = 0, where the sampled finite-time term sig^r(s) (its slope unbounded at 0)
+    # chatters at the step's scale whatever dt: the identity is the continuous law's
+    ok = (np.abs(r.de[1:-1]) > 1e-3) & (np.abs(sm) > 1e-4)
     err = np.abs(ds - pred)[ok]
+    assert ok.sum() > 1000
     assert np.quantile(err, 0.99) < 1e-3 * (1 + np.abs(pred).max())
 
 
@@ -164,9 +167,14 @@ def test_finite_at_zero_error(name):
     q, v = np.array([0.0, 1.5]), np.array([1.5, 0.0])
     ar = np.array([0.0, -1.5])                     # (-2.25 sin 0, -1.5 cos 0)
     ff = dynamics.mass_matrix(model, q) @ ar + dynamics.bias(model, q, v)
-    # the reference's q_d'(0) carries a 1e-16 round-off; the NTSM equivalent control's
-    # |e'|^(2 - p/q) = |e'|^(1/3) turns it into ~1e-5 rad/s^2: continuous, not Lipschitz
-    assert np.allclose(r.tau[0], ff, atol=1e-3)
+    # the reference's q_d'(0) carries a 1e-16 round-off delta; the NTSM equivalent control's
+    # |e'|^(2 - p/q) (nftsm's |e'|^(2 - g2)) turns it into gain * delta^(2 - p/q) rad/s^2:
+    # continuous, not Lipschitz, so the tolerance follows the law's exponent and gain
+    g = sc.gains(name)
+    power, gain = ((2 - g.p / g.q, g.b * g.q / g.p) if name in ("ntsm-feng2002", "atntsm")
+                   else (2 - g.g2, 1 / (g.k2 * g.g2)) if name == "nftsm-yang2011" else (1, 0))
+    atol = 1e-3 + np.linalg.norm(dynamics.mass_matrix(model, q), 2) * gain * 1e-15 ** power
+    assert np.allclose(r.tau[0], ff, atol=atol), atol
 
 
 @pytest.mark.parametrize("values", [{"p": 3, "q": 3}, {"p": 7, "q": 3}, {"p": 4, "q": 3},

@@ -216,7 +216,10 @@ def test_fast_tsm_reaching_law_on_the_nominal_plant(fast_tsm_nominal):
     s0 = np.abs(s[0])
     t_r = max(fast_tsm_yu2005.reaching_time(g.K1, g.K2, g.rho, x) for x in s0)
     late = r.t > 1.01 * t_r
-    assert late.any() and np.max(np.abs(s[late])) < 1e-6
+    # the band that stepping leaves: a step of K2 |s|^rho dt overshoots once it exceeds |s|,
+    # below |s| = (K2 dt)^(1 / (1 - rho)) (sig^rho's slope is unbounded at 0; any dt)
+    band = max(1e-6, (g.K2 * sc.sim.dt) ** (1.0 / (1.0 - g.rho)))
+    assert late.any() and np.max(np.abs(s[late])) < band
     slow = simulate(with_gains(sc, "fast-tsm-yu2005", K2=0.01 * g.K2), "fast-tsm-yu2005")
     s_slow = slow.de + g.C1 * slow.e + g.C2 * beta(slow.e, slow.de)
     assert np.max(np.abs(s_slow[slow.t > 1.01 * t_r])) > 1e-3
@@ -324,8 +327,8 @@ def test_gains_origin_is_one_field():
     assert seen["ftnhc-ppc-guarded"] == "design rule"
     for name in ("hinf-chen1994", "ntsm-feng2002", "atntsm", "fast-tsm-yu2005",
                  "nftsm-yang2011", "ppc-br2014", "ctc"):
-        assert (seen[name].startswith("tuned: NSGA-II front + TPE seed 0, ")
-                or seen[name].startswith("kept: none of 200 trials feasible")
+        assert (seen[name].startswith("tuned: NSGA-II front + CMA-ES seed 0, ")
+                or seen[name].startswith("kept: none of 300 trials feasible")
                 or seen[name].startswith("kept: the 8 best feasible trials within the cap are "
                                          "not converged at the step")), (name, seen[name])
     changed = with_gains(sc, "ctc", kp=30.0)

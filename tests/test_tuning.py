@@ -262,8 +262,8 @@ def test_the_search_is_seeded_and_reproducible(paper):
     a, b, c = _search(paper, 0), _search(paper, 0), _search(paper, 1)
     assert [t.values for t in a.trials] == [t.values for t in b.trials]
     assert [t.values for t in a.trials] != [t.values for t in c.trials]
-    assert len(a.trials) == 40 and a.sampler == "NSGA-II front + TPE"
-    assert [t.phase for t in a.trials] == ["front"] * 20 + ["point"] * 20
+    assert len(a.trials) == 40 and a.sampler == "NSGA-II front + CMA-ES"
+    assert [t.phase for t in a.trials] == ["front"] * 14 + ["point"] * 26
     assert [t.number for t in a.trials] == list(range(40))
     # the first trials are the starting points: the scenario's gains, the design rule's
     starts = tuning.starting_points(paper, "ctc")
@@ -272,8 +272,9 @@ def test_the_search_is_seeded_and_reproducible(paper):
 
 
 def test_the_point_phase_is_told_the_front_and_runs_nothing_twice(paper):
-    """Several objectives: NSGA-II on half the budget, then TPE told those results (no run
-    repeated: the evaluator sees exactly the budget) closes in under the cap."""
+    """Several objectives: NSGA-II on a third of the budget, then CMA-ES warm-started from
+    those results (no run repeated: the evaluator sees exactly the budget) closes in under
+    the cap."""
     seen = []
 
     def counting(scenario, name, points):
@@ -293,14 +294,97 @@ def test_the_point_phase_is_told_the_front_and_runs_nothing_twice(paper):
 def test_tpe_for_one_objective_finds_the_constrained_optimum(paper):
     """Minimizing the error under the cap kp + kd <= 300: the optimum is near the cap."""
     res = _search(paper, 0, tuning.Objective(("max_abs_error_after_Ts",)), budget=60)
-    assert res.sampler == "TPE" and {t.phase for t in res.trials} == {"point"}
+    assert res.sampler == "TPE + CMA-ES"
+    assert {t.phase for t in res.trials} == {"explore", "point"}
     best = next(t for t in res.trials if t.number == res.best)
     assert best.feasible and best.within_cap and sum(best.peak) <= 300
     assert best.peak[0] > 150, best        # far better than the starting points (kp ~ 16-83)
-    assert res.origin.startswith("tuned: TPE seed 0,")
+    assert res.origin.startswith("tuned: TPE + CMA-ES seed 0,")
     diverged = [t for t in res.trials if t.status == "diverged"]
     assert all(not t.feasible for t in diverged)
     assert res.n_feasible < len(res.trials)          # infeasible trials kept and counted
+
+
+def test_a_penalized_value_puts_every_feasible_trial_first_then_the_least_violation():
+    cap, point = [80.0], tuning.Objective(("max_abs_error_after_Ts",))
+    judged = [tuning.judge(i, {}, m, cap, point, 10.0) for i, m in enumerate([
+        _metrics(err=5e-2, peak=(60.0,)),                          # feasible, a poor error
+        _metrics(err=1e-7, peak=(90.0,)),                          # over the cap by 1/8
+        _metrics(err=1e-7, peak=(120.0,)),                         # over it by 1/2
+        _metrics(err=1e-7, peak=(60.0,), status="left_funnel", exit_time=9.0)])]
+    values = [tuning.penalized(t) for t in judged]
+    assert values[0] == 5e-2
+    assert values[0] < values[1] < values[2] and values[0] < values[3]
+    assert values[1] == pytest.approx(tuning.INFEASIBLE * (1 + 0.125))
+
+
+def _needle(scenario, name, points):
+    """A law whose funnel is kept only within 5 % of (kp, kd) = (2000, 3) (far from the
+    starting points, a thousandth of the log-space), graded by the distance in decades."""
+    out = []
+    for p in points:
+        d = math.hypot(math.log10(p["kp"] / 2000.0), math.log10(p["kd"] / 3.0))
+        kept = d < math.log10(1.05)
+        out.append({"status": "ok" if kept else "left_funnel", "horizon_reached": True,
+                    "final_time": 10.0, "first_violation_time": None if kept else 0.5,
+                    "funnel_grade": None if kept else min(1.0, d / 4.0),
+                    "max_abs_error_after_Ts": [1.0 / p["kp"]],
+                    "max_abs_torque": [1.0], "chattering": False})
+    return out
+
+
+def test_the_cma_phase_follows_the_graded_violations_into_a_small_feasible_region(paper):
+    """The CMA-ES phase, warm-started from the front's trials, reaches a feasible region
+    that the front never touched, and starts near the front's least infeasible trials:
+    its first generation is drawn closer to the region than the front's trials were.
+    (This toy does not separate CMA-ES from TPE, which finds the needle too; the laws
+    do: docs/tuning.md's seed-by-seed table.)"""
+    res = tuning.search(paper, "ctc", [300.0], budget=200, seed=0, evaluator=_needle)
+    front = [t for t in res.trials if t.phase == "front"]
+    point = [t for t in res.trials if t.phase == "point"]
+    assert not any(t.feasible for t in front)
+    assert res.sampler == "NSGA-II front + CMA-ES" and res.best is not None
+    assert next(t for t in res.trials if t.number == res.best).phase == "point"
+
+    def distance(t):
+        return math.hypot(math.log10(t.values["kp"] / 2000.0),
+                          math.log10(t.values["kd"] / 3.0))
+
+    generation = point[:tuning.cma_population(2)]
+    median = sorted(map(distance, generation))[len(generation) // 2]
+    assert median < sorted(map(distance, front))[len(front) // 2]
+
+
+def test_warm_start_values_the_front_on_the_point_terms(paper):
+    """A trial feasible for the front (peak up to 3x the cap) is infeasible for the point
+    phase, whose cap is the cap itself: the warm start values it so."""
+    import optuna
+
+    study = optuna.create_study(directions=["minimize"] * 2)
+    replay = []
+    for i in range(12):
+        t = study.ask()
+        kp = t.suggest_float("kp", 1.0, 1e4, log=True)
+        peak = 400.0 if i == 0 else 100.0                       # the first over the cap
+        metrics = _metrics(err=1.0 / kp, peak=(peak,))
+        study.tell(t, [1.0 / kp, peak])
+        replay.append((t.params, {"kp": kp}, metrics))
+    sources = tuning.warm_start(optuna, study, replay, paper, [300.0],
+                                tuning.Objective(("max_abs_error_after_Ts",)))
+    assert len(sources) == 12
+    assert sources[0].value > tuning.INFEASIBLE > max(s.value for s in sources[1:])
+    few = optuna.create_study(directions=["minimize"] * 2)
+    for _ in range(tuning.WARM_MIN - 1):
+        t = few.ask()
+        t.suggest_float("kp", 1.0, 1e4, log=True)
+        few.tell(t, [1.0, 1.0])
+    assert tuning.warm_start(optuna, few, replay[:tuning.WARM_MIN - 1], paper, [300.0],
+                             tuning.Objective(("max_abs_error_after_Ts",))) == []
+
+
+def test_a_small_budget_closes_in_with_tpe(paper):
+    res = _search(paper, 0, budget=12)
+    assert res.sampler == "NSGA-II front + TPE" and len(res.trials) == 12
 
 
 def test_a_trial_that_raises_is_an_infeasible_trial(paper, monkeypatch):
@@ -476,15 +560,15 @@ def test_compare_takes_the_tuning_results_into_the_report(tmp_path):
     assert not (tmp_path / "no").exists()
 
 
-def test_tune_without_optuna_is_one_line_naming_the_extra(monkeypatch, tmp_path):
+@pytest.mark.parametrize("module", ["optuna", "cmaes"])
+def test_tune_without_optuna_is_one_line_naming_the_extra(monkeypatch, tmp_path, module):
     import importlib
-
 
     real = importlib.import_module
 
     def hide(name, *args):
-        if name.partition(".")[0] == "optuna":
-            raise ModuleNotFoundError("No module named 'optuna'", name="optuna")
+        if name.partition(".")[0] == module:
+            raise ModuleNotFoundError(f"No module named '{module}'", name=module)
         return real(name, *args)
 
     monkeypatch.setattr(extras.importlib, "import_module", hide)

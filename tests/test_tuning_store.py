@@ -1,6 +1,6 @@
 """Tuning through the batch engine and the study store: a batch of trials is the runs one at
 a time (to rounding), NSGA-II asks whole generations (the same trials as asked one by one),
-TPE its batch; every trial stored as it is told, an interrupted tune resumed without a run
+CMA-ES its generations; every trial stored as it is told, an interrupted tune resumed without a run
 repeated and with the same result, a store of another tune refused in one line, the trials
 read by load_study and a stored trial replayed alone."""
 
@@ -62,18 +62,25 @@ def _toy(sizes):
     return evaluator
 
 
-def test_nsga_asks_whole_generations_and_tpe_its_batch(paper):
+def test_nsga_and_cma_ask_whole_generations(paper):
     """NSGA-II's generations asked at once give the trials NSGA-II asks one by one (a
-    generation is bred from the previous one, complete, either way); TPE asks BATCH at a
-    time (its constant liar spreads the batch)."""
+    generation is bred from the previous one, complete, either way). CMA-ES's generation
+    asked at once is drawn from the same distribution (updated once a generation is told),
+    but not with the same draws: Optuna's sampler, asked again before the generation's
+    first trial is told, rebuilds its optimizer from the told generation and spends a draw
+    of its seed on that. So a tune is reproducible for one batch setting (the store and the
+    results file record it)."""
     sizes, one = [], []
     batched = tuning.search(paper, "ctc", [300.0], budget=80, evaluator=_toy(sizes))
     single = tuning.search(paper, "ctc", [300.0], budget=80, evaluator=_toy(one), batch=1)
-    assert sizes == [12, 10, 10, 8, 20, 20] and one == [1] * 80
-    # a generation of 10 with the 2 starting points first, then TPE's batches
+    assert sizes == [8, 6, 6, 6, 1] + [6] * 8 + [5] and one == [1] * 80
+    # a generation of 6 with the 2 starting points first (the front: a third of 80), then
+    # CMA-ES's generations (6 for 2 parameters)
     front = [t.values for t in batched.trials if t.phase == "front"]
     assert front == [t.values for t in single.trials if t.phase == "front"]
-    assert len(front) == 40
+    assert len(front) == 27
+    again = tuning.search(paper, "ctc", [300.0], budget=80, evaluator=_toy([]))
+    assert [t.values for t in again.trials] == [t.values for t in batched.trials]
 
 
 def _counting(monkeypatch) -> list:
@@ -103,8 +110,8 @@ def _killed_after_three(scenario, store) -> None:
         _tune(scenario, record=stopping)
 
 
-def _tune(scenario, store=None, record=None, **kwargs):
-    return tuning.tune(scenario, ["ctc"], budget=8, seed=3, jobs=1,
+def _tune(scenario, store=None, record=None, budget=8, **kwargs):
+    return tuning.tune(scenario, ["ctc"], budget=budget, seed=3, jobs=1,
                        stored=store.stored() if store else None,
                        record=record or (store.record if store else None), **kwargs)
 
@@ -116,7 +123,7 @@ def test_an_interrupted_tune_resumes_without_a_run_repeated(short, tmp_path, mon
 
     with trials.TrialStore(tmp_path / "t", spec) as store:
         _killed_after_three(short, store)
-    assert len(runs) == 4            # the first batch of the front (2), then 2 of the next
+    assert len(runs) == 3            # the first batch: the front's 3 (the 2 starting points)
     runs.clear()
     with trials.TrialStore(tmp_path / "t", spec) as store:
         assert store.resumed and sorted(store.stored()["ctc"]) == [0, 1, 2]
@@ -129,6 +136,29 @@ def test_an_interrupted_tune_resumes_without_a_run_repeated(short, tmp_path, mon
     with trials.TrialStore(tmp_path / "t", spec) as store:
         _tune(short, store)
     assert runs == []                # everything stored: nothing runs
+
+
+def test_a_tune_interrupted_in_its_cma_phase_resumes_to_the_same_result(short, tmp_path,
+                                                                       monkeypatch):
+    """CMA-ES keeps its state in the trials it asked: a resume that tells the stored trials
+    again rebuilds it, and the search goes on as if never stopped."""
+    budget = 33                      # a first phase of 11 trials: CMA-ES closes in
+    spec = trials.spec_of(short, ["ctc"], budget, 3, "default", None)
+    (whole,) = _tune(short, budget=budget)
+    assert whole.sampler == "NSGA-II front + CMA-ES"
+    with trials.TrialStore(tmp_path / "t", spec) as store:
+        def stopping(name, number, trial, metrics):
+            store.record(name, number, trial, metrics)
+            if number == 14:         # inside CMA-ES's first generation (trials 11-16)
+                raise _Killed
+        with pytest.raises(_Killed):
+            _tune(short, record=stopping, budget=budget)
+    runs = _counting(monkeypatch)
+    with trials.TrialStore(tmp_path / "t", spec) as store:
+        (resumed,) = _tune(short, store, budget=budget)
+    assert len(runs) == budget - 15  # only the trials not stored
+    assert [t.values for t in resumed.trials] == [t.values for t in whole.trials]
+    assert resumed.values == whole.values and resumed.origin == whole.origin
 
 
 def test_a_store_of_another_tune_is_one_line(short, tmp_path):
@@ -210,6 +240,53 @@ def test_the_tuned_point_must_be_converged_at_the_step(paper):
     assert tuning.choose(trials_[1:], lambda v: why) == (None, [checked[1]])
 
 
+def test_the_step_check_refuses_a_loop_that_chatters_at_the_step():
+    """atntsm's best candidate of the shipped 300-evaluation search (epsilon = 3.92e-5):
+    halving dt leaves its error where it is but moves its torque's TV rate by multiples
+    (its arctan layer is faster than dt resolves: numerical chattering, under the
+    chattering threshold). The error-and-state criterion alone passes it; with the TV rate
+    the step check refuses it. The shipped gains pass both."""
+    from manipctl.paper.compare import with_gains
+    from manipctl.simulation import convergence_check
+
+    sc = load("paper", ["sim.horizon=3.0"])
+    stiff = {**sc.gains("atntsm").values(), "p": 5, "q": 3, "b": 9.488, "k": 4.841,
+             "epsilon": 3.923e-05}
+    rep = convergence_check(with_gains(sc, "atntsm", **stiff), "atntsm")
+    assert rep.relative_change < tuning.STEP_CHANGE and rep.max_state_difference < tuning.STEP_Q
+    assert rep.tv_rate_change > 2.0 and "the torque's TV rate by" in rep.describe()
+    assert "TV rate" in tuning.step_converged(sc, "atntsm", stiff)
+    assert tuning.step_converged(sc, "atntsm", sc.gains("atntsm").values()) == ""
+
+
+def test_the_step_check_refuses_a_loop_faster_than_rk4_resolves(paper):
+    """atntsm's best candidate once the TV rate was checked (p = 11, q = 7, epsilon =
+    4.33e-5): halving dt moves neither its error, its state nor its torque's TV rate enough
+    on the paper scenario, yet its arctan layer is faster than RK4 at dt resolves (omega_max
+    dt = 3.7; on the nominal arm the recorded s' missed the law's reaching identity inside
+    the layer by 0.57 at dt and by 3e-6 at dt/4). The bandwidth refuses it."""
+    stiff = {**paper.gains("atntsm").values(), "p": 11, "q": 7, "b": 9.694, "k": 4.055,
+             "epsilon": 4.33e-05}
+    why = tuning.step_converged(paper, "atntsm", stiff)
+    assert why.startswith("not resolved by the step: the closed loop's bandwidth"), why
+    assert float(why.split("omega dt = ")[1].split()[0]) > tuning.STEP_RADIUS
+
+
+def test_the_step_radius_is_inside_rk4s_stability_region():
+    """Every h lambda in the left half-plane with |h lambda| <= STEP_RADIUS is stable for
+    classical RK4 (|R(z)| <= 1, R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24), and the region ends
+    on the real axis just past it (at 2.785)."""
+    import numpy as np
+
+    def amplification(z):
+        return np.abs(1 + z + z ** 2 / 2 + z ** 3 / 6 + z ** 4 / 24)
+
+    r, theta = np.meshgrid(np.linspace(0.0, tuning.STEP_RADIUS, 400),
+                           np.linspace(np.pi / 2, np.pi, 400))
+    assert np.all(amplification(r * np.exp(1j * theta)) <= 1 + 1e-12)
+    assert amplification(-2.78) < 1 < amplification(-2.79)
+
+
 def test_make_run_shows_the_shipped_tuning_run_of_the_shipped_gains(paper):
     """`make run` passes the shipped fronts file to compare (the report's fronts figure),
     and that file is the tuning run whose tuned gains paper.toml ships: every law searched
@@ -248,7 +325,7 @@ def test_make_run_shows_the_shipped_tuning_run_of_the_shipped_gains(paper):
     rows = {r[0]: r for b in fronts.section(stepped, None) if hasattr(b, "rows")
             for r in b.rows}
     assert rows["atntsm"][4] == "none converged at the step"
-    assert rows["fast-tsm-yu2005"][4] == "none within the cap"
+    assert rows["ctc"][4] == "none within the cap"
 
 
 def test_a_resumed_tune_reports_the_search_time_not_the_resume(tmp_path, monkeypatch):

@@ -234,12 +234,13 @@ def _comment(text: str) -> str:
 @law_option
 @set_option
 @click.option("--budget", type=int, default=None,
-              help="Evaluations per law, the same for every law (default 200).")
+              help="Evaluations per law, the same for every law (default 300).")
 @click.option("--seed", type=int, default=0, show_default=True,
               help="The seed of every law's sampler (with the law's name).")
 @click.option("--objective", default=None,
-              help="What each trial minimizes: metric names, comma-separated (one: TPE; "
-                   "several: NSGA-II on half the budget, then TPE on the first under the cap), "
+              help="What each trial minimizes: metric names, comma-separated (one: TPE on a "
+                   "third of the budget; several: NSGA-II's front on a third; then CMA-ES on "
+                   "the first under the cap), "
                    "or FILE.py:function of the metrics dict. Default: "
                    "max_abs_error_after_Ts,max_abs_torque (each law's trade-off front).")
 @click.option("--write", "write_path", type=click.Path(dir_okay=False), default=None,

@@ -45,9 +45,12 @@ from .space import Range, Space
 
 @dataclass(frozen=True)
 class AtntsmGains(SurfaceGains):
-    """``SurfaceGains`` with epsilon, the arctan width."""
+    """``SurfaceGains`` with epsilon, the arctan width; b, k: this law's own tuned
+    defaults."""
 
-    epsilon: float = 0.0005
+    b: float = 10.58
+    k: float = 4.643
+    epsilon: float = 8.432e-05
 
     def __post_init__(self):
         super().__post_init__()
@@ -76,5 +79,5 @@ CONTROLLER = Controller(
     space=Space(ranges={**SURFACE_RANGES, "epsilon": Range(1e-5, 0.05, log=True)},
                 fixed=SURFACE_FIXED, ratios=SURFACE_RATIOS),
     design_rule=design_rule,
-    gains_origin="tuned: NSGA-II front + TPE seed 0, 27 of 200 feasible",
+    gains_origin="tuned: NSGA-II front + CMA-ES seed 0, 76 of 300 feasible",
 )

@@ -93,6 +93,6 @@ CONTROLLER = Controller(
     equations="tau = H0 (q''_d - Kd e' - Kp e) + C0 q' + G0",
     space=Space(ranges={"kp": Range(1.0, 1e4, log=True), "kd": Range(0.5, 200.0, log=True)}),
     design_rule=design_rule,
-    gains_origin=("kept: none of 200 trials feasible within the cap "
-                  "(NSGA-II front + TPE seed 0)"),
+    gains_origin=("kept: none of 300 trials feasible within the cap "
+                  "(NSGA-II front + CMA-ES seed 0)"),
 )

@@ -56,13 +56,13 @@ class FastTsmGains(Gains):
     """s = e' + C1 e + C2 beta(e), beta switched for |e| <= mu; reaching law
     -K1 s - K2 sig^rho(s)."""
 
-    C1: float = 2.0
-    C2: float = 1.0
-    r: float = 0.5
-    mu: float = 0.01
-    K1: float = 3.0
-    K2: float = 5.0
-    rho: float = 0.5
+    C1: float = 0.3238
+    C2: float = 2.84
+    r: float = 0.495
+    mu: float = 0.01072
+    K1: float = 0.1415
+    K2: float = 8.557
+    rho: float = 0.3148
 
     def __post_init__(self):
         for name in ("C1", "C2", "K1", "K2"):
@@ -142,5 +142,5 @@ CONTROLLER = Controller(
                         "K1": Range(0.1, 100.0, log=True), "K2": Range(0.1, 500.0, log=True),
                         "rho": Range(0.1, 0.95)}),
     design_rule=design_rule,
-    gains_origin="kept: none of 200 trials feasible within the cap (NSGA-II front + TPE seed 0)",
+    gains_origin="tuned: NSGA-II front + CMA-ES seed 0, 10 of 300 feasible",
 )

@@ -214,6 +214,6 @@ CONTROLLER = Controller(
                         "r_fraction": Range(0.005, 0.95, log=True),
                         "q1": Range(0.05, 50.0, log=True), "q2": Range(0.05, 100.0, log=True)}),
     design_rule=design_rule,
-    gains_origin="kept: none of 200 trials feasible within the cap (NSGA-II front + TPE seed 0)",
+    gains_origin="kept: none of 300 trials feasible within the cap (NSGA-II front + CMA-ES seed 0)",
     metrics=chen_metrics,
 )

@@ -49,13 +49,13 @@ from .space import Range, Ratio, Space
 class NftsmGains(Gains):
     """s = e + k1 sig^g1(e) + k2 sig^g2(e'); reaching law -K1 s - K2 sig^r(s)."""
 
-    k1: float = 1.0
-    k2: float = 0.1
-    g1: float = 2.0
-    g2: float = 1.5
-    K1: float = 1.0
-    K2: float = 20.0
-    r: float = 0.5
+    k1: float = 0.292
+    k2: float = 0.1251
+    g1: float = 3.854
+    g2: float = 1.755
+    K1: float = 1.243
+    K2: float = 17.84
+    r: float = 0.2809
 
     def __post_init__(self):
         for name in ("k1", "k2", "K1", "K2"):
@@ -123,5 +123,5 @@ CONTROLLER = Controller(
                         "r": Range(0.1, 0.95)},
                 ratios=(Ratio("g1", "g2", 1.0, 3.0),)),          # g1 > g2
     design_rule=design_rule,
-    gains_origin="kept: none of 200 trials feasible within the cap (NSGA-II front + TPE seed 0)",
+    gains_origin="tuned: NSGA-II front + CMA-ES seed 0, 3 of 300 feasible",
 )

@@ -86,12 +86,14 @@ WIDTH = len(S)           # the row of the switching width in every subclass
 
 @dataclass(frozen=True)
 class NtsmGains(SurfaceGains):
-    """``SurfaceGains`` with phi, the boundary-layer width (0: the source's sgn); b, k: this
-    law's own tuned defaults, in the rows ``SurfaceGains`` gives them."""
+    """``SurfaceGains`` with phi, the boundary-layer width (0: the source's sgn); p, q, b, k:
+    this law's own tuned defaults, in the rows ``SurfaceGains`` gives them."""
 
-    b: float = 7.413
-    k: float = 6.396
-    phi: float = 0.000428
+    p: int = 37
+    q: int = 21
+    b: float = 10.42
+    k: float = 6.223
+    phi: float = 0.000325
 
     def __post_init__(self):
         super().__post_init__()
@@ -164,5 +166,5 @@ CONTROLLER = Controller(
     space=Space(ranges={**SURFACE_RANGES, "phi": Range(1e-5, 0.05, log=True)},
                 fixed=SURFACE_FIXED, ratios=SURFACE_RATIOS),
     design_rule=design_rule,
-    gains_origin="tuned: NSGA-II front + TPE seed 0, 51 of 200 feasible",
+    gains_origin="tuned: NSGA-II front + CMA-ES seed 0, 114 of 300 feasible",
 )

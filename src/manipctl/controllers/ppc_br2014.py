@@ -178,5 +178,5 @@ CONTROLLER = Controller(
                         "l2": Range(0.05, 200.0, log=True)},
                 ratios=(Ratio("rho2_inf", "rho2_0", 0.0, 1.0),)),  # rho2_inf < rho2_0
     design_rule=design_rule,
-    gains_origin="tuned: NSGA-II front + TPE seed 0, 2 of 200 feasible",
+    gains_origin="tuned: NSGA-II front + CMA-ES seed 0, 5 of 300 feasible",
 )

@@ -2,14 +2,19 @@
 its own declared space (``Controller.space``) by Optuna with the same budget of evaluations.
 
 SEARCH: per law, seeded by (``seed``, the law's name), so a law's trials do not depend on
-the other laws, on their order or on ``jobs``. One objective: TPE on the whole budget.
-Several (the default): NSGA-II on the first half of the budget (the law's front), then TPE
-on the second half for the first objective under the cap, told the first half's results
-before it asks (nothing run twice): NSGA-II spreads over the front, TPE then closes in on
-the tuned point. The first trials are the law's starting points (the scenario's gains --
-the letter's printed gains for its law -- and its design rule's), so the tuned point is
-never worse than they are; a fixed field keeps the design rule's value, else the
-scenario's.
+the other laws, on their order or on ``jobs``. Two phases. The first, a third of the budget
+(``FIRST_SHARE``), spreads: with several objectives (the default) NSGA-II (the law's front),
+with one TPE, both under the constraints. The second closes in: CMA-ES on the first
+objective under the cap, warm-started from the first phase's trials (``warm_start``: Optuna's
+``source_trials``, a Gaussian over their best tenth, each valued on the second phase's
+terms) and told ``penalized`` values (it takes no constraints: an infeasible trial ranks
+after every feasible one, by its summed violation). CMA-ES follows the graded violations
+into the small region under the cap where a law such as fast-tsm-yu2005 keeps the funnel,
+which TPE, told the first phase's results, found less often (docs/tuning.md). With
+fewer than ``WARM_MIN`` first-phase trials (a budget under 20), TPE closes in instead. The
+first trials are the law's starting points (the scenario's gains -- the letter's printed
+gains for its law -- and its design rule's), so the tuned point is never worse than they
+are; a fixed field keeps the design rule's value, else the scenario's.
 
 OBJECTIVE (default ``FRONT``): max_i max_{t>=T_s} |x1_i| and max_i max_t |tau_i| (NSGA-II:
 each law's own trade-off front); or ``--objective``: named metrics (``METRICS``, worst joint),
@@ -36,10 +41,11 @@ chattering: log10 of the worst TV rate over the threshold; the cap: the worst pe
 limit, minus 1; a run that diverged, raised or was not run: 1.
 
 THE TUNED POINT: the feasible trial within the cap with the smallest first objective (ties:
-the trial's number) that is also converged at the scenario's step (``step_converged``:
-halving dt moves max|x1| after T_s by under 2 % and q by under 1e-4 rad -- a stiff point
-that dt does not resolve breaks the "step" constraint and the next candidate is tried, up to
-``STEP_TRIES``); none such: the scenario's gains are kept, the origin saying so ("kept: none
+the trial's number) that is also resolved by the scenario's step (``step_converged``:
+halving dt moves max|x1| after T_s by under 2 %, q by under 1e-4 rad and the torque's TV
+rate by under 25 %, and the loop's bandwidth times dt is inside RK4's stability region -- a
+stiff point that dt does not resolve breaks the "step" constraint and the next candidate is
+tried, up to ``STEP_TRIES``); none such: the scenario's gains are kept, the origin saying so ("kept: none
 of n trials feasible within the cap").
 
 BATCHES: all the trials of a batch are asked before any is told (Optuna's ask-and-tell) and
@@ -47,15 +53,15 @@ evaluated by one call of ``evaluate``: with ``lanes``, as the lanes of one compi
 lock-step batch engine per law (``simulate_many``; ``batching`` decides, as
 ``batch_choice`` does for a study). NSGA-II asks a whole generation at a time (the first
 with the starting points, which it counts in no generation): it breeds a generation from
-the previous one, complete, so these are the trials it asks one by one. TPE asks ``BATCH``
-at a time with the constant liar (a running trial counts as the worst value, which spreads
-a batch): its model is refitted once per batch instead of once per trial, so with the same
-budget it closes in less finely than one-by-one TPE would (5 refits over 100 trials).
+the previous one, complete, so these are the trials it asks one by one. CMA-ES likewise
+asks a generation (``cma_population``) at a time. TPE asks ``BATCH`` at a time with the
+constant liar (a running trial counts as the worst value, which spreads a batch): its model
+is refitted once per batch instead of once per trial.
 A resumed tune tells the stored trials (``Log``) without a run.
 
-Layer: ``manipctl.paper``, above ``compare``; imports the core's ``simulation``,
-``scenario``, ``controllers``, ``metrics``, ``extras`` (Optuna: the ``tune`` extra) and
-``studies.executor`` (the cores).
+Layer: ``manipctl.paper``, above ``compare`` and ``bandwidth``; imports the core's
+``simulation``, ``scenario``, ``controllers``, ``metrics``, ``extras`` (Optuna and cmaes: the
+``tune`` extra) and ``studies.executor`` (the cores).
 Used by the ``tune`` command, ``fronts`` and the report.
 """
 
@@ -85,11 +91,12 @@ from ..metrics import worst_joint
 from ..scenario import Scenario
 from ..simulation import compile_all, convergence_check, simulate
 from ..simulation.batch import batch_choice, simulate_many, width_for
+from .bandwidth import local_bandwidth
 from .compare import check_conditions, with_gains
 
 REFERENCE = "ftnhc-ppc"
 #: evaluations per law (the same for every law)
-BUDGET = 200
+BUDGET = 300
 #: NSGA-II's population (at most): a generation is asked and evaluated at once
 POPULATION = 20
 #: TPE's trials asked and evaluated together (with the constant liar)
@@ -115,10 +122,19 @@ METRICS = {
 PENALTY = 1e6
 CONSTRAINTS = ("conditions", "funnel", "chattering", "cap")
 #: the tuned point's own constraint: converged at the scenario's step (``step_converged``:
-#: tests/test_controllers.py's criterion), tried on at most STEP_TRIES candidates
-STEP_CHANGE, STEP_Q, STEP_TRIES, STEP_HORIZON = 0.02, 1e-4, 8, 3.0
+#: tests/test_controllers.py's criterion), tried on at most STEP_TRIES candidates; STEP_TV:
+#: the torque's TV rate too (numerical chattering in a boundary layer faster than dt moved
+#: it 8.6x for atntsm's best candidate, whose error did not move: docs/tuning.md)
+STEP_CHANGE, STEP_Q, STEP_TRIES, STEP_HORIZON, STEP_TV = 0.02, 1e-4, 32, 3.0, 0.25
+#: and the closed loop's fastest local mode inside RK4's stability region: every
+#: left-half-plane h lambda of modulus under 2.6 is (the region's boundary is 2.62 from the
+#: origin at the nearest, 2.79 on the real axis); ``bandwidth.local_bandwidth``'s omega_max
+STEP_RADIUS = 2.6
 #: the front is searched up to this multiple of the cap
 FRONT_CAP = 3.0
+#: the first phase's share of the budget (NSGA-II's front, or TPE's exploration); the rest
+#: is CMA-ES's, which closes in (measured on fast-tsm-yu2005: docs/tuning.md)
+FIRST_SHARE = 1.0 / 3.0
 
 
 # ------------------------------------------------------------------- the objective
@@ -214,7 +230,7 @@ class Trial:
     peak: list
     within_cap: bool
     message: str = ""
-    phase: str = ""             # "front" (NSGA-II) or "point" (TPE, under the cap)
+    phase: str = ""             # "front" (NSGA-II), "explore" (TPE) or "point" (under the cap)
 
     @property
     def feasible(self) -> bool:
@@ -390,6 +406,7 @@ def _optuna():
     from ..extras import require
 
     optuna = require("tune", "optuna")
+    require("tune", "cmaes")                   # Optuna's CMA-ES sampler imports it late
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     return optuna
 
@@ -409,6 +426,54 @@ def sampler_for(objective: Objective, seed: int, budget: int):
         return optuna.samplers.NSGAIISampler(
             seed=seed, constraints_func=_violations,
             population_size=max(2, min(POPULATION, budget // 4)))
+
+
+#: the least first-phase trials the CMA-ES phase is warm-started from (``cmaes`` takes the
+#: best tenth of them); fewer (a budget under 20): TPE closes in instead
+WARM_MIN = 10
+#: the value told a sampler without constraints for an infeasible trial, before its violation
+INFEASIBLE = 1e12
+
+
+def penalized(trial: Trial) -> float:
+    """A trial's value for a sampler that ranks by value alone (CMA-ES): the first
+    objective where feasible; else above every feasible value, by its summed violation
+    (feasible first, then the least violation)."""
+    if trial.feasible:
+        return float(trial.objectives[0])
+    return INFEASIBLE * (1.0 + sum(trial.violations.values()))
+
+
+def cma_population(dim: int) -> int:
+    """CMA-ES's default population for ``dim`` parameters (``cmaes``: 4 + floor(3 ln n)),
+    the trials asked and evaluated together in the point phase."""
+    return 4 + math.floor(3.0 * math.log(max(dim, 1)))
+
+
+def warm_start(optuna, study, replay, scenario: Scenario, cap, point: Objective) -> list:
+    """The first phase's trials as the CMA-ES phase's source trials (its warm start: a
+    Gaussian over the best tenth), each valued on the point phase's terms (``penalized``,
+    the cap a constraint); [] with fewer than ``WARM_MIN``."""
+    told = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
+    if len(replay) < WARM_MIN:                 # (a starting point enqueued but never asked)
+        return []
+    out = []
+    for frozen, (_, values, metrics) in zip(told, replay, strict=True):
+        trial = judge(0, values, metrics, cap, point, scenario.sim.horizon,
+                      chatter=scenario.metrics.chatter_tv_rate)
+        try:
+            out.append(optuna.trial.create_trial(params=frozen.params, value=penalized(trial),
+                                                 distributions=frozen.distributions))
+        except ValueError:        # a starting point outside the searched range: not a source
+            continue
+    return out if len(out) >= WARM_MIN else []
+
+
+def cma_sampler(optuna, sources: list, seed: int, size: int):
+    """Optuna's CMA-ES, warm-started from ``sources`` (``warm_start``), a generation of
+    ``size``; from its first trial (the study is told the sources, which give the space)."""
+    return optuna.samplers.CmaEsSampler(source_trials=sources, seed=seed, popsize=size,
+                                        n_startup_trials=0, warn_independent_sampling=False)
 
 
 def _bounds(space, ratio) -> tuple[float, float]:
@@ -489,15 +554,16 @@ class Log:
 
 def _run_phase(study, scenario, name, space, base, cap, objective, phase, n, trials,
                replay=(), evaluator=evaluate, progress=None, total=0, batch=BATCH,
-               log: Log | None = None, first: int = 0) -> list:
+               log: Log | None = None, first: int = 0, penalize: bool = False) -> list:
     """Tell ``study`` the ``replay`` trials' known results (no run), then ask, evaluate and
     tell ``n`` new trials, ``batch`` at a time (all asked before any is told: one call of
     ``evaluator``, one batch of lanes; the first batch ``first`` more: the enqueued
     starting points, which NSGA-II counts in no generation, so that the first batch is
     a whole generation with them); append them to ``trials``. A trial stored in
     ``log`` is told its stored metrics (it must ask the stored gains: a search is
-    determined by its seed). Returns the metrics of the new trials (for a later phase's
-    replay)."""
+    determined by its seed). ``penalize``: the study is told ``penalized`` values (a
+    sampler without constraints). Returns the metrics of the new trials (for a later
+    phase's replay)."""
     horizon = scenario.sim.horizon
     log = log or Log()
 
@@ -506,7 +572,7 @@ def _run_phase(study, scenario, name, space, base, cap, objective, phase, n, tri
                       scenario.metrics.chatter_tv_rate)
         t.set_user_attr("violations", [trial.violations[k] for k in CONSTRAINTS
                                        if k in trial.violations])
-        study.tell(t, list(trial.objectives))
+        study.tell(t, [penalized(trial)] if penalize else list(trial.objectives))
         return trial
 
     for params, values, metrics in replay:
@@ -555,10 +621,10 @@ def search(scenario: Scenario, name: str, cap, *, budget: int = BUDGET, seed: in
            progress: Callable[[int, int], None] | None = None,
            evaluator: Callable = evaluate, log: Log | None = None,
            batch: int | None = None, step_check: bool = False) -> Tuned:
-    """One law's search (module docstring): one objective, TPE on the whole budget; several,
-    NSGA-II on the first half (the front), a generation at a time, and TPE on the second
-    half for the first objective under the cap, ``BATCH`` at a time, told the first half's
-    results first (no run repeated). ``batch``: trials asked at a time in both phases
+    """One law's search (module docstring): a third of the budget spread (NSGA-II's front
+    for several objectives, a generation at a time; TPE for one, ``BATCH`` at a time), the
+    rest CMA-ES on the first objective under the cap, warm-started from those trials, a
+    generation at a time (no run repeated). ``batch``: trials asked at a time in both phases
     instead (1: one by one). ``step_check``: the tuned point must also be converged at
     the scenario's step (``choose``, ``step_converged``)."""
     optuna = _optuna()
@@ -570,30 +636,37 @@ def search(scenario: Scenario, name: str, cap, *, budget: int = BUDGET, seed: in
                      seed, "", starts[0])
     s = law_seed(seed, name)
     point = objective if objective.size == 1 else Objective(objective.names[:1])
-    n_front = 0 if objective.size == 1 else budget - budget // 2
+    n_first = budget - math.floor(budget * (1.0 - FIRST_SHARE))
     trials: list[Trial] = []
     common = {"evaluator": evaluator, "progress": progress, "total": budget, "log": log}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        replay = []
-        if n_front:
-            sampler = sampler_for(objective, s, n_front)
-            front = optuna.create_study(directions=["minimize"] * objective.size,
-                                        sampler=sampler)
-            for p in starts:
-                front.enqueue_trial(start_params(ctrl.space, p))
-            replay = _run_phase(front, scenario, name, ctrl.space, starts[-1], cap, objective,
-                                "front", n_front, trials, first=0 if batch else len(starts),
-                                batch=batch or sampler.population_size, **common)
-        single = optuna.create_study(direction="minimize",
-                                     sampler=sampler_for(point, s, budget - n_front))
-        if not n_front:
-            for p in starts:
-                single.enqueue_trial(start_params(ctrl.space, p))
-        _run_phase(single, scenario, name, ctrl.space, starts[-1], cap, point, "point",
-                   budget - n_front, trials, replay, batch=batch or BATCH,
-                   first=0 if n_front or batch else len(starts), **common)
-    sampler = "NSGA-II front + TPE" if n_front else "TPE"
+        sampler = sampler_for(objective, s, n_first)
+        first = optuna.create_study(directions=["minimize"] * objective.size, sampler=sampler)
+        for p in starts:
+            first.enqueue_trial(start_params(ctrl.space, p))
+        replay = _run_phase(first, scenario, name, ctrl.space, starts[-1], cap, objective,
+                            "front" if objective.size > 1 else "explore", n_first, trials,
+                            first=0 if batch else len(starts),
+                            batch=batch or getattr(sampler, "population_size", BATCH),
+                            **common)
+        sources = warm_start(optuna, first, replay, scenario, cap, point)
+        if sources:
+            size = cma_population(len(sources[0].params))
+            single = optuna.create_study(direction="minimize", sampler=cma_sampler(
+                optuna, sources, s, size))
+            single.add_trials(sources)        # the search space known from the first ask
+            _run_phase(single, scenario, name, ctrl.space, starts[-1], cap, point, "point",
+                       budget - n_first, trials, batch=batch or size, penalize=True,
+                       **common)
+        elif budget > n_first:
+            single = optuna.create_study(direction="minimize",
+                                         sampler=sampler_for(point, s, budget - n_first))
+            _run_phase(single, scenario, name, ctrl.space, starts[-1], cap, point, "point",
+                       budget - n_first, trials, replay, batch=batch or BATCH, **common)
+    closing = " + CMA-ES" if sources else " + TPE" if budget > n_first else ""
+    sampler = "NSGA-II front" + closing if objective.size > 1 else \
+        "TPE" + (closing if sources else "")
     best, trials = choose(trials, functools.partial(step_converged, scenario, name)
                           if step_check else None)
     if best is None:
@@ -635,18 +708,26 @@ def choose(trials: list[Trial], check: Callable | None) -> tuple[Trial | None, l
 def step_converged(scenario: Scenario, name: str, values: dict) -> str:
     """"" when the run with ``values`` is converged at the scenario's step (the suite's
     criterion: halving dt moves max|x1| after T_s by under ``STEP_CHANGE`` and q by under
-    ``STEP_Q`` rad, with the same status), on the whole horizon and on its first
-    ``STEP_HORIZON`` s (the suite's own check: there the faults' window after T_s weighs
-    most), else why not (one line)."""
+    ``STEP_Q`` rad, with the same status; and the torque's TV rate by under ``STEP_TV``),
+    on the whole horizon and on its first ``STEP_HORIZON`` s (the suite's own check: there
+    the faults' window after T_s weighs most); and over the whole horizon the loop's
+    bandwidth times dt under ``STEP_RADIUS``; else why not (one line)."""
     tuned = with_gains(scenario, name, **values)
     horizons = [None] + ([STEP_HORIZON] if STEP_HORIZON < scenario.sim.horizon else [])
     for horizon in horizons:
         sc = tuned if horizon is None else tuned.with_overrides([f"sim.horizon={horizon!r}"])
-        rep = convergence_check(sc, name)
+        run = simulate(sc, name)
+        rep = convergence_check(sc, base=run)
         if not (rep.status[0] == rep.status[1] and rep.relative_change < STEP_CHANGE
-                and rep.max_state_difference < STEP_Q):
+                and rep.max_state_difference < STEP_Q
+                and not rep.tv_rate_change >= STEP_TV):     # nan (no rate): not judged
             return (f"not converged at the step over {sc.sim.horizon:g} s: "
                     + rep.describe())
+        omega = local_bandwidth(run)["omega_max"] if horizon is None else None
+        if omega is not None and omega * sc.sim.dt >= STEP_RADIUS:
+            return (f"not resolved by the step: the closed loop's bandwidth omega_max = "
+                    f"{omega:.3g} rad/s gives omega dt = {omega * sc.sim.dt:.2f} >= "
+                    f"{STEP_RADIUS} (outside RK4's stability region)")
     return ""
 
 

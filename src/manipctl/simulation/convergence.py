@@ -29,6 +29,10 @@ class ConvergenceReport:
     relative_change: float        # max over joints of |m(dt) - m(dt/2)| / m(dt/2)
     max_state_difference: float   # max |q(dt) - q(dt/2)| over common instants
     status: tuple[str, str]
+    #: max over joints of |TV(dt) - TV(dt/2)| / TV(dt/2) of the torque's total variation
+    #: rate: a loop that chatters at the step (a boundary layer faster than dt resolves)
+    #: moves it by multiples while its error does not move
+    tv_rate_change: float = math.nan
 
     def describe(self) -> str:
         """One line: how much halving the step moves the results, or why it cannot say (a
@@ -40,13 +44,16 @@ class ConvergenceReport:
                      f"dt/2: {self.status[1]}; no joint has it in both)")
         diff = (f"max |q(dt) - q(dt/2)| = {self.max_state_difference:.3g} rad"
                 if math.isfinite(self.max_state_difference) else "no instant recorded by both")
-        return f"convergence: halving dt = {self.dt:g} {moved}; {diff}"
+        tv = (f"; the torque's TV rate by {self.tv_rate_change:.3%}"
+              if math.isfinite(self.tv_rate_change) else "")
+        return f"convergence: halving dt = {self.dt:g} {moved}; {diff}{tv}"
 
     def as_dict(self) -> dict:
         return {"dt": self.dt, "max_abs_error_after_Ts": self.max_error_after_Ts.tolist(),
                 "max_abs_error_after_Ts_half_step": self.max_error_after_Ts_half.tolist(),
                 "relative_change": self.relative_change,
                 "max_position_difference": self.max_state_difference,
+                "tv_rate_change": self.tv_rate_change,
                 "status": list(self.status)}
 
 
@@ -65,14 +72,25 @@ def convergence_check(scenario: Scenario, controller=None,
     fine = simulate(scenario, controller, refine=2,      # records the same instants
                     on_compile=on_compile)
     rows = min(coarse.t.size, fine.t.size)
-    a = coarse.metrics["max_abs_error_after_Ts"]
-    b = fine.metrics["max_abs_error_after_Ts"]
-    a = np.asarray([np.nan if v is None else v for v in a], float)
-    b = np.asarray([np.nan if v is None else v for v in b], float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rel = (float(np.nanmax(np.abs(a - b) / np.abs(b))) if np.isfinite(b).any()
-               else float("nan"))
+    a, rel = _change(coarse.metrics, fine.metrics, "max_abs_error_after_Ts")
+    b = _joints(fine.metrics, "max_abs_error_after_Ts")
     diff = float(np.max(np.abs(coarse.q[:rows] - fine.q[:rows]))) if rows else float("nan")
     return ConvergenceReport(dt=coarse.dt, max_error_after_Ts=a, max_error_after_Ts_half=b,
                              relative_change=rel, max_state_difference=diff,
-                             status=(coarse.status, fine.status))
+                             status=(coarse.status, fine.status),
+                             tv_rate_change=_change(coarse.metrics, fine.metrics,
+                                                    "torque_tv_rate")[1])
+
+
+def _joints(metrics: dict, key: str) -> np.ndarray:
+    return np.asarray([np.nan if v is None else v for v in metrics.get(key) or []], float)
+
+
+def _change(coarse: dict, fine: dict, key: str) -> tuple[np.ndarray, float]:
+    """(metric ``key`` per joint at dt, max over joints of its relative change at dt/2;
+    nan where no joint has it at both)."""
+    a, b = _joints(coarse, key), _joints(fine, key)
+    if a.size != b.size or not np.isfinite(b).any():
+        return a, float("nan")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return a, float(np.nanmax(np.abs(a - b) / np.abs(b)))
