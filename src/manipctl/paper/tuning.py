@@ -45,8 +45,8 @@ the trial's number) that is also resolved by the scenario's step (``step_converg
 halving dt moves max|x1| after T_s by under 2 %, q by under 1e-4 rad and the torque's TV
 rate by under 25 %, and the loop's bandwidth times dt is inside RK4's stability region -- a
 stiff point that dt does not resolve breaks the "step" constraint and the next candidate is
-tried, up to ``STEP_TRIES``); none such: the scenario's gains are kept, the origin saying so ("kept: none
-of n trials feasible within the cap").
+tried, up to ``STEP_TRIES``); none such: the scenario's gains are kept, the origin saying
+so ("kept: none of n trials feasible within the cap").
 
 BATCHES: all the trials of a batch are asked before any is told (Optuna's ask-and-tell) and
 evaluated by one call of ``evaluate``: with ``lanes``, as the lanes of one compiled
