@@ -90,7 +90,9 @@ def _change(coarse: dict, fine: dict, key: str) -> tuple[np.ndarray, float]:
     """(metric ``key`` per joint at dt, max over joints of its relative change at dt/2;
     nan where no joint has it at both)."""
     a, b = _joints(coarse, key), _joints(fine, key)
-    if a.size != b.size or not np.isfinite(b).any():
+    both = np.isfinite(a) & np.isfinite(b) if a.size == b.size else np.zeros(0, bool)
+    if not both.any():
         return a, float("nan")
     with np.errstate(divide="ignore", invalid="ignore"):
-        return a, float(np.nanmax(np.abs(a - b) / np.abs(b)))
+        rel = np.abs(a[both] - b[both]) / np.abs(b[both])      # 0/0: nan, left out
+    return a, float(np.nanmax(rel)) if not np.isnan(rel).all() else float("nan")
