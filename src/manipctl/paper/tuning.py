@@ -53,8 +53,9 @@ evaluated by one call of ``evaluate``: with ``lanes``, as the lanes of one compi
 lock-step batch engine per law (``simulate_many``; ``batching`` decides, as
 ``batch_choice`` does for a study). NSGA-II asks a whole generation at a time (the first
 with the starting points, which it counts in no generation): it breeds a generation from
-the previous one, complete, so these are the trials it asks one by one. CMA-ES likewise
-asks a generation (``cma_population``) at a time. TPE asks ``BATCH`` at a time with the
+the previous one, complete, so these are the trials it asks one by one. CMA-ES asks a
+generation (``cma_population``) at a time: the same distribution as one by one, other draws
+(Optuna rebuilds its optimizer for each ask before a told trial). TPE asks ``BATCH`` at a time with the
 constant liar (a running trial counts as the worst value, which spreads a batch): its model
 is refitted once per batch instead of once per trial.
 A resumed tune tells the stored trials (``Log``) without a run.
