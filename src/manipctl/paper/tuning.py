@@ -55,9 +55,9 @@ lock-step batch engine per law (``simulate_many``; ``batching`` decides, as
 with the starting points, which it counts in no generation): it breeds a generation from
 the previous one, complete, so these are the trials it asks one by one. CMA-ES asks a
 generation (``cma_population``) at a time: the same distribution as one by one, other draws
-(Optuna rebuilds its optimizer for each ask before a told trial). TPE asks ``BATCH`` at a time with the
-constant liar (a running trial counts as the worst value, which spreads a batch): its model
-is refitted once per batch instead of once per trial.
+(Optuna rebuilds its optimizer for each ask before a told trial). TPE asks ``BATCH`` at a
+time with the constant liar (a running trial counts as the worst value, which spreads a
+batch): its model is refitted once per batch instead of once per trial.
 A resumed tune tells the stored trials (``Log``) without a run.
 
 Layer: ``manipctl.paper``, above ``compare`` and ``bandwidth``; imports the core's
