@@ -455,9 +455,10 @@ def warm_start(optuna, study, replay, scenario: Scenario, cap, point: Objective)
     """The first phase's trials as the CMA-ES phase's source trials (its warm start: a
     Gaussian over the best tenth), each valued on the point phase's terms (``penalized``,
     the cap a constraint); [] with fewer than ``WARM_MIN``."""
-    told = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
-    if len(replay) < WARM_MIN:                 # (a starting point enqueued but never asked)
+    if len(replay) < WARM_MIN:
         return []
+    # the told trials only: a starting point enqueued in a short first phase is never asked
+    told = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,))
     out = []
     for frozen, (_, values, metrics) in zip(told, replay, strict=True):
         trial = judge(0, values, metrics, cap, point, scenario.sim.horizon,
