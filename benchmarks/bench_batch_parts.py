@@ -107,7 +107,20 @@ def main() -> None:
         m = statistics.median(ts)
         print(f"  {name:15s} {m / per * 1e9:7.1f} ns a lane-step ({m / whole:4.0%} of the "
               f"step; {m / args.steps * 1e6:6.2f} us a step of {lanes} lanes)")
+    setup(eng, inputs, lanes, args.repeats)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+
+
+def setup(eng, inputs, lanes: int, repeats: int) -> None:
+    """A batch's construction: its lanes' arrays laid out for the engine (the grids, step
+    flags and record: 75 MB for 32 lanes of the paper), per run."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        batch.Batch(eng, inputs, 20)
+        times.append(time.perf_counter() - start)
+    print(f"building a batch of {lanes} lanes: {statistics.median(times) / lanes * 1e3:.2f} "
+          f"ms a run (median of {repeats})")
 
 
 if __name__ == "__main__":

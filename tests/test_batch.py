@@ -12,9 +12,11 @@ import pytest
 from click.testing import CliRunner
 
 import manipctl
+from manipctl import engine
 from manipctl.cli import main
 from manipctl.errors import ConfigError
 from manipctl.simulation import batch
+from manipctl.simulation.inputs import inputs_for
 from manipctl.studies import builders, replay, study
 
 SHORT = ["sim.horizon=1.5"]
@@ -62,6 +64,27 @@ def test_a_lane_does_not_depend_on_its_batch(six):
         assert np.array_equal(getattr(alone, name), getattr(inside, name)), name
     assert alone.metrics["max_abs_error_after_Ts"] == inside.metrics[
         "max_abs_error_after_Ts"]
+
+
+def test_a_batch_lays_out_each_lanes_grid_and_step_flags_as_its_column():
+    """Lane b of the batch's grid and flags is its run's own, written in place: the grid
+    goes on with its last step past its end, the flags are zero there. Two horizons give
+    grids of different lengths; lanes 5-7 repeat runs 0-2."""
+    scenarios = drawn(3) + drawn(2, overrides=["sim.horizon=1.2"])
+    inputs = [inputs_for(s, None, record_every=20) for s in scenarios]
+    first = inputs[0]
+    eng = engine.batch_engine(first.controller, first.actual.kind, first.actual.dof, False, 8)
+    arrays = batch.Batch(eng, inputs, 20).arrays
+    assert len({x.grid.size for x in inputs}) > 1
+    assert arrays["t"].shape == (max(x.grid.size for x in inputs), 8)
+    for b in range(8):
+        x = inputs[b % 5]
+        n = x.grid.size
+        assert np.array_equal(arrays["t"][:n, b], x.grid)
+        assert np.allclose(np.diff(arrays["t"][n - 2:, b]), x.grid[-1] - x.grid[-2],
+                           rtol=1e-9, atol=0.0)
+        assert np.array_equal(arrays["flags"][:n - 1, b], x.step_flags)
+        assert x.step_flags.any() and not arrays["flags"][n - 1:, b].any()
 
 
 def test_lanes_that_leave_the_funnel_drop_out_with_their_own_status():

@@ -54,7 +54,7 @@ batch_option = click.option(
     "--batch", type=int, default=None, metavar="N",
     help="Advance N runs together in the lock-step batch engine (vectorized, 8 runs per "
          "instruction; compiled once per law and width, N rounded up to a multiple of 8; "
-         "about 3.4x the per-run kernel per core on the paper scenario, see docs/gpu.md); "
+         "about 5x the per-run kernel per core on the paper scenario, see docs/gpu.md); "
          "--batch 1: one run at a time. Default: batches of 32 where the study is large "
          "enough to repay compiling the batch engine (said in one line).")
 

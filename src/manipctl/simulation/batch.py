@@ -115,6 +115,28 @@ def _stack(columns: list[np.ndarray], dtype=np.float64) -> np.ndarray:
     return np.ascontiguousarray(np.stack([np.ravel(c) for c in columns], axis=-1), dtype)
 
 
+def _grids(src, k_max: int) -> np.ndarray:
+    """Each lane's grid as a column of a (k_max + 1, lanes) array, written in place (not
+    extended, then stacked: two copies): past its end a lane's grid goes on with its last
+    step."""
+    out = np.empty((k_max + 1, len(src)))
+    for b, x in enumerate(src):
+        g = x.grid
+        out[:g.size, b] = g
+        out[g.size:, b] = g[-1] + (g[-1] - g[-2]) * np.arange(1, k_max + 2 - g.size)
+    return out
+
+
+def _flags(src, k_max: int) -> np.ndarray:
+    """Each lane's step flags as a column of a (k_max, lanes) array, zero past its end: a
+    few steps a run are flagged, so only they are written into the zeroed columns."""
+    out = np.zeros((k_max, len(src)), np.int64)
+    for b, x in enumerate(src):
+        steps = np.flatnonzero(x.step_flags)
+        out[steps, b] = x.step_flags[steps]
+    return out
+
+
 @dataclass
 class Lane:
     """What a finished lane leaves: its carry (status, events, final state), record and
@@ -148,10 +170,6 @@ class Batch:
         k_max = int(steps.max())
         self.steps = k_max
 
-        def grid(x):                    # past its end a lane's grid goes on with its last step
-            extra = x.grid[-1] + (x.grid[-1] - x.grid[-2]) * np.arange(1, k_max + 2 - x.grid.size)
-            return np.concatenate([x.grid, extra])
-
         def noise(x):
             rows = max(y.noise.shape[0] for y in src)
             return np.concatenate([x.noise, np.zeros((rows - x.noise.shape[0], 2 * n))])
@@ -163,10 +181,9 @@ class Batch:
             "ws_n": np.zeros((int(np.prod(first.nominal.workspace_shape)), lanes)),
             "gains": _stack([x.gains for x in src]),
             "funnel": _stack([x.funnel for x in src]),
-            "t": _stack([grid(x) for x in src]),
+            "t": _grids(src, k_max),
             "steps": steps.astype(np.int64),
-            "flags": _stack([np.concatenate([x.step_flags, np.zeros(k_max - x.step_flags.size)])
-                             for x in src], np.int64),
+            "flags": _flags(src, k_max),
             "sample_period": np.array([x.sample_period for x in src], float),
             "noise": _stack([noise(x) for x in src]),
             "quantization": _stack([x.quantization for x in src]),
