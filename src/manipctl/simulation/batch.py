@@ -128,8 +128,9 @@ def _grids(src, k_max: int) -> np.ndarray:
 
 
 def _flags(src, k_max: int) -> np.ndarray:
-    """Each lane's step flags as a column of a (k_max, lanes) array, zero past its end: a
-    few steps a run are flagged, so only they are written into the zeroed columns."""
+    """Each lane's step flags as a column of a (k_max, lanes) array, zero past its end: only
+    the flagged steps (a few switches; the samples under sampled-data control) are written
+    into the zeroed columns."""
     out = np.zeros((k_max, len(src)), np.int64)
     for b, x in enumerate(src):
         steps = np.flatnonzero(x.step_flags)
