@@ -66,6 +66,31 @@ def test_a_lane_does_not_depend_on_its_batch(six):
         "max_abs_error_after_Ts"]
 
 
+def test_a_lane_does_not_depend_on_its_engines_interleave(six):
+    """The default engine (32 lanes) interleaves four vector iterations of its lane loops,
+    the 8-lane engine none (``vectorize.interleave_for``): the same runs give the same
+    bits in both (each lane's arithmetic is the same instructions, only scheduled apart)."""
+    scenarios, narrow = six
+    x = inputs_for(scenarios[0], None)
+    assert engine.batch_engine(x.controller, x.actual.kind, x.actual.dof, False,
+                               32).interleave == 4
+    wide = batch.simulate_many(scenarios, lanes=32)
+    for a, b in zip(wide, narrow, strict=True):
+        for name in ("q", "dq", "tau", "state", "final_state"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert a.metrics["rms_error_after_Ts"] == b.metrics["rms_error_after_Ts"]
+
+
+@pytest.mark.parametrize("lanes, count", [(8, 1), (16, 2), (24, 1), (32, 4), (40, 1),
+                                          (48, 2), (64, 4), (96, 4)])
+def test_the_interleave_is_the_largest_that_leaves_no_lane_in_a_remainder(lanes, count):
+    from manipctl.engine.vectorize import MAX_INTERLEAVE, VECTOR_WIDTH, interleave_for
+
+    assert interleave_for(lanes) == count
+    assert lanes % (VECTOR_WIDTH * count) == 0
+    assert count == MAX_INTERLEAVE or lanes % (VECTOR_WIDTH * 2 * count)
+
+
 def test_a_batch_lays_out_each_lanes_grid_and_step_flags_as_its_column():
     """Lane b of the batch's grid and flags is its run's own, written in place: the grid
     goes on with its last step past its end, the flags are zero there. Two horizons give

@@ -122,7 +122,7 @@ def first_call(eng, call, *, law=None, law_args=None,
                 check_law(law, law_args())
             shown = (on_compile or announce)(job) if job.parts else contextlib.nullcontext()
             width = VECTOR_WIDTH if job.parts and eng.vectorized else 0
-            with shown, vector_width(width):
+            with shown, vector_width(width, eng.interleave):
                 for part in job.parts:
                     if part.signature is not None:
                         job.times[part.family] = _timed(part.compile)

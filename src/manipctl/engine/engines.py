@@ -36,6 +36,7 @@ from ..plants.kinds import KINDS, kind_of
 from . import generate
 from .modules import load_module
 from .sources import fingerprint, kernel_sources
+from .vectorize import interleave_for
 
 #: what a first compilation costs on the 2-core development machine (s), by the first word
 #: of a part's family, until a part of that shape is measured here
@@ -88,6 +89,7 @@ class Part:
     name: str = "run"
     signature: object = None
     vectorized: bool = False         # a batch engine's: compiled with the vector width forced
+    interleave: int = 1              # ... and its lane loops' interleave (vectorize)
 
     @property
     def function(self):
@@ -125,6 +127,7 @@ class Engine:
     controllers: tuple = ()      # the Controller records it runs
     vectorized: bool = False     # a batch engine (compiled with the loop vectorizer forced)
     lanes: int = 1               # a batch engine's width (its buffers' last axis)
+    interleave: int = 1          # a batch engine's lane loops' interleave (vectorize)
 
     @property
     def run(self):
@@ -150,6 +153,7 @@ class InterpretedLoop:
     family: str = "interpreted"
     title: str = "the kernels of the interpreted loop"
     vectorized: bool = False
+    interleave: int = 1
     controllers: tuple = ()          # no law of its own: a Python law is not compiled
     signature: object = None         # compiled by its first call
 
@@ -281,13 +285,17 @@ def batch_engine(controller, kind_index: int, n: int, sampled: bool = False,
         title = (f"the lock-step batch of '{controller.name}' ({kind.name}, {n} joints, "
                  f"{mode}, {lanes} lanes)")
         family = f"batch-{controller.name}-{kind.name}-{n}-{mode}"
+        count = interleave_for(lanes)         # compiled with it: written in the sources
         signals = load_module("manipctl", f"batch-signals-{lanes}",
-                              generate.batch_signals(lanes, f"{lanes} lanes"))
-        source = generate.batch(controller, kind, n, sampled, lanes, title, signals.__name__)
+                              generate.batch_signals(lanes, f"{lanes} lanes", count))
+        source = generate.batch(controller, kind, n, sampled, lanes, title, signals.__name__,
+                                count)
         depends = [controller.law, *generate.plant_functions(kind)]
         module = load_module("manipctl", f"{family}-{lanes}", source, depends)
         _BATCH_ENGINES[key] = (Engine(family, title, module,
-                                      (Part(family, title, module, vectorized=True),),
-                                      (controller,), vectorized=True, lanes=lanes),
+                                      (Part(family, title, module, vectorized=True,
+                                            interleave=count),),
+                                      (controller,), vectorized=True, lanes=lanes,
+                                      interleave=count),
                                controller.law)
     return _BATCH_ENGINES[key][0]

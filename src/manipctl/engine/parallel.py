@@ -41,14 +41,14 @@ def _import(name: str, path: str):
 
 
 def _compile(name: str, path: str, function: str, signature, laws: tuple,
-             vectorized: bool) -> float:
+             vectorized: bool, interleave: int) -> float:
     """In a worker: compile ``function`` of the generated module for ``signature`` (a batch
-    engine's with the vector width forced, as ``compiling.first_call`` does); the seconds it
-    took."""
+    engine's with the vector width and its interleave forced, as ``compiling.first_call``
+    does); the seconds it took."""
     for source, origin in laws:
         plugins.module_from_source(source, origin)
     start = time.perf_counter()
-    with vector_width(VECTOR_WIDTH if vectorized else 0):
+    with vector_width(VECTOR_WIDTH if vectorized else 0, interleave):
         getattr(_import(name, path), function).compile(signature)
     return time.perf_counter() - start
 
@@ -81,7 +81,8 @@ def compile_parts(parts, on_compile=None, workers: int | None = None) -> None:
             with (on_compile or announce)(job):
                 pending = [(p, pool.apply_async(
                     _compile, (p.module.__name__, p.module.__file__, p.name, sig,
-                               _laws_imported(p), getattr(p, "vectorized", False))))
+                               _laws_imported(p), getattr(p, "vectorized", False),
+                               getattr(p, "interleave", 1))))
                     for p, sig in jobs]
                 for p, result in pending:
                     while not result.ready():     # in short waits: Ctrl-C is seen at once

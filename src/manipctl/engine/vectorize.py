@@ -1,6 +1,7 @@
 """The batch engines' compile-time tools: the law's and plant's kernels rebuilt with
 ``kernels.vmath`` (``vector_math``), and LLVM's loop vectorizer forced to the widest vector
-while a batch engine compiles (``vector_width``).
+and an interleave of its iterations while a batch engine compiles (``vector_width``,
+``interleave_for``).
 
 Layer: engine (imports ``kernels.vmath``). Used by the generated batch engine modules and
 ``engine.compiling``.
@@ -27,6 +28,22 @@ from ..kernels import vmath
 #: the vector width a batch engine is compiled for: 8 doubles (zmm) where the CPU has
 #: AVX-512 (1.45x LLVM's own choice of 4 on the development machine), 0 leaves it to LLVM
 VECTOR_WIDTH = 8
+#: the most vector iterations of a lane loop that LLVM interleaves (``interleave_for``)
+MAX_INTERLEAVE = 4
+
+
+def interleave_for(lanes: int) -> int:
+    """How many vector iterations of a batch engine's lane loops LLVM interleaves, ``lanes``
+    runs wide: the largest count up to ``MAX_INTERLEAVE`` whose iterations of
+    ``VECTOR_WIDTH`` lanes each divide ``lanes`` (no lane in an interleaved loop's
+    remainder). A stage's lanes are independent chains of dependent operations (log ->
+    exp -> ...); one vector iteration at a time leaves the core waiting on its chain, and
+    four interleaved ran the paper's step of 32 lanes 1.2-1.4x faster, with the same bits
+    (benchmarks/bench_batch_parts.py, in turns)."""
+    count = MAX_INTERLEAVE
+    while count > 1 and lanes % (VECTOR_WIDTH * count):
+        count //= 2
+    return count
 
 _REBUILT: dict[int, tuple] = {}
 _OPTIONS = ("inline", "error_model", "fastmath", "boundscheck")
@@ -143,9 +160,10 @@ def register_doubles() -> tuple[int, str]:
 
 
 @contextlib.contextmanager
-def vector_width(doubles: int):
+def vector_width(doubles: int, interleave: int = 1):
     """Compile inside this block with LLVM's loop vectorizer forced to ``doubles`` lanes
-    (process-wide while it lasts; numba compiles under a lock). LLVM's own choice on a CPU
+    and, above 1, to ``interleave`` vector iterations at a time (``interleave_for``;
+    process-wide while it lasts; numba compiles under a lock). LLVM's own choice on a CPU
     with AVX-512 is 4 (prefer-vector-width=256); 8 runs 1.45x faster there. On a CPU
     without 512-bit vectors LLVM splits the wider vectors in two: still correct."""
     import llvmlite.binding as llvm
@@ -154,11 +172,14 @@ def vector_width(doubles: int):
         yield
         return
     llvm.set_option("", f"-force-vector-width={doubles}")
+    if interleave > 1:
+        llvm.set_option("", f"-force-vector-interleave={interleave}")
     try:
         with _without_llvm_remarks():
             yield
     finally:
         llvm.set_option("", "-force-vector-width=0")
+        llvm.set_option("", "-force-vector-interleave=0")
 
 
 @contextlib.contextmanager
