@@ -38,8 +38,8 @@ def interleave_for(lanes: int) -> int:
     ``VECTOR_WIDTH`` lanes each divide ``lanes`` (no lane in an interleaved loop's
     remainder). A stage's lanes are independent chains of dependent operations (log ->
     exp -> ...); one vector iteration at a time leaves the core waiting on its chain, and
-    four interleaved ran the paper's step of 32 lanes 1.2-1.4x faster, with the same bits
-    (benchmarks/bench_batch_parts.py, in turns)."""
+    four interleaved ran a whole paper run of 32 lanes 1.06-1.07x faster, with the same
+    bits (one process, the two engines in turns: docs/gpu.md)."""
     count = MAX_INTERLEAVE
     while count > 1 and lanes % (VECTOR_WIDTH * count):
         count //= 2
