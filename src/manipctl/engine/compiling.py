@@ -121,8 +121,9 @@ def first_call(eng, call, *, law=None, law_args=None,
             if job.parts and law is not None and law_args is not None and not _builtin(law):
                 check_law(law, law_args())
             shown = (on_compile or announce)(job) if job.parts else contextlib.nullcontext()
-            width = VECTOR_WIDTH if job.parts and eng.vectorized else 0
-            with shown, vector_width(width, eng.interleave):
+            width, interleave = ((VECTOR_WIDTH, eng.interleave)
+                                 if job.parts and eng.vectorized else (0, 1))
+            with shown, vector_width(width, interleave):
                 for part in job.parts:
                     if part.signature is not None:
                         job.times[part.family] = _timed(part.compile)

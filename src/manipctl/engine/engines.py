@@ -153,7 +153,6 @@ class InterpretedLoop:
     family: str = "interpreted"
     title: str = "the kernels of the interpreted loop"
     vectorized: bool = False
-    interleave: int = 1
     controllers: tuple = ()          # no law of its own: a Python law is not compiled
     signature: object = None         # compiled by its first call
 
